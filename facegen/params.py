@@ -22,15 +22,20 @@ from ._jsonio import dump_json, load_json
 from .errors import InvalidParamsError
 
 __all__ = [
+    "MODES",
     "BrowParams",
     "CleanupParams",
+    "DetectParams",
     "EyeParams",
     "FaceRegionParams",
     "MouthParams",
     "NoseParams",
     "Params",
+    "PointsParams",
     "SkinParams",
     "WarpParams",
+    "WorkParams",
+    "params_for_mode",
 ]
 
 
@@ -56,6 +61,59 @@ class SkinParams:
     ycbcr_matrix: tuple[tuple[float, float, float], ...] = (
         (0.257, 0.504, 0.098), (-0.148, -0.291, 0.439), (0.439, -0.368, -0.071))
     ycbcr_offset: tuple[float, float, float] = (16.0, 128.0, 128.0)
+    # robust (not the paper): colour constancy before the rules (facegen.skin.color_constancy)
+    constancy: str = "none"      # "none" (paper), "grey_world", "shades_of_grey", "max_rgb"
+    constancy_power: float = 6.0   # Minkowski p of shades-of-grey (1: grey world, inf: max-RGB)
+    constancy_strength: float = 1.0  # 0..1: how far to the neutral (1: full correction)
+    # robust: a per-image skin model seeded from the centre of the face prior, fitted in r-g
+    # and CbCr (facegen.skin.adaptive_skin_mask); the skin mask is the paper's OR the model's
+    adaptive: bool = False
+    adaptive_radius: float = 3.0   # Mahalanobis radius of the fitted Gaussians
+    adaptive_seed: float = 0.35    # the seed: the prior box's centre, this share of its size
+
+
+@dataclass(frozen=True)
+class WorkParams:
+    """The working resolution (ours: the paper's images were a few hundred pixels wide).
+
+    The analysis runs on a copy of the photo scaled so that the face has ``face_width``
+    pixels (a crop around the face with ``context`` face widths of margin, on photos larger
+    than ``max_size``); before the face is known, :func:`facegen.find_faces` looks at a copy
+    whose long side is ``detect_size``. Every pixel threshold and structuring element of the
+    paper is meant at that size. Photos whose long side is at most ``max_size`` are analysed
+    as they are (the paper's behaviour at its own image sizes). ``enabled=False``: always the
+    full image, as before.
+    """
+
+    enabled: bool = True
+    max_size: int = 800          # long side up to which the photo is analysed as it is
+    detect_size: int = 480       # long side of the copy the face candidates are found on
+    face_width: float = 240.0    # the face's width at the working size, pixels
+    context: float = 0.7         # the crop: face box + this many face widths on every side
+    max_upscale: float = 1.0     # never enlarge (1) or at most this factor for small faces
+
+
+@dataclass(frozen=True)
+class DetectParams:
+    """Face candidates (facegen.faces.find_faces): the skin components of section 2.2/2.3
+    and, in the robust mode, a face prior from OpenCV's bundled Haar cascades."""
+
+    prior: str = "none"          # "none" (the paper: skin components only) or "haar"
+    prior_size: int = 480        # long side of the small copy the cascades run on
+    min_face: float = 0.06       # smallest face the cascades look for, share of the short side
+    profile: bool = True         # also the profile cascade (both directions) for turned heads
+    eyes: bool = True            # confirm a candidate by the eye (and eyeglasses) cascades
+    max_faces: int = 12          # candidates kept
+    bound_search: bool = True    # with a prior: skin outside the prior's box (+ margin) is not face
+    bound_margin: float = 0.35   # ... margin, in prior box widths
+
+
+@dataclass(frozen=True)
+class PointsParams:
+    """Geometric consistency of the located points (robust mode; facegen.consistency)."""
+
+    consistency: bool = False    # replace points that break face proportions by estimates
+    tolerance: float = 1.0       # how far a point may be from its estimate, x the usual spread
 
 
 @dataclass(frozen=True)
@@ -229,6 +287,8 @@ class WarpParams:
 
 
 _STAGES: dict[str, type] = {
+    "work": WorkParams,
+    "detect": DetectParams,
     "skin": SkinParams,
     "cleanup": CleanupParams,
     "face": FaceRegionParams,
@@ -236,6 +296,7 @@ _STAGES: dict[str, type] = {
     "brows": BrowParams,
     "mouth": MouthParams,
     "nose": NoseParams,
+    "points": PointsParams,
     "warp": WarpParams,
 }
 
@@ -284,6 +345,8 @@ class Params:
     Hashable and comparable; ``Params.from_json(p.to_json()) == p``.
     """
 
+    work: WorkParams = field(default_factory=WorkParams)
+    detect: DetectParams = field(default_factory=DetectParams)
     skin: SkinParams = field(default_factory=SkinParams)
     cleanup: CleanupParams = field(default_factory=CleanupParams)
     face: FaceRegionParams = field(default_factory=FaceRegionParams)
@@ -291,7 +354,42 @@ class Params:
     brows: BrowParams = field(default_factory=BrowParams)
     mouth: MouthParams = field(default_factory=MouthParams)
     nose: NoseParams = field(default_factory=NoseParams)
+    points: PointsParams = field(default_factory=PointsParams)
     warp: WarpParams = field(default_factory=WarpParams)
+
+    @classmethod
+    def paper(cls) -> Params:
+        """The paper as printed-and-corrected (PAPER_NOTES.md), every departure of ours off.
+
+        Off: the scaled structuring element (the fixed 3x3), the measured face length (the
+        1.1 ratio), the neck cut at the junction (the ellipse's bottom), the face margin, the
+        backdrop test; the eye rules at the paper's 2/3 and 2.5, the eye/brow band at the
+        upper two fifths, brow rule 2 at 1 x the eye width, the brow start/end at the lowest
+        pixel and the upper point's ties towards the ear over the whole brow. Kept: the
+        parameters the paper gives no number for (search windows, in face widths), the
+        working resolution (the identity at the paper's image sizes, up to ``work.max_size``)
+        and the corrections of misprinted formulas (PAPER_NOTES.md).
+        """
+        return cls().replace(
+            cleanup={"reference_size": 0},
+            face={"length_mode": "ratio", "neck_mode": "ellipse", "margin": 0.0,
+                  "reject_frame": False},
+            eyes={"search_fraction": 0.4, "max_height_to_width": 2.0 / 3.0,
+                  "max_width_to_height": 2.5},
+            brows={"min_width_to_eye": 1.0, "end_y": "lowest", "top_tie": "ear",
+                   "top_span": 1.0})
+
+    @classmethod
+    def robust(cls) -> Params:
+        """Today's defaults plus the steps beyond the paper for the photos people bring: a
+        face prior from OpenCV's Haar cascades that chooses the skin region and bounds the
+        searches (``detect.prior``), colour constancy and a per-image skin model before and
+        beside the skin rules (``skin.constancy``, ``skin.adaptive``) and the geometric
+        consistency of the points (``points.consistency``)."""
+        return cls().replace(
+            detect={"prior": "haar"},
+            skin={"constancy": "shades_of_grey", "adaptive": True},
+            points={"consistency": True})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (tuples become lists), for JSON."""
@@ -330,3 +428,16 @@ class Params:
                 value = _build(_STAGES[name], current, name)
             changes[name] = value
         return dataclasses.replace(self, **changes)
+
+
+#: mode name -> the Params it starts from (the CLI's ``--mode``, the workbench's switch)
+MODES: dict[str, Any] = {"paper": Params.paper, "default": Params, "robust": Params.robust}
+
+
+def params_for_mode(mode: str) -> Params:
+    """``Params.paper()``, ``Params()`` or ``Params.robust()`` by name."""
+    try:
+        return MODES[mode]()
+    except KeyError:
+        raise InvalidParamsError(
+            f"unknown mode {mode!r}; choose from {', '.join(MODES)}") from None
