@@ -558,6 +558,7 @@ def _remove_stale_temporaries(out_dir: Path) -> int:
 
 
 # --- executors: each yields (job, rows) as jobs finish ------------------------------------
+# (each job is done by ``fn(job, pipeline)``: run_job here; facegen.tune passes its own)
 
 class _Stop:
     """Set by the first Ctrl-C: finish the images in progress, record them, start no other."""
@@ -618,14 +619,14 @@ def _died_rows(job: Job, reason: str) -> list[dict[str, Any]]:
             for e, o in job.outputs]
 
 
-def _iter_inprocess(jobs: Sequence[Job], pipeline: Pipeline,
-                    stop: _Stop) -> Iterator[tuple[Job, list]]:
+def _iter_inprocess(jobs: Sequence[Job], pipeline: Pipeline, stop: _Stop,
+                    fn: Callable[[Any, Any], list] = run_job) -> Iterator[tuple[Job, list]]:
     old = _limit_threads()
     try:
         for job in jobs:
             if stop.requested:
                 return
-            yield job, run_job(job, pipeline)
+            yield job, fn(job, pipeline)
     finally:
         if old is not None:
             import cv2
@@ -633,8 +634,8 @@ def _iter_inprocess(jobs: Sequence[Job], pipeline: Pipeline,
             cv2.setNumThreads(old)
 
 
-def _iter_pool(jobs: Sequence[Job], pipeline: Pipeline, workers: int,
-               stop: _Stop) -> Iterator[tuple[Job, list]]:
+def _iter_pool(jobs: Sequence[Job], pipeline: Pipeline, workers: int, stop: _Stop,
+               fn: Callable[[Any, Any], list] = run_job) -> Iterator[tuple[Job, list]]:
     """A pool of ``workers`` processes started once (spawn), at most two jobs in flight per
     worker.
 
@@ -667,7 +668,7 @@ def _iter_pool(jobs: Sequence[Job], pipeline: Pipeline, workers: int,
                     source = suspects if alone else queue
                     job = source.popleft()
                     try:
-                        inflight[ex.submit(run_job, job, pipeline)] = (job, alone)
+                        inflight[ex.submit(fn, job, pipeline)] = (job, alone)
                     except BrokenProcessPool:  # a worker died since the last wait
                         source.appendleft(job)
                         broken = True
@@ -699,13 +700,14 @@ def _iter_pool(jobs: Sequence[Job], pipeline: Pipeline, workers: int,
             ex.shutdown(wait=clean, cancel_futures=not clean)
 
 
-def _dask_run_job(job: Job, pipeline: Pipeline) -> list[dict[str, Any]]:
+def _dask_run_job(job: Job, pipeline: Pipeline,
+                  fn: Callable[[Any, Any], list] = run_job) -> list[dict[str, Any]]:
     _limit_threads()
-    return run_job(job, pipeline)
+    return fn(job, pipeline)
 
 
-def _iter_dask(jobs: Sequence[Job], pipeline: Pipeline, address: str,
-               stop: _Stop) -> Iterator[tuple[Job, list]]:
+def _iter_dask(jobs: Sequence[Job], pipeline: Pipeline, address: str, stop: _Stop,
+               fn: Callable[[Any, Any], list] = run_job) -> Iterator[tuple[Job, list]]:
     """The same jobs on a Dask distributed cluster. Its workers must see IN_DIR and OUT_DIR at
     the same paths (a shared file system) and have facegen installed."""
     try:
@@ -722,7 +724,7 @@ def _iter_dask(jobs: Sequence[Job], pipeline: Pipeline, address: str,
         futures = {}
         for job in jobs:
             key = f"facegen-batch-{_path_hash(job.input)}-{os.urandom(4).hex()}"
-            futures[client.submit(_dask_run_job, job, pipeline, key=key, pure=False)] = job
+            futures[client.submit(_dask_run_job, job, pipeline, fn, key=key, pure=False)] = job
         for fut in as_completed(list(futures), loop=client.loop):
             job = futures.pop(fut)
             try:
