@@ -449,3 +449,83 @@ def test_choosing_one_face_of_two_crops_the_photo():
     assert at.session_state["image_name"] == "pair (face 2)"
     h, w = two.shape[:2]
     assert any(f"{w} x {h}" not in c.value and " px" in c.value for c in at.sidebar.caption)
+
+
+# --- configuration and sessions --------------------------------------------------------------
+def test_streamlit_settings_are_the_same_for_every_way_of_starting_the_workbench(monkeypatch):
+    """.streamlit/config.toml (read by `make workbench` and workbench/browser.py, which run
+    from the repository root) and the flags of `facegen workbench` (which may run anywhere)
+    say the same: no Deploy button, an upload limit that holds a 40 MP photo, no usage
+    statistics."""
+    import argparse
+    import sys
+    import tomllib
+
+    sys.path.insert(0, str(APP.parent))
+    import logic
+
+    from facegen.commands import workbench as command
+    from facegen.io import DEFAULT_MAX_PIXELS
+
+    cfg = tomllib.loads((APP.parent.parent / ".streamlit" / "config.toml").read_text())
+    assert cfg["client"]["toolbarMode"] == "minimal"
+    assert cfg["browser"]["gatherUsageStats"] is False
+    assert cfg["server"]["maxUploadSize"] * 2**20 == logic.MAX_UPLOAD_BYTES
+    assert logic.MAX_UPLOAD_PIXELS == DEFAULT_MAX_PIXELS
+    # a 40 MP photo as a high-quality JPEG (about 0.5-0.75 bytes per pixel) fits
+    assert logic.MAX_UPLOAD_BYTES > 0.75 * DEFAULT_MAX_PIXELS
+
+    seen = {}
+
+    def call(cmd, env=None):
+        seen["cmd"] = cmd
+        return 0
+
+    monkeypatch.setattr(command.subprocess, "call", call)
+    assert command.run(argparse.Namespace(image=None, port=8599)) == 0
+    cmd = seen["cmd"]
+    flags = {a: cmd[i + 1] for i, a in enumerate(cmd[:-1]) if a.startswith("--")}
+    for section, values in cfg.items():
+        for key, value in values.items():
+            want = str(value).lower() if isinstance(value, bool) else str(value)
+            assert flags.get(f"--{section}.{key}") == want, (section, key, flags)
+    # the browser harness leaves these settings to the config file
+    harness = (APP.parent / "browser.py").read_text()
+    assert "toolbarMode" not in harness and "maxUploadSize" not in harness
+
+
+def test_two_sessions_never_see_each_others_photo_points_or_parameters(astronaut):
+    a = open_page("input")
+    b = open_page("input")
+    crop = np.ascontiguousarray(astronaut[0:300, 100:400])
+    a.file_uploader(key="upload").upload("mine.png", _png_bytes(crop), "image/png").run()
+    a.run()
+    assert a.session_state["image_name"] == "mine"
+    a.switch_page("app_pages/skin.py").run()
+    a.slider(key="w.skin.white_radius").set_value(0.08).run()
+    from facegen.points import FeaturePoints
+
+    a.session_state["points_override"] = FeaturePoints({"mouth_r_corner": (10.0, 20.0)})
+    a.session_state["points_origin"] = "file mine.json"
+    a.run()
+    b.switch_page("app_pages/skin.py").run()
+    assert not b.exception
+    assert b.session_state["image_name"] == "astronaut"
+    assert b.session_state["image_key"] != a.session_state["image_key"]
+    assert b.session_state["params"].skin.white_radius != 0.08
+    assert b.slider(key="w.skin.white_radius").value != 0.08
+    assert b.session_state["points_override"] is None
+    h, w = astronaut.shape[:2]
+    assert any(f"{w} x {h}" in c.value for c in b.sidebar.caption)
+    assert any("300 x 300" in c.value for c in a.sidebar.caption)
+    # many photos in other sessions push a's out of the shared store: a keeps its own
+    other = open_page("input")
+    rng = np.random.default_rng(0)
+    for i in range(14):
+        noise = rng.integers(0, 255, (40, 40, 3), dtype=np.uint8)
+        other.file_uploader(key="upload").upload(f"n{i}.png", _png_bytes(noise),
+                                                 "image/png").run()
+    a.run()
+    assert not a.exception
+    assert a.session_state["image_name"] == "mine"
+    assert any("300 x 300" in c.value for c in a.sidebar.caption)

@@ -38,10 +38,10 @@ def free_port() -> int:
 def serve(env: dict[str, str] | None = None, timeout: float = 60.0) -> Iterator[str]:
     """Run the workbench with ``streamlit run`` on a free port; yield its base URL."""
     port = free_port()
+    # run from the repository root, as `make workbench` does, so that .streamlit/config.toml
+    # (toolbar, upload limit, no usage statistics) is the configuration under test
     cmd = [sys.executable, "-m", "streamlit", "run", str(APP), "--server.port", str(port),
-           "--server.address", "127.0.0.1", "--server.headless", "true",
-           "--browser.gatherUsageStats", "false", "--server.fileWatcherType", "none",
-           "--client.toolbarMode", "viewer"]
+           "--server.address", "127.0.0.1", "--server.fileWatcherType", "none"]
     full_env = {**os.environ, **(env or {})}
     proc = subprocess.Popen(cmd, cwd=REPO, env=full_env, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT)

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from facegen.errors import InvalidImageError, InvalidParamsError
+from facegen.io import DEFAULT_MAX_PIXELS
 from facegen.params import Params
 from facegen.points import POINT_SPECS, FeaturePoints
 
@@ -57,10 +58,13 @@ __all__ = [
     "white_circle",
 ]
 
-#: What the upload widget accepts, and the largest file (bytes) it takes.
+#: What the upload widget accepts, and the largest file (bytes) it takes: the
+#: ``server.maxUploadSize`` of .streamlit/config.toml (100 MB), which holds any photo of up to
+#: ``MAX_UPLOAD_PIXELS`` (facegen.load_image's 40 MP limit: 10-30 MB as JPEG, up to ~90 MB as
+#: PNG).
 ALLOWED_UPLOAD_TYPES: tuple[str, ...] = ("png", "jpg", "jpeg", "webp", "bmp", "tif", "tiff")
-MAX_UPLOAD_BYTES: int = 20 * 1024 * 1024
-MAX_UPLOAD_PIXELS: int = 25_000_000
+MAX_UPLOAD_BYTES: int = 100 * 1024 * 1024
+MAX_UPLOAD_PIXELS: int = DEFAULT_MAX_PIXELS
 
 #: Which Params fields each stage reads (its own and those it borrows). The cache key of a
 #: stage is the union over it and every earlier stage, so a late slider never reruns an early
@@ -137,7 +141,18 @@ def check_upload(name: str, size: int, *, max_bytes: int = MAX_UPLOAD_BYTES,
     if size > max_bytes:
         raise InvalidImageError(
             f"{name!r} is {size / 2**20:.1f} MB, over the {max_bytes / 2**20:.0f} MB limit; "
-            "downscale or recompress it (a face needs no more than a few megapixels)")
+            "save it as JPEG or downscale it (a face needs no more than a few megapixels)")
+
+
+def _is_points_file(data: dict) -> bool:
+    """A points file has ``points68``, or ``points`` naming feature points (a parameters file
+    has a ``points`` section too: the consistency options)."""
+    if "points68" in data:
+        return True
+    pts = data.get("points")
+    if isinstance(pts, list):
+        return True
+    return isinstance(pts, dict) and (not pts or any(k in POINT_SPECS for k in pts))
 
 
 def parse_json_upload(text: str) -> tuple[str, Any]:
@@ -157,8 +172,7 @@ def parse_json_upload(text: str) -> tuple[str, Any]:
     except json.JSONDecodeError as exc:
         raise InvalidParamsError(f"the file is not valid JSON ({exc.msg} at line {exc.lineno}); "
                                  "upload a file exported from the workbench or the CLI") from None
-    if isinstance(data, list) or (isinstance(data, dict)
-                                  and ("points" in data or "points68" in data)):
+    if isinstance(data, list) or (isinstance(data, dict) and _is_points_file(data)):
         return "points", FeaturePoints.from_json(text)
     if isinstance(data, dict) and "params" in data and isinstance(data["params"], dict) \
             and not set(data) & {"skin", "cleanup", "face"}:

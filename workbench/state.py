@@ -2,8 +2,12 @@
 
 Session state keys (the one place they are documented; every page goes through here)
 -----------------------------------------------------------------------------------
+``image`` : ndarray
+    The session's own photo (RGB uint8, full size). Every session keeps its own: two browsers
+    never see each other's photo, points or parameters.
 ``image_key`` : str
-    Content hash of the current image in the shared image store (:func:`image`).
+    Content hash of ``image``, its key in the shared image store (:func:`image`) and in the
+    caches.
 ``image_name`` : str
     What the image is called in captions and file names ("astronaut", "easy/003", an upload).
 ``image_source`` : str
@@ -132,15 +136,27 @@ def register_image(rgb: np.ndarray) -> str:
 
 
 def image(key: str | None = None) -> np.ndarray:
-    """The current image (or the one with ``key``), RGB uint8."""
+    """The current image (or the one with ``key``), RGB uint8.
+
+    The session holds its own image (``image``); the shared store only lets the cached
+    stages find it by key. When other sessions' images pushed it out of the store, it is put
+    back from the session: a session never loses its photo to another one."""
+    ss = st.session_state
     if key is None:
-        if "image_key" not in st.session_state:
+        if "image_key" not in ss:
             init()
-        key = st.session_state["image_key"]
+        key = ss["image_key"]
     store = _image_store()
-    if key not in store:  # evicted by other sessions: fall back to the default
-        set_image(_default_image()[0], "astronaut", "default")
-        key = st.session_state["image_key"]
+    if key not in store:
+        own = ss.get("image") if ss.get("image_key") == key else None
+        if own is None:  # a key of no image this session holds: the session's own image
+            own = ss.get("image")
+            if own is None:
+                set_image(_default_image()[0], "astronaut", "default")
+                own = ss["image"]
+            key = register_image(own)
+        else:
+            register_image(own)
     return store[key]
 
 
@@ -160,6 +176,7 @@ def _default_image() -> tuple[np.ndarray, str, str]:
 def set_image(rgb: np.ndarray, name: str, source: str, *,
               points: FeaturePoints | None = None, origin: str = "") -> None:
     """Make ``rgb`` the current image; forget hand-made points unless ``points`` is given."""
+    st.session_state["image"] = rgb
     st.session_state["image_key"] = register_image(rgb)
     st.session_state["image_name"] = name
     st.session_state["image_source"] = source

@@ -116,11 +116,16 @@ with left:
 
 with right:
     st.subheader("Your own photo")
+    st.caption(f"Photos of up to **{logic.MAX_UPLOAD_PIXELS / 1e6:.0f} megapixels** and "
+               f"**{logic.MAX_UPLOAD_BYTES // 2**20} MB** (a phone photo is about 12 MP, "
+               "3-8 MB as JPEG); larger ones are refused with a message: downscale them "
+               "first. Every page stays quick at any size: the analysis works on a copy "
+               "scaled to the face, the deformation on the full photo.")
     up = st.file_uploader(
-        f"Upload a photo ({', '.join(logic.ALLOWED_UPLOAD_TYPES)}; at most "
-        f"{logic.MAX_UPLOAD_BYTES // 2**20} MB)", key="upload",
+        f"Upload a photo ({', '.join(logic.ALLOWED_UPLOAD_TYPES)})", key="upload",
         max_upload_size=logic.MAX_UPLOAD_BYTES // 2**20,
-        help="A frontal, evenly lit colour photo with one face works best.")
+        help="A frontal, evenly lit colour photo works best; with several people, pick the "
+             "face below once it is loaded.")
     if up is not None:
         data = up.getvalue()
         try:
