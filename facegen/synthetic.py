@@ -695,8 +695,62 @@ class _Geometry:
         return pts
 
 
+class _Scene:
+    """What the parts of :func:`render` share while they draw one face, in drawing order.
+
+    Attributes
+    ----------
+    cv, g, p : _Canvas, _Geometry, SynthParams
+        The canvas, the face-unit geometry and the description of the face.
+    rng : numpy.random.Generator
+        The one random stream of the face; every part draws from it in a fixed order (so the
+        parts must run in :func:`render`'s order for the same seed to give the same pixels).
+    skin, hair : ndarray
+        The skin and hair colours (float32 RGB).
+    head : ndarray
+        Coverage of everything of the person (float32), for the lighting.
+    over : ndarray
+        Coverage of what lies over the back hair (neck, shoulders, ears, face).
+    hair_layer, hair_tex, beard_layer : ndarray
+        Hair coverage, its low-frequency texture, beard coverage (float32).
+    face_sl, face_cov : tuple of slice, ndarray
+        The face oval's region and coverage (the true face mask comes from it).
+    layers : dict
+        The truth layers of :class:`SynthFace` as the parts make them.
+    pupils, iris_r : list, float
+        Pupil centres (image px) and the iris radius (face units), from the eyes.
+    """
+
+    def __init__(self, p: SynthParams):
+        self.p = p
+        self.cv = _Canvas(p)
+        self.g = _Geometry(p)
+        self.rng = np.random.default_rng([p.seed, 7919, p.width])
+        self.skin = np.asarray(p.skin_rgb, np.float32)
+        self.hair = np.asarray(p.hair_rgb, np.float32)
+        shape = (self.cv.h, self.cv.w)
+        self.head = np.zeros(shape, np.float32)
+        self.over = np.zeros(shape, np.float32)
+        self.hair_layer: np.ndarray | None = None    # set by _draw_back_hair
+        self.hair_tex: np.ndarray | None = None
+        self.beard_layer = np.zeros(shape, np.float32)
+        self.face_sl: tuple[slice, slice] = (slice(0, 0), slice(0, 0))
+        self.face_cov = np.zeros((0, 0), np.float32)
+        self.layers: dict[str, np.ndarray] = {}
+        self.pupils: list[list[float]] = []
+        self.iris_r = 0.0
+
+
+_FULL = (slice(None), slice(None))
+
+
 def render(p: SynthParams) -> SynthFace:
     """Draw the face described by ``p``.
+
+    The parts are drawn back to front, each by its own function: background, back hair,
+    neck and shoulders, ears, head (the face oval's skin), nose, beard, eyes, brows, mouth,
+    front hair, glasses; then the light on the person and the camera (exposure, white
+    balance, grain); then the truth (points, mask, ellipse) from the geometry.
 
     Parameters
     ----------
@@ -708,20 +762,33 @@ def render(p: SynthParams) -> SynthFace:
     SynthFace
         See :func:`render_face`.
     """
-    cv = _Canvas(p)
-    g = _Geometry(p)
-    rng = np.random.default_rng([p.seed, 7919, p.width])
-    X, Y = cv.X, cv.Y
-    full = (slice(None), slice(None))
-    skin = np.asarray(p.skin_rgb, np.float32)
-    hair = np.asarray(p.hair_rgb, np.float32)
-    layers: dict[str, np.ndarray] = {}
+    sc = _Scene(p)
+    _draw_background(sc)
+    _draw_back_hair(sc)
+    _draw_neck_and_shoulders(sc)
+    _draw_ears(sc)
+    _draw_head(sc)
+    _draw_nose(sc)
+    _draw_beard(sc)       # before the lips, so it never covers them
+    _draw_eyes(sc)
+    _draw_brows(sc)
+    _draw_mouth(sc)
+    _draw_front_hair(sc)
+    _draw_glasses(sc)
+    sc.layers["beard"] = sc.beard_layer > 0.5
+    _apply_light(sc)
+    image = _apply_camera(sc)
+    return _truth(sc, image)
 
-    # background
+
+def _draw_background(sc: _Scene) -> None:
+    """Background: a plain colour with a slight vertical gradient, a textured backdrop
+    (stripes, checks and noise) or a skin-coloured one."""
+    cv, p, rng = sc.cv, sc.p, sc.rng
     bg = np.asarray(p.background_rgb, np.float32)
     cv.img[:] = bg
     grad = 1.0 + 0.06 * (np.arange(cv.h, dtype=np.float32)[:, None] / cv.h - 0.5)
-    cv.multiply(full, grad * np.ones((1, cv.w), np.float32))
+    cv.multiply(_FULL, grad * np.ones((1, cv.w), np.float32))
     if p.background == "textured":
         n1 = _smooth(rng, (cv.h, cv.w), max(4, cv.w // 40), 1.0)
         yy, xx = np.mgrid[0:cv.h, 0:cv.w].astype(np.float32)
@@ -731,51 +798,57 @@ def render(p: SynthParams) -> SynthFace:
         cv.img[:] = cv.img * (1.0 + tex[..., None])
         cv.img[..., 1] *= 1.0 + 0.08 * np.float32(stripes)
     elif p.background == "skin":
-        cv.multiply(full, 1.0 + _smooth(rng, (cv.h, cv.w), max(4, cv.w // 8), 0.04))
+        cv.multiply(_FULL, 1.0 + _smooth(rng, (cv.h, cv.w), max(4, cv.w // 8), 0.04))
     else:
         _ = _smooth(rng, (cv.h, cv.w), max(4, cv.w // 8), 0.0)  # keep the stream aligned
 
-    head = np.zeros((cv.h, cv.w), np.float32)   # everything of the person, for the lighting
 
-    # back hair
-    hair_tex = _smooth(rng, (cv.h, cv.w), max(3, int(cv.scale / 12)), 0.08)
+def _draw_back_hair(sc: _Scene) -> None:
+    """The hair behind the head (an ellipse, draped down to the shoulders when long) and the
+    hair texture the front hair uses later."""
+    cv, p = sc.cv, sc.p
+    sc.hair_tex = _smooth(sc.rng, (cv.h, cv.w), max(3, int(cv.scale / 12)), 0.08)
     sl = cv.roi(-1.5, -1.8, 1.5, 2.0)
-    Xs, Ys = X[sl], Y[sl]
+    Xs, Ys = cv.X[sl], cv.Y[sl]
     back = _ellipse_d(Xs, Ys, 0.0, -0.42, 1.13, 1.12)
     if p.hair_long:
         drape = np.minimum(np.minimum(1.16 - np.abs(Xs), Ys + 0.3),
                            1.75 + 0.1 * np.abs(Xs) - Ys)
         back = np.maximum(back, drape)
     back_cov = cv.cov(back)
-    cv.paint(sl, back_cov, hair * 0.94)
-    head[sl] = np.maximum(head[sl], back_cov)
-    hair_layer = _full(cv, sl, back_cov)
+    cv.paint(sl, back_cov, sc.hair * 0.94)
+    sc.head[sl] = np.maximum(sc.head[sl], back_cov)
+    sc.hair_layer = _full(cv, sl, back_cov)
 
-    # neck
+
+def _draw_neck_and_shoulders(sc: _Scene) -> None:
+    """The neck (shaded under the chin), then clothes over it and over the hair's ends."""
+    cv, p = sc.cv, sc.p
     sl_n = cv.roi(-0.8, 0.6, 0.8, 2.4)
-    Xs, Ys = X[sl_n], Y[sl_n]
+    Xs, Ys = cv.X[sl_n], cv.Y[sl_n]
     neck_hw = 0.5 + 0.1 * np.clip(Ys - 1.3, 0, None) ** 2
     neck = cv.cov(np.minimum(neck_hw - np.abs(Xs), Ys - 0.6))
     neck_shade = 0.64 + 0.24 * np.clip((Ys - p.aspect) / 0.4, 0, 1) ** 0.7   # chin shadow
-    cv.paint(sl_n, neck, skin * neck_shade[..., None])
-    head[sl_n] = np.maximum(head[sl_n], neck)
-    over = np.zeros((cv.h, cv.w), np.float32)     # what covers the back hair
-    over[sl_n] = np.maximum(over[sl_n], neck)
+    cv.paint(sl_n, neck, sc.skin * neck_shade[..., None])
+    sc.head[sl_n] = np.maximum(sc.head[sl_n], neck)
+    sc.over[sl_n] = np.maximum(sc.over[sl_n], neck)
 
-    # clothes / shoulders, over the neck and the hair's ends
     sl = cv.roi(-4, 1.6, 4, 4.5)
-    Xs, Ys = X[sl], Y[sl]
+    Xs, Ys = cv.X[sl], cv.Y[sl]
     axs = np.abs(Xs)
     yb = 1.66 + 0.2 * np.minimum(axs, 1.2) ** 2 + 0.6 * np.clip(axs - 1.2, 0, None) ** 1.5
     shirt = cv.cov(Ys - yb)
     cv.paint(sl, shirt, p.clothes_rgb)
-    head[sl] = np.maximum(head[sl], shirt)
-    over[sl] = np.maximum(over[sl], shirt)
+    sc.head[sl] = np.maximum(sc.head[sl], shirt)
+    sc.over[sl] = np.maximum(sc.over[sl], shirt)
 
-    # ears
+
+def _draw_ears(sc: _Scene) -> None:
+    """Two ears: outline, the rim's shadow and the concha."""
+    cv, skin = sc.cv, sc.skin
     for s in (-1, 1):
         sl = cv.roi(s * 1.0 - 0.25, -0.3, s * 1.0 + 0.25, 0.6)
-        Xs, Ys = X[sl], Y[sl]
+        Xs, Ys = cv.X[sl], cv.Y[sl]
         ecx, ecy = s * 0.97, 0.15
         ear = cv.cov(_ellipse_d(Xs, Ys, ecx, ecy, 0.15, 0.29))
         cv.paint(sl, ear, skin * np.float32(0.93))
@@ -784,30 +857,39 @@ def render(p: SynthParams) -> SynthFace:
         cv.paint(sl, inner * 0.5, skin * np.float32(0.62))
         concha = cv.cov(_ellipse_d(Xs, Ys, ecx - s * 0.02, ecy + 0.04, 0.04, 0.08)) * ear
         cv.paint(sl, concha * 0.6, skin * np.float32(0.6))
-        head[sl] = np.maximum(head[sl], ear)
-        over[sl] = np.maximum(over[sl], ear)
+        sc.head[sl] = np.maximum(sc.head[sl], ear)
+        sc.over[sl] = np.maximum(sc.over[sl], ear)
 
-    # face oval
+
+def _draw_head(sc: _Scene) -> None:
+    """The face oval's skin: blotches and pores, warm cheeks, a darker jaw; then everything
+    over the back hair is taken out of the hair layer."""
+    cv, p, rng = sc.cv, sc.p, sc.rng
     sl_f = cv.roi(-1.05, -p.aspect - 0.05, 1.05, p.aspect + 0.05)
-    Xf, Yf = X[sl_f], Y[sl_f]
+    Xf, Yf = cv.X[sl_f], cv.Y[sl_f]
     face_d = _ellipse_d(Xf, Yf, 0.0, 0.0, 1.0, p.aspect)
     face_cov = cv.cov(face_d)
     blot = _smooth(rng, face_cov.shape, max(3, int(cv.scale / 3)), p.blotch)
     blot = blot + _smooth(rng, face_cov.shape, max(2, int(cv.scale / 40)), p.pores)
-    tone = skin[None, None, :] * (1.0 + blot[..., None])
+    tone = sc.skin[None, None, :] * (1.0 + blot[..., None])
     cheek = np.exp(-(((np.abs(Xf) - 0.52) / 0.22) ** 2 + ((Yf - 0.38) / 0.2) ** 2))
     tone = tone * (1.0 + cheek[..., None] * np.array([0.035, -0.01, -0.02], np.float32))
     jaw = np.clip((Yf - 0.9) / 0.4, 0, 1) * np.clip((np.abs(Xf) - 0.3) / 0.5, 0, 1)
     tone = tone * (1.0 - 0.05 * jaw[..., None])
     cv.paint(sl_f, face_cov, tone)
-    head[sl_f] = np.maximum(head[sl_f], face_cov)
-    over[sl_f] = np.maximum(over[sl_f], face_cov)
-    hair_layer = hair_layer * (1.0 - over)
+    sc.head[sl_f] = np.maximum(sc.head[sl_f], face_cov)
+    sc.over[sl_f] = np.maximum(sc.over[sl_f], face_cov)
+    sc.hair_layer = sc.hair_layer * (1.0 - sc.over)
+    sc.face_sl, sc.face_cov = sl_f, face_cov
 
-    # nose: ridge side shadows, tip highlight, alae, under-nose shadow
+
+def _draw_nose(sc: _Scene) -> None:
+    """The nose: ridge side shadows, tip highlight, alae with their creases, the shadow under
+    the nose and the nostrils."""
+    cv, g, p, skin = sc.cv, sc.g, sc.p, sc.skin
     eye_line = float(np.mean([g.eye[s][1] for s in (-1, 1)]))
     sl = cv.roi(-0.45, eye_line - 0.1, 0.45, p.nose_y + 0.2)
-    Xs, Ys = X[sl], Y[sl]
+    Xs, Ys = cv.X[sl], cv.Y[sl]
     ax_ = np.abs(Xs)
     rw = g.ridge_at(Ys).astype(np.float32)
     vert = np.clip((Ys - (eye_line - 0.05)) / 0.15, 0, 1) * np.clip(
@@ -833,36 +915,45 @@ def render(p: SynthParams) -> SynthFace:
     for cx, cy, rx, ry, ang in g.nostrils():
         nostrils = np.maximum(nostrils, cv.cov(_rot_ellipse_d(Xs, Ys, cx, cy, rx, ry, ang)))
     cv.paint(sl, nostrils, skin * np.float32(0.22))
-    layers["nostrils"] = _full_mask(cv, sl, nostrils)
+    sc.layers["nostrils"] = _full_mask(cv, sl, nostrils)
 
-    # beard (before the lips, so it never covers them)
-    beard_layer = np.zeros((cv.h, cv.w), np.float32)
-    if p.beard:
-        sl = cv.roi(-1.1, 0.2, 1.1, p.aspect + 0.3)
-        Xs, Ys = X[sl], Y[sl]
-        top0 = p.mouth_y - p.lip_up - 0.05
-        beard_top = top0 + (0.3 - top0) * np.clip(np.abs(Xs) / 0.95, 0, 1) ** 1.5
-        region = np.minimum(Ys - beard_top, _ellipse_d(Xs, Ys, 0, 0, 1.0, p.aspect) + 0.01)
-        bcov = cv.cov(region)
-        dens = 0.8 + 0.1 * _smooth(rng, bcov.shape, max(2, int(cv.scale / 8)), 1.0).clip(-1, 1)
-        fade = np.clip((Ys - beard_top) / 0.08, 0, 1)
-        beard_a = np.clip(bcov * fade * dens, 0, 1)
-        cv.paint(sl, beard_a * 0.5, hair * 0.9)          # the shadow of the stubble
-        # short hairs, growing downwards and outwards
-        n = int(2600 + 400 * rng.random())
-        hx = rng.uniform(-1.0, 1.0, n)
-        hy = rng.uniform(0.3, p.aspect + 0.02, n)
-        ha = rng.uniform(-0.5, 0.5, n) + 0.6 * hx
-        hl = rng.uniform(0.015, 0.035, n)
-        hairs = [np.array([[hx[k], hy[k]], [hx[k] + math.sin(ha[k]) * hl[k],
-                                             hy[k] + math.cos(ha[k]) * hl[k]]])
-                 for k in range(n)]
-        st = cv.lines(hairs, max(1.0, cv.scale / 300))[sl]
-        cv.paint(sl, np.clip(st * beard_a * 0.9, 0, 1), hair * 0.7)
-        beard_layer[sl] = np.maximum(beard_a * 0.5, st * beard_a)
-        head[sl] = np.maximum(head[sl], bcov)
 
-    # eyes
+def _draw_beard(sc: _Scene) -> None:
+    """A stubble beard (when ``p.beard``): a shadow of varying density plus short hairs
+    growing downwards and outwards."""
+    cv, p, rng, hair = sc.cv, sc.p, sc.rng, sc.hair
+    if not p.beard:
+        return
+    sl = cv.roi(-1.1, 0.2, 1.1, p.aspect + 0.3)
+    Xs, Ys = cv.X[sl], cv.Y[sl]
+    top0 = p.mouth_y - p.lip_up - 0.05
+    beard_top = top0 + (0.3 - top0) * np.clip(np.abs(Xs) / 0.95, 0, 1) ** 1.5
+    region = np.minimum(Ys - beard_top, _ellipse_d(Xs, Ys, 0, 0, 1.0, p.aspect) + 0.01)
+    bcov = cv.cov(region)
+    dens = 0.8 + 0.1 * _smooth(rng, bcov.shape, max(2, int(cv.scale / 8)), 1.0).clip(-1, 1)
+    fade = np.clip((Ys - beard_top) / 0.08, 0, 1)
+    beard_a = np.clip(bcov * fade * dens, 0, 1)
+    cv.paint(sl, beard_a * 0.5, hair * 0.9)          # the shadow of the stubble
+    n = int(2600 + 400 * rng.random())
+    hx = rng.uniform(-1.0, 1.0, n)
+    hy = rng.uniform(0.3, p.aspect + 0.02, n)
+    ha = rng.uniform(-0.5, 0.5, n) + 0.6 * hx
+    hl = rng.uniform(0.015, 0.035, n)
+    hairs = [np.array([[hx[k], hy[k]], [hx[k] + math.sin(ha[k]) * hl[k],
+                                         hy[k] + math.cos(ha[k]) * hl[k]]])
+             for k in range(n)]
+    st = cv.lines(hairs, max(1.0, cv.scale / 300))[sl]
+    cv.paint(sl, np.clip(st * beard_a * 0.9, 0, 1), hair * 0.7)
+    sc.beard_layer[sl] = np.maximum(beard_a * 0.5, st * beard_a)
+    sc.head[sl] = np.maximum(sc.head[sl], bcov)
+
+
+def _draw_eyes(sc: _Scene) -> None:
+    """Both eyes: socket shading and lid crease, sclera (pink at the inner corner), iris with
+    radial texture and a limbal ring, pupil, highlight, lid shadow, lash line, lower lid and
+    a few lashes; the sclera, iris and pupil truth layers."""
+    cv, g, p, skin, hair = sc.cv, sc.g, sc.p, sc.skin, sc.hair
+    X, Y = cv.X, cv.Y
     sclera_all = np.zeros((cv.h, cv.w), bool)
     iris_all = np.zeros((cv.h, cv.w), bool)
     pupil_all = np.zeros((cv.h, cv.w), bool)
@@ -924,14 +1015,17 @@ def render(p: SynthParams) -> SynthFace:
             lashes.append(np.array([[x0, y0], [x0 + s * 0.02 * (0.4 + tt), y0 - 0.03]]))
         lash_l = cv.lines(lashes, max(1.0, cv.scale / 260))[sl]
         cv.paint(sl, lash_l * 0.8, np.array([20, 16, 15], np.float32))
-        full_sl = (sl[0], sl[1])
-        sclera_all[full_sl] |= (opening > 0.5) & (iris_c < 0.5)
-        iris_all[full_sl] |= (iris_c > 0.5) & (pupil_c < 0.5)
-        pupil_all[full_sl] |= pupil_c > 0.5
+        sclera_all[sl] |= (opening > 0.5) & (iris_c < 0.5)
+        iris_all[sl] |= (iris_c > 0.5) & (pupil_c < 0.5)
+        pupil_all[sl] |= pupil_c > 0.5
         pupils.append(cv.to_image([[icx, icy]])[0].tolist())
-    layers.update(sclera=sclera_all, iris=iris_all, pupils=pupil_all)
+    sc.layers.update(sclera=sclera_all, iris=iris_all, pupils=pupil_all)
+    sc.pupils, sc.iris_r = pupils, iris_r
 
-    # brows: a dark fill plus hair-like strokes, both inside the brow band
+
+def _draw_brows(sc: _Scene) -> None:
+    """Both brows: a dark fill plus hair-like strokes, both inside the brow band."""
+    cv, g, p, rng, hair = sc.cv, sc.g, sc.p, sc.rng, sc.hair
     brows_all = np.zeros((cv.h, cv.w), bool)
     brow_col = np.minimum(hair, np.array([70, 56, 46], np.float32)) * 0.9
     if p.hair_color in ("blond", "grey"):
@@ -940,7 +1034,7 @@ def render(p: SynthParams) -> SynthFace:
         bx0, by0, bx1, by1 = g.brow[s]
         sl = cv.roi(min(bx0, bx1) - 0.05, min(by0, by1) - p.brow_arch - 0.1,
                     max(bx0, bx1) + 0.05, max(by0, by1) + 0.08)
-        Xs, Ys = X[sl], Y[sl]
+        Xs, Ys = cv.X[sl], cv.Y[sl]
         t = g.brow_t(s, Xs)
         bu, bl = g.brow_edges(s, t)
         band = cv.cov(np.minimum(np.minimum(Ys - bu, bl - Ys),
@@ -966,13 +1060,17 @@ def render(p: SynthParams) -> SynthFace:
                                    np.minimum(t, 1 - t) * abs(bx1 - bx0) + 0.004))
         cv.paint(sl, st * inside * 0.9, brow_col * 0.55)
         brows_all[sl] |= band > 0.5
-    layers["brows"] = brows_all
+    sc.layers["brows"] = brows_all
 
-    # mouth
+
+def _draw_mouth(sc: _Scene) -> None:
+    """The lips in lip colour (Eq. 8-9 holds on them), a highlight on the lower lip, the
+    dark lip line and the corners."""
+    cv, g, p = sc.cv, sc.g, sc.p
     lip = _lip_rgb(p.skin_rgb, p.lip_redness).astype(np.float32)
     sl = cv.roi(-p.mouth_width - 0.05, p.mouth_y - p.lip_up - 0.05, p.mouth_width + 0.05,
                 p.mouth_y + p.lip_down + 0.05)
-    Xs, Ys = X[sl], Y[sl]
+    Xs, Ys = cv.X[sl], cv.Y[sl]
     up, line, lo = g.lip_curves(Xs)
     inside_x = p.mouth_width - np.abs(Xs)
     upper = cv.cov(np.minimum(np.minimum(Ys - up, line - Ys), inside_x))
@@ -986,11 +1084,16 @@ def render(p: SynthParams) -> SynthFace:
     for s in (-1, 1):
         cdot = np.exp(-(((Xs - s * p.mouth_width) / 0.02) ** 2 + ((Ys - p.mouth_y) / 0.012) ** 2))
         cv.multiply(sl, 1.0 - 0.35 * cdot)
-    layers["lips"] = _full_mask(cv, sl, np.maximum(upper, lower))
+    sc.layers["lips"] = _full_mask(cv, sl, np.maximum(upper, lower))
 
-    # front hair: hairline or bangs, with strands
+
+def _draw_front_hair(sc: _Scene) -> None:
+    """The front hair: the hairline (or bangs over the forehead when ``p.hair_forehead``),
+    then light and dark strands over all hair (arcs combed from a side parting, straight
+    down the sides for long hair) and the hair texture; the hair truth layer."""
+    cv, g, p, rng, hair = sc.cv, sc.g, sc.p, sc.rng, sc.hair
     sl = cv.roi(-1.3, -1.7, 1.3, 0.5)
-    Xs, Ys = X[sl], Y[sl]
+    Xs, Ys = cv.X[sl], cv.Y[sl]
     ahx = np.abs(Xs)
     hairline = -0.76 + 0.3 * Xs ** 2 + 0.9 * np.clip((ahx - 0.74) / 0.24, 0, 1) ** 1.5
     if p.hair_forehead:
@@ -1000,10 +1103,8 @@ def render(p: SynthParams) -> SynthFace:
                               np.maximum(hairline, edge_y + 0.06 * Xs ** 2))
     front = cv.cov(np.minimum(hairline - Ys, _ellipse_d(Xs, Ys, 0.0, -0.28, 1.16, 1.26)))
     cv.paint(sl, front, hair)
-    hair_layer = np.maximum(hair_layer, _full(cv, sl, front))
-    head[sl] = np.maximum(head[sl], front)
-    # strands over all hair: arcs combed from a side parting down over the head, straight
-    # down the sides for long hair, light and dark ones
+    sc.hair_layer = np.maximum(sc.hair_layer, _full(cv, sl, front))
+    sc.head[sl] = np.maximum(sc.head[sl], front)
     strands, dark_strands = [], []
     ns = int(300 + 60 * rng.random())
     part = 0.18 * (1 if rng.random() < 0.5 else -1)
@@ -1034,12 +1135,18 @@ def render(p: SynthParams) -> SynthFace:
             (strands if k % 2 else dark_strands).append(pts_)
     lw = max(1.0, cv.scale / 160)
     light_col = hair * 1.35 + 22 if p.hair_color not in ("grey", "blond") else hair * 1.18
-    cv.paint(full, cv.lines(strands, lw) * hair_layer * 0.4, np.clip(light_col, 0, 255))
-    cv.paint(full, cv.lines(dark_strands, lw) * hair_layer * 0.45, hair * 0.55)
-    cv.multiply(full, 1.0 + 0.6 * hair_tex * hair_layer)
-    layers["hair"] = hair_layer > 0.5
+    hair_layer = sc.hair_layer
+    cv.paint(_FULL, cv.lines(strands, lw) * hair_layer * 0.4, np.clip(light_col, 0, 255))
+    cv.paint(_FULL, cv.lines(dark_strands, lw) * hair_layer * 0.45, hair * 0.55)
+    cv.multiply(_FULL, 1.0 + 0.6 * sc.hair_tex * hair_layer)
+    sc.layers["hair"] = hair_layer > 0.5
 
-    # glasses
+
+def _draw_glasses(sc: _Scene) -> None:
+    """Glasses (when ``p.glasses``): two rounded-square lenses with a tint and a reflection,
+    dark rims, arms to the ears and a bridge; the glasses truth layer."""
+    cv, g, p = sc.cv, sc.g, sc.p
+    X, Y = cv.X, cv.Y
     glasses_layer = np.zeros((cv.h, cv.w), bool)
     if p.glasses:
         frame_th = 0.028
@@ -1062,17 +1169,21 @@ def render(p: SynthParams) -> SynthFace:
             glasses_layer[sl] |= rim > 0.5
             arm = [np.array([[s * (p.eye_inner_x + p.eye_width + 0.09), gcy - 0.06],
                              [s * 0.97, gcy - 0.02]])]
-            cv.paint(full, cv.lines(arm, max(1.0, frame_th * cv.scale)), (28, 26, 30))
+            cv.paint(_FULL, cv.lines(arm, max(1.0, frame_th * cv.scale)), (28, 26, 30))
         bridge = [np.array([[-p.eye_inner_x + 0.09 - 0.005, g.eye[-1][1] - 0.06],
                             [0.0, g.eye[-1][1] - 0.085],
                             [p.eye_inner_x - 0.09 + 0.005, g.eye[1][1] - 0.06]])]
         br = cv.lines(bridge, max(1.0, frame_th * cv.scale))
-        cv.paint(full, br, (28, 26, 30))
+        cv.paint(_FULL, br, (28, 26, 30))
         glasses_layer |= br > 0.5
-    layers["glasses"] = glasses_layer
-    layers["beard"] = beard_layer > 0.5
+    sc.layers["glasses"] = glasses_layer
 
-    # lighting on the person: a head-sized ellipsoid's normals, Lambert with wrap
+
+def _apply_light(sc: _Scene) -> None:
+    """Light on the person (``sc.head``): the normals of a head-sized ellipsoid, Lambert
+    with wrap-around, between ``p.ambient`` and full light from ``p.light_angle_deg``."""
+    cv, p = sc.cv, sc.p
+    X, Y = cv.X, cv.Y
     L = _light_vector(p)
     r_clip = 0.985
     nx, ny = X.copy(), Y / np.float32(p.aspect)
@@ -1085,20 +1196,27 @@ def render(p: SynthParams) -> SynthFace:
     wrap = 0.8
     diffuse = np.clip((ndl + wrap) / (1 + wrap), 0, 1)
     shade = p.ambient + (1.08 - p.ambient) * diffuse
-    shade = 1.0 + head * (shade.astype(np.float32) - 1.0)
-    cv.multiply(full, shade)
+    shade = 1.0 + sc.head * (shade.astype(np.float32) - 1.0)
+    cv.multiply(_FULL, shade)
 
-    # camera: exposure, white balance, grain
+
+def _apply_camera(sc: _Scene) -> np.ndarray:
+    """The camera: exposure, white balance (``p.color_temp_k``) and grain; the uint8 image."""
+    cv, p = sc.cv, sc.p
     gains = kelvin_gains(p.color_temp_k).astype(np.float32) * np.float32(p.brightness)
     cv.img *= gains
     if p.grain > 0:
-        cv.img += rng.standard_normal(cv.img.shape, dtype=np.float32) * np.float32(p.grain)
-    image = np.clip(np.rint(cv.img), 0, 255).astype(np.uint8)
+        cv.img += sc.rng.standard_normal(cv.img.shape, dtype=np.float32) * np.float32(p.grain)
+    return np.clip(np.rint(cv.img), 0, 255).astype(np.uint8)
 
-    # truth
+
+def _truth(sc: _Scene, image: np.ndarray) -> SynthFace:
+    """The exact truth of the drawn face: the points (located, and Table 1's correction
+    points on them), the face mask (the oval minus the hair), the ellipse; the SynthFace."""
+    cv, g, p = sc.cv, sc.g, sc.p
     face_mask = np.zeros((cv.h, cv.w), bool)
-    face_mask[sl_f] = face_cov >= 0.5
-    mask = face_mask & ~(hair_layer >= 0.5)
+    face_mask[sc.face_sl] = sc.face_cov >= 0.5
+    mask = face_mask & ~(sc.hair_layer >= 0.5)
     face_pts = g.located()
     names = list(face_pts)
     img_pts = cv.to_image([face_pts[n] for n in names])
@@ -1114,11 +1232,11 @@ def render(p: SynthParams) -> SynthFace:
     image_info = {"name": name, "width": p.width, "height": p.height, "face_ellipse": ellipse,
                   "params": p.to_dict()}
     points = FeaturePoints({**located, **corr}, meta, image=image_info)
-    extras = {"pupils": pupils, "iris_radius": float(iris_r * cv.scale),
+    extras = {"pupils": sc.pupils, "iris_radius": float(sc.iris_r * cv.scale),
               "eye_line_y": float(np.mean([located[f"eye_{s}_{k}"][1] for s in "rl"
                                            for k in ("inner", "outer")]))}
     return SynthFace(image=image, points=points, mask=mask, ellipse=ellipse, params=p,
-                     layers=layers, extras=extras, name=name)
+                     layers=sc.layers, extras=extras, name=name)
 
 
 def _full(cv: _Canvas, sl, arr) -> np.ndarray:
