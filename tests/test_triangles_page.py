@@ -1,0 +1,87 @@
+"""The workbench's Triangles page under Streamlit's AppTest: one table row per organ, the
+"paper's triangles only" toggle, and one pixel of the warp step by step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("streamlit")
+from streamlit.testing.v1 import AppTest
+
+APP = Path(__file__).resolve().parent.parent / "workbench" / "app.py"
+SYNTHETIC = "easy/easy_0003"
+
+
+def open_triangles(**session) -> AppTest:
+    """The Triangles page on a synthetic face with its true points."""
+    at = AppTest.from_file(str(APP), default_timeout=120)
+    at.switch_page("app_pages/input.py")
+    at.run()
+    try:
+        at.button(key=f"pick.{SYNTHETIC}").click().run()
+    except KeyError:
+        pytest.skip(f"data_synthetic/{SYNTHETIC} is not in this checkout")
+    at.checkbox(key="use_truth").check().run()
+    for k, v in session.items():
+        at.session_state[k] = v
+    at.switch_page("app_pages/triangles.py").run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
+def images(at: AppTest) -> list[str]:
+    side = {u for kind in ("imgs", "image") for im in at.sidebar.get(kind) for u in im.value}
+    return [u for kind in ("imgs", "image") for im in at.get(kind) for u in im.value
+            if u not in side]
+
+
+def test_one_row_per_organ_and_the_papers_toggle():
+    at = open_triangles()
+    table = at.dataframe[0].value
+    assert list(table["organ"]) == ["brows", "eyes and eyelids", "mouth", "above the brows",
+                                    "nose", "cheeks", "anchor ring"]
+    assert list(table["figure"][:3]) == ["Figure 6", "Figure 9", "Figure 4b"]
+    assert table["moved"].sum() == 0                    # intensity 0: nothing moves
+    assert any("No triangle moves" in i.value for i in at.info)
+    before = images(at)
+    at.toggle(key="tri_paper").set_value(True).run()
+    assert not at.exception
+    paper = at.dataframe[0].value
+    assert list(paper["organ"]) == ["brows", "eyes and eyelids", "mouth"]
+    assert paper["paper"].all()
+    assert images(at) != before
+
+
+def test_a_pixel_step_by_step_equals_the_output():
+    at = open_triangles(expression="happy", intensity=1.0)
+    table = at.dataframe[0].value.set_index("organ")
+    assert table.loc["mouth", "moved"] > 0
+    assert any("exactly" in s.value for s in at.success), [m.value for m in at.markdown][-3:]
+    metrics = {m.label: m.value for m in at.metric}
+    assert metrics["Rounded"] == metrics["generate wrote"]
+    taps = next(d.value for d in at.dataframe if "weight" in d.value.columns)
+    assert len(taps) == 16 and abs(taps["weight"].sum() - 1) < 1e-4
+    # another pixel: type it; the explanation follows
+    first = metrics["generate wrote"]
+    x, y = int(at.number_input(key="px_x").value), int(at.number_input(key="px_y").value)
+    steps = [m.value for m in at.markdown if "is in triangle" in m.value]
+    at.number_input(key="px_x").set_value(x + 3).run()
+    assert not at.exception
+    new_steps = [m.value for m in at.markdown if "is in triangle" in m.value]
+    if new_steps:
+        assert new_steps != steps
+        m2 = {m.label: m.value for m in at.metric}
+        assert m2["Rounded"] == m2["generate wrote"]
+    else:                                    # (x + 3, y) left the moved triangles
+        assert any("no moved triangle" in w.value for w in at.warning)
+    assert first is not None
+    # a pixel outside every moved triangle is a message, not a traceback
+    at.number_input(key="px_x").set_value(1).run()
+    at.number_input(key="px_y").set_value(1).run()
+    assert not at.exception
+    assert any("no moved triangle" in w.value for w in at.warning)
+    np.testing.assert_equal(int(at.number_input(key="px_y").value), 1)
+    assert y >= 0
