@@ -97,7 +97,7 @@ def test_session_keys_are_documented_in_state():
         k = str(key)
         if k.startswith(stages):       # documented as w.<stage>.<field>
             continue
-        if k.startswith(("pick.", "reset.", "crop.", "w.d.")):
+        if k.startswith(("pick.", "reset.", "crop.", "w.d.", "fix.")):
             k = k.split(".")[0] + "." if not k.startswith("w.d.") else "w.d."
             assert f"``{k}" in doc, f"session key pattern {k!r} is not documented"
             continue
@@ -279,11 +279,13 @@ def test_points_reset_returns_to_the_detected_points(astronaut):
     at.run()
     assert not at.exception
     assert _points_spec(at) != detected_spec
-    at.button(key="points_reset").click().run()
+    at.button(key="fix.points.reset").click().run()
     at.run()
     assert not at.exception
     assert at.session_state["points_override"] is None
     assert _points_spec(at) == detected_spec
+    at.button(key="fix.points.undo").click().run()   # the reset itself can be undone
+    assert at.session_state["points_origin"] == "edited by hand"
 
 
 def test_triangles_zoom_toggle_changes_the_view():
@@ -529,3 +531,90 @@ def test_two_sessions_never_see_each_others_photo_points_or_parameters(astronaut
     assert not a.exception
     assert a.session_state["image_name"] == "mine"
     assert any("300 x 300" in c.value for c in a.sidebar.caption)
+
+
+# --- placing points by hand --------------------------------------------------------------------
+def _click(at: AppTest, page: str, x: float, y: float, stamp: int) -> None:
+    """What streamlit_image_coordinates sends for a click at CSS pixel (x, y) of the picture
+    drawn 900 px wide (AppTest cannot click a component; it can set its value)."""
+    at.session_state[f"fix.{page}.click"] = {"x": x, "y": y, "width": 900, "height": 900,
+                                             "unix_time": stamp}
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+
+
+def test_a_click_places_the_chosen_point_and_it_stays_when_a_threshold_moves():
+    import sys
+
+    sys.path.insert(0, str(APP.parent))
+    import logic
+
+    at = open_page("points")
+    at.selectbox(key="fix.points.point").set_value("mouth_r_corner").run()
+    at.button_group(key="fix.points.zoom").set_value("4x").run()
+    assert not at.exception
+    import facegen
+
+    detected = facegen.analyze(facegen.default_face(), at.session_state["params"],
+                               partial=True).points["mouth_r_corner"]
+    _click(at, "points", 450, 450, 1)
+    manual = at.session_state["manual_points"]
+    assert list(manual) == ["mouth_r_corner"]
+    x, y = manual["mouth_r_corner"]
+    # clicked at the centre of a 4x zoom around the point: it stays within a pixel
+    assert abs(x - detected[0]) < 1.0 and abs(y - detected[1]) < 1.0
+    assert any("placed by hand" in c.value for c in at.caption)
+    # a threshold moved on another page: the hand-placed point stays where it was put
+    at.switch_page("app_pages/eyes.py").run()
+    at.slider(key="w.eyes.canny_low").set_value(30.0).run()
+    assert not at.exception
+    at.switch_page("app_pages/points.py").run()
+    assert at.session_state["manual_points"] == {"mouth_r_corner": (x, y)}
+    # a second click elsewhere, then undo brings the first back; the repeated value of the
+    # component (the same time stamp) is not applied twice
+    _click(at, "points", 0, 0, 2)
+    second = at.session_state["manual_points"]["mouth_r_corner"]
+    # the top-left corner of the 4x view: up and left of the point by an eighth of the
+    # face view's box
+    assert second[0] < x - 5 and second[1] < y - 5
+    at.run()
+    assert len(at.session_state["manual_undo"]) == 2
+    at.button(key="fix.points.undo").click().run()
+    assert at.session_state["manual_points"] == {"mouth_r_corner": (x, y)}
+    at.button(key="fix.points.reset").click().run()
+    assert at.session_state["manual_points"] == {}
+    assert not at.exception
+
+
+def test_hand_placed_points_are_marked_manual_in_the_table_the_trace_and_the_export():
+    at = open_page("points")
+    at.selectbox(key="fix.points.point").set_value("mouth_l_corner").run()
+    _click(at, "points", 300, 600, 7)
+    (name, xy), = at.session_state["manual_points"].items()
+    assert name == "mouth_l_corner"
+    rows = [r for df in at.dataframe for r in df.value.to_dict("records")
+            if r.get("point") == name]
+    assert any(r.get("rule") == "by hand" and r.get("x, y") == f"{xy[0]:.1f}, {xy[1]:.1f}"
+               for r in rows), rows
+    at.switch_page("app_pages/eyes.py").run()   # the trace of another page says so too
+    at.switch_page("app_pages/mouth.py").run()
+    assert not at.exception
+    rows = [r for df in at.dataframe for r in df.value.to_dict("records")
+            if r.get("point") == name]
+    assert any(r.get("source") == "manual" for r in rows)
+    assert any(r.get("rule") == "by hand" for r in rows)
+    at.switch_page("app_pages/export.py").run()
+    assert not at.exception
+    assert any(c.value.endswith("1 placed by hand (source *manual* in the files).")
+               for c in at.caption)
+
+
+def test_a_click_on_the_eyes_page_places_an_eye_point_and_the_choice_survives_pages():
+    at = open_page("eyes")
+    at.selectbox(key="fix.eyes.point").set_value("eye_r_outer").run()
+    _click(at, "eyes", 10, 10, 3)
+    assert "eye_r_outer" in at.session_state["manual_points"]
+    at.switch_page("app_pages/points.py").run()
+    assert not at.exception
+    at.switch_page("app_pages/eyes.py").run()
+    assert at.selectbox(key="fix.eyes.point").value == "eye_r_outer"

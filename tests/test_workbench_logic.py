@@ -325,3 +325,70 @@ def test_encode_image_jpeg_and_png_decode_to_the_picture():
     assert swapped > 5 * np.abs(back.astype(int) - img).mean() + 1
     png = logic.encode_image(img, "PNG")
     assert np.array_equal(np.asarray(Image.open(io.BytesIO(png))), img)
+
+
+# --- placing points by hand --------------------------------------------------------------------
+def test_click_to_image_maps_css_pixels_to_image_pixel_centres():
+    v = logic.View((100, 50, 200, 150), 9.0)          # 100 x 100 image px shown 900 px wide
+    # the first CSS pixel's centre is 1/18 image px into the box: x = 100 + 0.5/9 - 0.5
+    assert logic.click_to_image({"x": 0, "y": 0, "width": 900, "height": 900}, v) == \
+        pytest.approx((100 + 0.5 / 9 - 0.5, 50 + 0.5 / 9 - 0.5))
+    # drawn at half size by the column: the same click is twice as far in the image
+    assert logic.click_to_image({"x": 225, "y": 449, "width": 450, "height": 450}, v) == \
+        pytest.approx((100 + 225.5 * 100 / 450 - 0.5, 50 + 449.5 * 100 / 450 - 0.5))
+    # the click on the centre of image pixel (130, 70) gives exactly (130, 70)
+    u = (130 - 100 + 0.5) * 9 - 0.5
+    w = (70 - 50 + 0.5) * 9 - 0.5
+    assert logic.click_to_image({"x": u, "y": w, "width": 900, "height": 900}, v) == \
+        pytest.approx((130.0, 70.0))
+    assert logic.click_to_image(None, v) is None
+    assert logic.click_to_image({"x": 1, "y": 1, "width": 0, "height": 0}, v) is None
+
+
+def test_zoom_view_centres_on_the_point_and_stays_inside_the_image():
+    base = logic.View((0, 0, 400, 400), 900 / 400)
+    z = logic.zoom_view(base, (200.0, 100.0), 4, (400, 600), side=900)
+    assert z.box == (150, 50, 250, 150) and z.scale == pytest.approx(9.0)
+    edge = logic.zoom_view(base, (2.0, 398.0), 4, (400, 600), side=900)
+    assert edge.box == (0, 300, 100, 400)
+    assert logic.zoom_view(base, (5.0, 5.0), 1, (400, 600)) is base
+    assert logic.zoom_view(base, None, 8, (400, 600)) is base
+
+
+def test_merge_manual_marks_the_points_and_moves_their_correction_points():
+    from facegen.points import correction_points
+
+    truth = FeaturePoints.from_json(Path(__file__).resolve().parent.parent / "data_synthetic"
+                                    / "easy" / "easy_0003.json")
+    located = FeaturePoints({n: truth[n] for n in truth if not truth.meta[n].source ==
+                             "correction"}, default_source="rule").with_corrections()
+    assert logic.merge_manual(located, {}) is located
+    x, y = located["brow_r_outer"]
+    merged = logic.merge_manual(located, {"brow_r_outer": (x - 6, y + 2)})
+    assert merged["brow_r_outer"] == (x - 6, y + 2)
+    assert merged.meta["brow_r_outer"].source == "manual"
+    assert merged.meta["brow_r_outer"].rule == logic.MANUAL_RULE
+    assert merged.meta["brow_l_outer"].source == "rule"
+    # Table 1 worked out again from the moved corner, as the analysis would
+    want = correction_points(merged)
+    moved = [n for n in want if want[n] != located[n]]
+    assert moved and all(merged[n] == pytest.approx(want[n]) for n in want)
+    # a correction point placed by hand stays where it was put
+    c = moved[0]
+    both = logic.merge_manual(located, {"brow_r_outer": (x - 6, y + 2), c: (1.0, 2.0)})
+    assert both[c] == (1.0, 2.0) and both.meta[c].source == "manual"
+    rows = logic.manual_trace({"brow_r_outer": (x - 6, y + 2)}, located)
+    assert rows[0]["rule"] == "by hand" and rows[0]["before"] == f"{x:.1f}, {y:.1f}"
+
+
+def test_draw_points_marks_manual_and_selected_points():
+    img = np.zeros((100, 100, 3), np.uint8)
+    pts = {"mouth_r_corner": (30.0, 50.0), "mouth_l_corner": (70.0, 50.0)}
+    plain = logic.draw_points(img, pts)
+    marked = logic.draw_points(img, pts, manual=["mouth_l_corner"])
+    diff = np.any(plain != marked, axis=2)
+    ys, xs = np.nonzero(diff)
+    assert diff.any() and xs.min() > 55            # only around the hand-placed point
+    sel = logic.draw_points(img, pts, selected="mouth_r_corner")
+    ys, xs = np.nonzero(np.any(sel != plain, axis=2))
+    assert xs.min() < 30 < xs.max()                # the crosshair around the selected one

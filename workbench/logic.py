@@ -31,6 +31,7 @@ __all__ = [
     "MAX_UPLOAD_BYTES",
     "STAGE_DEPS",
     "apply_point_edits",
+    "click_to_image",
     "check_upload",
     "colorize_map",
     "crop_box",
@@ -47,15 +48,19 @@ __all__ = [
     "gif_bytes",
     "image_key",
     "labels_to_rgb",
+    "manual_trace",
     "maps_zip",
+    "merge_manual",
     "mask_to_rgb",
     "nonzero_displacements",
     "overlay_mask",
     "params_from_deps_json",
+    "point_edits",
     "parse_json_upload",
     "polyline_quadratic",
     "rg_sample",
     "white_circle",
+    "zoom_view",
 ]
 
 #: What the upload widget accepts, and the largest file (bytes) it takes: the
@@ -294,22 +299,54 @@ _GROUP_COLORS = {"brows": (255, 170, 0), "eyes": (0, 200, 255), "nose": (255, 80
 
 
 def draw_points(rgb: np.ndarray, points: Mapping[str, tuple[float, float]], *,
-                groups: Iterable[str] | None = None, labels: bool = False) -> np.ndarray:
-    """The photo with points as filled dots coloured by group (correction points hollow)."""
+                groups: Iterable[str] | None = None, labels: bool = False,
+                manual: Iterable[str] = (), selected: str | None = None) -> np.ndarray:
+    """The photo with points as filled dots coloured by group (correction points hollow);
+    ``manual`` points (placed by hand) in a white square, the ``selected`` one with a
+    crosshair and its name. Drawn with sub-pixel precision."""
     out = np.ascontiguousarray(rgb.copy())
     keep = None if groups is None else set(groups)
-    r = max(2, round(max(rgb.shape[:2]) / 160))
+    manual = set(manual)
+    r = max(3, round(max(rgb.shape[:2]) / 160))
+    sh = 4  # 2 bits of sub-pixel precision for OpenCV's drawing
+
+    def at(x, y):
+        return (round(x * sh), round(y * sh))
+
     for name, (x, y) in points.items():
         spec = POINT_SPECS[name]
-        if keep is not None and spec.group not in keep:
+        if keep is not None and spec.group not in keep and name != selected:
             continue
         c = _GROUP_COLORS.get(spec.group, (255, 255, 255))
-        p = (round(x), round(y))
-        cv2.circle(out, p, r + 1, (0, 0, 0), -1, cv2.LINE_AA)
-        cv2.circle(out, p, r, c, 1 if spec.correction else -1, cv2.LINE_AA)
+        p = at(x, y)
+        if name in manual:
+            q = r + 3
+            cv2.rectangle(out, (p[0] - q * sh, p[1] - q * sh), (p[0] + q * sh, p[1] + q * sh),
+                          (0, 0, 0), 3, cv2.LINE_AA, shift=2)
+            cv2.rectangle(out, (p[0] - q * sh, p[1] - q * sh), (p[0] + q * sh, p[1] + q * sh),
+                          (255, 255, 255), 1, cv2.LINE_AA, shift=2)
+        cv2.circle(out, p, (r + 1) * sh, (0, 0, 0), -1, cv2.LINE_AA, shift=2)
+        cv2.circle(out, p, r * sh, c, 1 if spec.correction else -1, cv2.LINE_AA, shift=2)
         if labels:
-            cv2.putText(out, name, (p[0] + r + 2, p[1] - r), cv2.FONT_HERSHEY_SIMPLEX,
+            ip = (round(x), round(y))
+            cv2.putText(out, name, (ip[0] + r + 2, ip[1] - r), cv2.FONT_HERSHEY_SIMPLEX,
                         0.3 * r / 2, c, 1, cv2.LINE_AA)
+    if selected is not None and selected in points:
+        x, y = points[selected]
+        p = at(x, y)
+        g = 3 * r
+        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            a = (p[0] + dx * (r + 2) * sh, p[1] + dy * (r + 2) * sh)
+            b = (p[0] + dx * g * sh, p[1] + dy * g * sh)
+            cv2.line(out, a, b, (0, 0, 0), 3, cv2.LINE_AA, shift=2)
+            cv2.line(out, a, b, (255, 255, 255), 1, cv2.LINE_AA, shift=2)
+        ip = (round(x), round(y))
+        org = (ip[0] + g + 2, ip[1] - 4)
+        scale = max(0.4, r / 8)
+        cv2.putText(out, selected, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3,
+                    cv2.LINE_AA)
+        cv2.putText(out, selected, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+                    cv2.LINE_AA)
     return out
 
 
@@ -395,7 +432,7 @@ def _clip_box(box, shape) -> tuple[int, int, int, int] | None:
     return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
 
-def encode_image(arr: np.ndarray, fmt: str = "JPEG") -> bytes:
+def encode_image(arr: np.ndarray, fmt: str = "JPEG", *, quality: int = 100) -> bytes:
     """An RGB (or gray) uint8 picture encoded as ``st.image`` encodes an array (quality 100),
     so that a page can cache the bytes of a picture that did not change instead of having
     Streamlit encode it again on every rerun.
@@ -406,7 +443,7 @@ def encode_image(arr: np.ndarray, fmt: str = "JPEG") -> bytes:
     a = np.ascontiguousarray(arr, dtype=np.uint8)
     if fmt.upper() in ("JPEG", "JPG"):
         ok, enc = cv2.imencode(".jpg", a if a.ndim == 2 else cv2.cvtColor(a, cv2.COLOR_RGB2BGR),
-                               [cv2.IMWRITE_JPEG_QUALITY, 100])
+                               [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
         if not ok:  # pragma: no cover - cv2 encodes any uint8 image
             raise InvalidImageError("could not encode a JPEG")
         return enc.tobytes()
@@ -494,6 +531,24 @@ def apply_point_edits(points: FeaturePoints, edited) -> FeaturePoints:
     InvalidParamsError
         A coordinate that is not a finite number.
     """
+    updates = point_edits(points, edited)
+    if not updates:
+        return points
+    return points.with_points(updates, source="manual", rule=MANUAL_RULE)
+
+
+#: The rule recorded for a point placed by hand (``PointMeta.rule``, the trace).
+MANUAL_RULE = "placed by hand in the workbench"
+
+
+def point_edits(points: FeaturePoints, edited) -> dict[str, tuple[float, float]]:
+    """``{name: (x, y)}`` of the rows of an edited table whose coordinates changed.
+
+    Raises
+    ------
+    InvalidParamsError
+        A coordinate that is not a finite number.
+    """
     updates = {}
     for row in edited.to_dict("records"):
         name = str(row["name"])
@@ -508,9 +563,85 @@ def apply_point_edits(points: FeaturePoints, edited) -> FeaturePoints:
         ox, oy = points[name]
         if abs(x - ox) > 1e-6 or abs(y - oy) > 1e-6:
             updates[name] = (x, y)
-    if not updates:
+    return updates
+
+
+def merge_manual(points: FeaturePoints,
+                 manual: Mapping[str, tuple[float, float]]) -> FeaturePoints:
+    """``points`` (detected or loaded) with the points placed by hand on top.
+
+    The hand-placed points get ``source="manual"`` (and :data:`MANUAL_RULE`); they are kept
+    whatever the analysis finds, so that a threshold moved later does not undo them. When a
+    located point was moved, the Table 1 correction points are worked out again from the
+    result (except those placed by hand themselves), so the organ's surroundings follow.
+    """
+    if not manual:
         return points
-    return points.with_points(updates, source="manual", rule="edited in the workbench")
+    from facegen.points import correction_points
+
+    fixed = {n: (float(x), float(y)) for n, (x, y) in manual.items() if n in POINT_SPECS}
+    out = points.with_points(fixed, source="manual", rule=MANUAL_RULE)
+    if any(not POINT_SPECS[n].correction for n in fixed):
+        try:
+            corr = correction_points(out)
+        except Exception:  # noqa: BLE001 - too few points for Table 1: keep the old ones
+            corr = {}
+        corr = {n: p for n, p in corr.items() if n not in fixed}
+        if corr:
+            out = out.with_points(corr, source="correction", rule="Table 1")
+    return out
+
+
+def manual_trace(manual: Mapping[str, tuple[float, float]],
+                 before: Mapping[str, tuple[float, float]]) -> list[dict[str, Any]]:
+    """Trace rows (the columns of the pages' rule-trace tables) for the points placed by
+    hand: where each one is now and where the analysis had put it."""
+    rows = []
+    for n, (x, y) in manual.items():
+        b = before.get(n)
+        rows.append({"point": n, "rule": "by hand", "action": "placed",
+                     "x, y": f"{x:.1f}, {y:.1f}",
+                     "before": "" if b is None else f"{b[0]:.1f}, {b[1]:.1f}",
+                     "note": "source manual: kept when thresholds change"})
+    return rows
+
+
+def click_to_image(click: Mapping[str, Any] | None, view: View) -> tuple[float, float] | None:
+    """Where a click on a shown view is in the full image, ``(x, y)`` (pixel centres at
+    integer coordinates, as the points are).
+
+    ``click`` is what ``streamlit_image_coordinates`` returns: the click's ``x``, ``y`` in CSS
+    pixels of the picture as drawn, and the ``width``, ``height`` it was drawn at (the column
+    may scale it). A click anywhere inside CSS pixel ``u`` is taken at its centre ``u + 0.5``;
+    one CSS pixel is ``(x1 - x0) / width`` image pixels, so zooming in (a smaller box) makes
+    the placement finer than one image pixel.
+    """
+    if not click or "x" not in click or "width" not in click:
+        return None
+    w, h = float(click["width"]), float(click["height"])
+    if w <= 0 or h <= 0:
+        return None
+    x0, y0, x1, y1 = view.box
+    u = min(max(float(click["x"]) + 0.5, 0.0), w)
+    v = min(max(float(click["y"]) + 0.5, 0.0), h)
+    return (x0 + u * (x1 - x0) / w - 0.5, y0 + v * (y1 - y0) / h - 0.5)
+
+
+def zoom_view(base: View, center: tuple[float, float] | None, zoom: float,
+              image_shape: tuple[int, ...], *, side: int = 720) -> View:
+    """``base`` zoomed in ``zoom`` times around ``center`` (kept inside the image), shown at
+    ``side`` px on its longer side; ``base`` itself at zoom 1 or without a centre."""
+    if zoom <= 1 or center is None:
+        return base
+    h, w = image_shape[:2]
+    x0, y0, x1, y1 = base.box
+    bw = max(8, round((x1 - x0) / zoom))
+    bh = max(8, round((y1 - y0) / zoom))
+    bw, bh = min(bw, w), min(bh, h)
+    cx, cy = float(center[0]) + 0.5, float(center[1]) + 0.5
+    nx0 = int(min(max(round(cx - bw / 2), 0), w - bw))
+    ny0 = int(min(max(round(cy - bh / 2), 0), h - bh))
+    return View((nx0, ny0, nx0 + bw, ny0 + bh), side / max(bw, bh))
 
 
 def nonzero_displacements(values: Mapping[str, tuple[float, float]]) -> dict[str, tuple]:
@@ -618,22 +749,31 @@ def face_view(face: Any, image_shape: tuple[int, ...], *, side: int = 720,
     return View(box, side / max(bw, bh, 1))
 
 
-def render_view(img: np.ndarray, view: View) -> np.ndarray:
-    """The crop of ``img`` (RGB, a bool mask, or a map already coloured) at the view's scale."""
+def render_view(img: np.ndarray, view: View, *, sharp: bool = False) -> np.ndarray:
+    """The crop of ``img`` (RGB, a bool mask, or a map already coloured) at the view's scale;
+    ``sharp``: enlarged pixels drawn as squares (nearest neighbour) from 3x on, so that a
+    point can be placed on the right pixel."""
     a = mask_to_rgb(img) if img.dtype == bool else img
     x0, y0, x1, y1 = view.box
     crop = a[y0:y1, x0:x1]
     size = (max(1, round((x1 - x0) * view.scale)), max(1, round((y1 - y0) * view.scale)))
-    interp = cv2.INTER_AREA if view.scale < 1 else cv2.INTER_CUBIC
+    interp = cv2.INTER_AREA if view.scale < 1 else (
+        cv2.INTER_NEAREST if sharp and view.scale >= 3 else cv2.INTER_CUBIC)
     return cv2.resize(crop, size, interpolation=interp)
 
 
 def draw_points_view(img: np.ndarray, view: View, points: Mapping[str, tuple[float, float]], *,
-                     groups: Iterable[str] | None = None) -> np.ndarray:
-    """:func:`draw_points` on the zoomed crop (crisp dots at any zoom)."""
-    shown = render_view(img, view)
-    moved = {n: tuple(view.to_view(p)) for n, p in points.items()}
-    return draw_points(shown, moved, groups=groups)
+                     groups: Iterable[str] | None = None, manual: Iterable[str] = (),
+                     selected: str | None = None, sharp: bool = False,
+                     shown: np.ndarray | None = None) -> np.ndarray:
+    """:func:`draw_points` on the zoomed crop (crisp dots at any zoom). A point (x, y) of the
+    image (pixel centres at integers) is drawn at the centre of its enlarged pixel.
+    ``shown``: the crop already rendered (e.g. cached)."""
+    shown = render_view(img, view, sharp=sharp) if shown is None else shown
+    x0, y0 = view.box[:2]
+    moved = {n: ((p[0] - x0 + 0.5) * view.scale - 0.5, (p[1] - y0 + 0.5) * view.scale - 0.5)
+             for n, p in points.items()}
+    return draw_points(shown, moved, groups=groups, manual=manual, selected=selected)
 
 
 def mesh_arrays(mesh: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -20,6 +20,21 @@ Session state keys (the one place they are documented; every page goes through h
     Points page; when set they replace the detected points for the deformation.
 ``points_origin`` : str
     Where ``points_override`` came from (shown on the Points and Expression pages).
+``manual_points`` : dict name -> (x, y)
+    Points placed by hand (a click on a picture of the points, or the Points table), in
+    full-image coordinates. Applied on top of the detected (or loaded) points with
+    ``source="manual"`` (``logic.merge_manual``) and kept when thresholds change; forgotten
+    with the image or the face.
+``manual_undo`` : list of dict
+    The earlier states of ``manual_points`` (with ``points_override``/``points_origin``), for
+    *Undo*; *Back to the detected points* pushes one too.
+``fix_choice`` : dict page -> (point, zoom)
+    On each page with a point picker, the point chosen to be placed by a click and the zoom
+    (kept across page switches; the widgets ``fix.<page>.point``/``.zoom`` are primed from
+    it).
+``fix_click_done`` : int
+    The time stamp of the last click applied (the click component repeats its last value on
+    every rerun).
 ``expression`` : str
     The chosen preset ("none" or a name of ``facegen.EXPRESSIONS``; "happy" at first). A reset
     keeps the preset and sets the intensity to 0 and every displacement to 0.
@@ -48,8 +63,9 @@ Session state keys (the one place they are documented; every page goes through h
 
 Other widget keys, by page: Input ``upload``, ``camera``, ``json_upload``, ``use_truth``,
 ``more_faces``, ``pick_more``, ``pick.<face>``, ``crop.<i>``; every analysis page
-``reset.<stages>`` and Skin ``rg_plot``; Points ``points_fig``, ``points_editor``,
-``points_reset``; Face region ``face_zoom``; Triangles ``tri_zoom``; Expression
+``reset.<stages>`` and Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
+Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``,
+``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``; Triangles ``tri_zoom``; Expression
 ``w.expression``, ``w.intensity``, ``w.organ``, ``w.organ_corr``, ``w.d.<point>.x``/``y``,
 ``expr_zoom``, ``expr_reset``, ``make_gif``; Export ``export_zip``.
 
@@ -182,6 +198,8 @@ def set_image(rgb: np.ndarray, name: str, source: str, *,
     st.session_state["image_source"] = source
     st.session_state["points_override"] = points
     st.session_state["points_origin"] = origin
+    st.session_state["manual_points"] = {}
+    st.session_state["manual_undo"] = []
     reset_deformation()
 
 
@@ -195,6 +213,8 @@ def init() -> None:
     ss.setdefault("params", DEFAULT_PARAMS)
     ss.setdefault("points_override", None)
     ss.setdefault("points_origin", "")
+    ss.setdefault("manual_points", {})
+    ss.setdefault("manual_undo", [])
     ss.setdefault("expression", DEFAULT_EXPRESSION)
     ss.setdefault("intensity", 0.0)
     ss.setdefault("displacements", {})
@@ -292,8 +312,8 @@ def outcome(stage: str = "corrections") -> Outcome:
     return _stage(st.session_state["image_key"], stage, logic.deps_json(p, stage))
 
 
-def points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
-    """The points the deformation uses and where they came from (with Table 1 corrections)."""
+def base_points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
+    """The points before the hand-placed ones: loaded (``points_override``) or detected."""
     override = st.session_state.get("points_override")
     if override is not None:
         pts = override
@@ -302,6 +322,69 @@ def points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
         return pts, st.session_state.get("points_origin") or "loaded"
     o = o or outcome("corrections")
     return o.a.points, "detected"
+
+
+_MERGED: OrderedDict = OrderedDict()
+
+
+def points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
+    """The points the deformation uses and where they came from (with Table 1 corrections):
+    :func:`base_points` with the hand-placed ones (``manual_points``) on top."""
+    base, origin = base_points(o)
+    manual = st.session_state.get("manual_points") or {}
+    if not manual:
+        return base, origin
+    # the same merged object while neither changes (the warp's cache key is its JSON)
+    key = (id(base), tuple(sorted(manual.items())))
+    hit = _MERGED.get(key)
+    if hit is None or hit[0] is not base:
+        hit = (base, logic.merge_manual(base, manual))
+        _MERGED[key] = hit
+        while len(_MERGED) > 16:
+            _MERGED.popitem(last=False)
+    return hit[1], f"{origin} + {len(manual)} placed by hand"
+
+
+def _points_state() -> tuple:
+    ss = st.session_state
+    return (dict(ss.get("manual_points") or {}), ss.get("points_override"),
+            ss.get("points_origin", ""))
+
+
+def set_manual(manual: dict[str, tuple[float, float]]) -> None:
+    """Replace the hand-placed points (the old state goes on the undo stack)."""
+    ss = st.session_state
+    ss.setdefault("manual_undo", []).append(_points_state())
+    del ss["manual_undo"][:-50]
+    ss["manual_points"] = {n: (float(x), float(y)) for n, (x, y) in manual.items()}
+    ss.pop("points_editor", None)
+
+
+def place_point(name: str, xy: tuple[float, float]) -> None:
+    """Put ``name`` at ``xy`` (full-image coordinates) by hand."""
+    set_manual({**(st.session_state.get("manual_points") or {}), name: xy})
+
+
+def undo_points() -> bool:
+    """Go back one step of the hand edits (or of a reset); False when there is none."""
+    ss = st.session_state
+    stack = ss.get("manual_undo") or []
+    if not stack:
+        return False
+    manual, override, origin = stack.pop()
+    ss["manual_points"], ss["points_override"], ss["points_origin"] = manual, override, origin
+    ss.pop("points_editor", None)
+    return True
+
+
+def reset_points() -> None:
+    """Back to the detected points: no hand-placed points, no loaded ones (undoable)."""
+    ss = st.session_state
+    ss.setdefault("manual_undo", []).append(_points_state())
+    ss["manual_points"] = {}
+    ss["points_override"] = None
+    ss["points_origin"] = ""
+    ss.pop("points_editor", None)
 
 
 # --- the deformation -------------------------------------------------------------------------

@@ -224,6 +224,9 @@ def trace_table(o: state.Outcome, names: Iterable[str]) -> None:
              "x, y": "" if t.xy is None else f"{t.xy[0]:.1f}, {t.xy[1]:.1f}",
              "before": "" if t.before is None else f"{t.before[0]:.1f}, {t.before[1]:.1f}",
              "note": t.note} for t in o.a.trace if t.point in names]
+    manual = {n: xy for n, xy in (st.session_state.get("manual_points") or {}).items()
+              if n in names}
+    rows += logic.manual_trace(manual, o.a.points)
     if rows:
         st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
     else:
@@ -256,6 +259,90 @@ def why_points(o: state.Outcome, names: Iterable[str], stages: Iterable[str], t0
     """The closing section of a point page: the points, their rule trace, the timings."""
     names = list(names)
     st.subheader("Why each point is where it is")
-    point_table(o.a.points, names)
+    point_table(logic.merge_manual(o.a.points, st.session_state.get("manual_points") or {}),
+                names)
     trace_table(o, names)
     timings(o, stages, t0)
+
+
+# --- placing points by hand ------------------------------------------------------------------
+class _Encoded:
+    """Bytes already encoded, handed to ``streamlit_image_coordinates`` as its "image":
+    the component asks its source to ``save`` itself, so the page's cached JPEG is sent as it
+    is instead of being encoded again by Pillow on every rerun."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def save(self, buf, format=None, **kw) -> None:  # noqa: A002 - Pillow's signature
+        buf.write(self.data)
+
+
+ZOOMS = {"face": 1.0, "2x": 2.0, "4x": 4.0, "8x": 8.0, "16x": 16.0}
+
+
+def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: logic.View, *,
+                 side: int = DISPLAY_SIDE, caption: str = "", compact: bool = False) -> None:
+    """A picture of the points on which a click puts the chosen point: pick a point, click
+    its right place (zoom in for sub-pixel precision), undo, or go back to the detected
+    points. The points are in full-image coordinates and drawn over the full-size photo
+    (``img``), so a click is exact at any zoom; hand-placed points are drawn in a white
+    square. Widget keys ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``, ``.reset``."""
+    from streamlit_image_coordinates import streamlit_image_coordinates
+
+    from facegen.points import POINT_SPECS
+
+    ss = st.session_state
+    manual = ss.get("manual_points") or {}
+    names = list(dict.fromkeys(names))
+    if not names:
+        return
+    key = f"fix.{page}"
+
+    def label(n: str) -> str:
+        s = POINT_SPECS[n]
+        extra = " (hand)" if n in manual else ("" if n in pts else " (not found)")
+        return f"{n}{' · Table 1' if s.correction else ''}{extra}"
+
+    # the choice survives page switches (Streamlit forgets the state of widgets not drawn)
+    kept = ss.setdefault("fix_choice", {}).get(page, (None, "face"))
+    if ss.get(f"{key}.point") not in names:
+        missing = [n for n in names if n not in pts]
+        ss[f"{key}.point"] = kept[0] if kept[0] in names else (
+            missing[0] if missing else names[0])
+    if f"{key}.zoom" not in ss:
+        ss[f"{key}.zoom"] = kept[1]
+    if compact:
+        c1, c2 = st.columns([1, 1], vertical_alignment="bottom")
+    else:
+        c1, c2, c3, c4 = st.columns([3, 3, 1, 2], vertical_alignment="bottom")
+    name = c1.selectbox("Point to place", names, key=f"{key}.point", format_func=label,
+                        help="Choose a point, then click its right place on the picture.")
+    zoom = c2.segmented_control("Zoom", list(ZOOMS), key=f"{key}.zoom",
+                                help="Zoom in around the chosen point to place it to a "
+                                     "fraction of a pixel.") or "face"
+    ss["fix_choice"][page] = (name, zoom)
+    if compact:
+        c3, c4 = st.columns([1, 2], vertical_alignment="bottom")
+    c3.button("Undo", key=f"{key}.undo", on_click=state.undo_points,
+              disabled=not ss.get("manual_undo"), icon=":material/undo:")
+    c4.button("Back to the detected points", key=f"{key}.reset", on_click=state.reset_points,
+              disabled=not manual and ss.get("points_override") is None)
+    center = pts[name] if name in pts else None
+    view = logic.zoom_view(base, center, ZOOMS[zoom], img.shape, side=side)
+    shown = logic.draw_points_view(img, view, pts, manual=manual, selected=name,
+                                   sharp=True)
+    data = logic.encode_image(shown, "JPEG", quality=92)
+    click = streamlit_image_coordinates(_Encoded(data), key=f"{key}.click", width="stretch",
+                                        image_format="JPEG", cursor="crosshair")
+    px = (view.box[2] - view.box[0]) / max(1, shown.shape[1])
+    st.caption((caption + " " if caption else "") +
+               f"Click where **{name}** belongs (one screen pixel here is about {px:.2g} "
+               "image pixels at the picture's own size). Points placed by hand are marked "
+               "*manual* and stay when thresholds change.")
+    if click and click.get("unix_time") != ss.get("fix_click_done"):
+        ss["fix_click_done"] = click.get("unix_time")
+        xy = logic.click_to_image(click, view)
+        if xy is not None:
+            state.place_point(name, xy)
+            st.rerun()

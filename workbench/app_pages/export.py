@@ -70,7 +70,10 @@ with c2:
                            "application/json", on_click="ignore", icon=":material/data_object:")
         st.download_button("Points (CSV)", pts.to_csv(), f"{name}_points.csv", "text/csv",
                            on_click="ignore", icon=":material/table:")
-        st.caption(f"{len(pts)} points, from {origin}.")
+        n_manual = sum(m.source == "manual" for m in pts.meta.values())
+        st.caption(f"{len(pts)} points, from {origin}"
+                   + (f"; {n_manual} placed by hand (source *manual* in the files)."
+                      if n_manual else "."))
     else:
         st.caption("No points to export yet.")
     st.download_button("Parameters (JSON, loadable on the Input page)", state.params().to_json(),
@@ -81,6 +84,15 @@ with c2:
              "expression.json": json.dumps(expression, indent=2).encode()}
     if len(pts):
         extra["points.json"] = pts.to_json().encode()
+    trace = [{"point": t.point, "rule": t.rule, "action": t.action,
+              "x, y": "" if t.xy is None else f"{t.xy[0]:.1f}, {t.xy[1]:.1f}",
+              "before": "" if t.before is None else f"{t.before[0]:.1f}, {t.before[1]:.1f}",
+              "note": t.note} for t in o.a.trace]
+    trace += logic.manual_trace(ss["manual_points"], o.a.points)
+    if trace:
+        import pandas as pd
+
+        extra["trace.csv"] = pd.DataFrame(trace).to_csv(index=False).encode()
     if result is not None:
         maps["result"] = result.image
     maps["input"] = img

@@ -51,7 +51,7 @@ if not len(pts):
                "on the Input page (a synthetic face's true points work too).")
     ui.timings(o, ["corrections"], t0)
     st.stop()
-if origin != "detected":
+if not origin.startswith("detected"):
     st.caption(f"Deforming with the points from **{origin}**.")
 elif not o.ok("nose") or not o.ok("mouth") or not o.ok("brows") or not o.ok("eyes"):
     missing = pts.missing()
@@ -133,7 +133,8 @@ with view:
         st.error(f"The deformation failed unexpectedly: {type(exc).__name__}: {exc}")
     zoom_on = st.toggle("Zoom to the face", value=True, key="expr_zoom")
     arr = pts.array() if len(pts) else None
-    zoom = logic.face_view(o.a.face if origin == "detected" else None, img.shape, side=720,
+    zoom = logic.face_view(o.a.face if origin.startswith("detected") else None, img.shape,
+                           side=720,
                            margin=0.25, points_xy=arr) if zoom_on else \
         logic.face_view(None, img.shape, side=720)
     # the "after" is cropped, scaled and encoded on a worker thread while the difference and

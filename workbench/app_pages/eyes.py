@@ -83,10 +83,13 @@ with view:
                 logic.draw_search_band(img, face, ep.search_fraction)
             ui.show(z(shown), f"Search band (the upper {ep.search_fraction:.0%} of the face)")
     with c4:
-        found = {n: o.a.points[n] for n in o.a.points if n in names}
-        if found and zoom is not None:
-            ui.show(logic.draw_points_view(img, zoom, found),
-                    f"{len(found)} eye and brow points")
+        if face is not None:
+            pts = logic.merge_manual(o.a.points, st.session_state["manual_points"])
+            found = {n: pts[n] for n in pts if n in names}
+            ui.point_picker("eyes", img, found, [n for n in names
+                                                if not POINT_SPECS[n].correction],
+                            logic.face_view(face, img.shape, side=720, margin=0.12),
+                            compact=True, caption=f"{len(found)} eye and brow points.")
     other = [k for k in m if (k.startswith("eye") or k.startswith("brow")) and k != "eyemap"]
     ui.other_maps(m, other, z)
 

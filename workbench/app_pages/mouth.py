@@ -91,10 +91,13 @@ with view:
             ui.show(z(logic.colorize_map(np.abs(m["sobel"]))),
                     f"|vertical Sobel| (kernel {npar.sobel_ksize}): the nose bridge")
     with c5:
-        found = {n: o.a.points[n] for n in o.a.points if n in names}
-        if found and zoom is not None:
-            ui.show(logic.draw_points_view(img, zoom, found),
-                    f"{len(found)} mouth and nose points")
+        if face is not None:
+            pts = logic.merge_manual(o.a.points, st.session_state["manual_points"])
+            found = {n: pts[n] for n in pts if n in names}
+            ui.point_picker("mouth", img, found, [n for n in names
+                                                if not POINT_SPECS[n].correction],
+                            logic.face_view(face, img.shape, side=720, margin=0.12),
+                            compact=True, caption=f"{len(found)} mouth and nose points.")
     eta = {k: v for k, v in o.a.info.items() if "eta" in str(k).lower()}
     if eta:
         st.caption("  ·  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
