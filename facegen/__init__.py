@@ -55,6 +55,7 @@ from .points import (
     correction_points,
     read_points,
 )
+from .transfer import TransferResult, transfer  # binds the function over the submodule
 
 __version__ = "0.1.0"
 
@@ -107,6 +108,7 @@ __all__ = [
     "PointsParams",
     "SkinParams",
     "TraceStep",
+    "TransferResult",
     "WarpParams",
     "WorkParams",
     "__version__",
@@ -121,4 +123,5 @@ __all__ = [
     "run_stage",
     "save_image",
     "start",
+    "transfer",
 ]
