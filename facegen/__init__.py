@@ -55,6 +55,7 @@ from .points import (
     correction_points,
     read_points,
 )
+from .tune import TuneResult, tune  # the function over the submodule (light: pandas on use)
 from .transfer import TransferResult, transfer  # binds the function over the submodule
 
 __version__ = "0.1.0"
@@ -108,6 +109,7 @@ __all__ = [
     "PointsParams",
     "SkinParams",
     "TraceStep",
+    "TuneResult",
     "TransferResult",
     "WarpParams",
     "WorkParams",
@@ -123,5 +125,6 @@ __all__ = [
     "run_stage",
     "save_image",
     "start",
+    "tune",
     "transfer",
 ]

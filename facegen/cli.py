@@ -16,7 +16,7 @@ import sys
 from . import __version__
 from .errors import FaceGenError
 
-COMMANDS = ("analyze", "generate", "batch", "evaluate", "synth", "workbench")
+COMMANDS = ("analyze", "generate", "batch", "evaluate", "synth", "tune", "workbench")
 
 
 def build_parser() -> argparse.ArgumentParser:
