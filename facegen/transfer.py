@@ -38,7 +38,7 @@ from .mesh import EYE_TRIANGLES, MOUTH_TRIANGLES, MeshTransform, face_frame
 from .params import Params, WarpParams
 
 __all__ = ["FOREHEAD_GAP", "ORGAN_KEYS", "PLACES", "TransferResult", "organ_triangles",
-           "transfer", "transfer_targets"]
+           "parse_transfer", "transfer", "transfer_targets"]
 
 #: The four key points (left, top, right, bottom in the image) of each organ that can be
 #: transferred. The subject's right side is on the image's left.
@@ -351,3 +351,40 @@ def transfer(image: Any, points: Any, organ: str = "eye_r",
     tr.moved = np.ones(len(tri), bool)
     warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out)
     return TransferResult(out, organ, to, names, src, dst, tr.triangles, tr)
+
+
+def parse_transfer(item: str) -> tuple[str, str | tuple[float, float], float]:
+    """``"ORGAN:PLACE[:SCALE]"`` (the CLI's ``--transfer``) -> ``(organ, to, scale)``.
+
+    PLACE is a name of :data:`PLACES` or ``X,Y``: ``"eye_r:forehead"``, ``"eye_l:mouth"``,
+    ``"mouth:250,90:0.8"``.
+
+    Raises
+    ------
+    InvalidParamsError
+        Not of that form, an unknown organ or place, or a bad number.
+    """
+    parts = str(item).split(":")
+    if len(parts) not in (2, 3) or not parts[0] or not parts[1]:
+        raise InvalidParamsError(f"--transfer {item!r} is not ORGAN:PLACE[:SCALE] (e.g. "
+                                 "eye_r:forehead, eye_l:mouth, mouth:250,90:0.8)")
+    organ, place = parts[0].strip(), parts[1].strip()
+    if organ not in ORGAN_KEYS:
+        raise InvalidParamsError(f"--transfer {item!r}: unknown organ {organ!r}; choose from "
+                                 f"{', '.join(ORGAN_KEYS)}")
+    to: str | tuple[float, float] = place
+    if "," in place:
+        try:
+            x, y = (float(v) for v in place.split(","))
+        except ValueError:
+            raise InvalidParamsError(f"--transfer {item!r}: the place X,Y must be two "
+                                     "numbers") from None
+        to = (x, y)
+    elif place not in PLACES:
+        raise InvalidParamsError(f"--transfer {item!r}: unknown place {place!r}; choose from "
+                                 f"{', '.join(PLACES)} or give X,Y")
+    try:
+        scale = float(parts[2]) if len(parts) == 3 else 1.0
+    except ValueError:
+        raise InvalidParamsError(f"--transfer {item!r}: SCALE must be a number") from None
+    return organ, to, scale

@@ -135,3 +135,55 @@ def test_transfer_is_exported_from_the_package(astronaut):
     pts = facegen.analyze(astronaut).points
     r = facegen.transfer(astronaut, pts, organ="eye_r", to="forehead")
     assert (r.image != astronaut).any(axis=2).sum() > 50
+
+
+# --- the command line ------------------------------------------------------------------------
+def _cli(*args):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    return subprocess.run([sys.executable, "-m", "facegen", *map(str, args)],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parent.parent)
+
+
+def test_parse_transfer():
+    from facegen.transfer import parse_transfer
+
+    assert parse_transfer("eye_r:forehead") == ("eye_r", "forehead", 1.0)
+    assert parse_transfer("mouth:250,90:0.8") == ("mouth", (250.0, 90.0), 0.8)
+    for bad, why in (("eye_r", "ORGAN:PLACE"), ("ear:forehead", "unknown organ"),
+                     ("eye_r:elbow", "unknown place"), ("eye_r:1,x", "two numbers"),
+                     ("eye_r:forehead:big", "SCALE")):
+        with pytest.raises(InvalidParamsError, match=why):
+            parse_transfer(bad)
+
+
+def test_generate_command_with_transfer(tmp_path, easy):
+    img, pts = easy
+    face = tmp_path / "face.png"
+    facegen.save_image(face, img)
+    points = tmp_path / "face.points.json"
+    pts.to_json(points)
+    out = tmp_path / "third_eye.png"
+    res = _cli("generate", face, "-e", "happy", "-k", "0", "--points", points,
+               "--transfer", "eye_r:forehead", "-o", out)
+    assert res.returncode == 0, res.stderr
+    got = facegen.load_image(out)
+    np.testing.assert_array_equal(got, transfer(img, pts, "eye_r", "forehead").image)
+    # over an expression, twice
+    both = tmp_path / "both.png"
+    res = _cli("generate", face, "-e", "happy", "--points", points, "--transfer",
+               "eye_r:forehead", "--transfer", "eye_l:mouth:0.8", "-o", both)
+    assert res.returncode == 0, res.stderr
+    happy = facegen.generate(img, pts, "happy").image
+    want = transfer(img, pts, "eye_l", "mouth", 0.8,
+                    into=transfer(img, pts, "eye_r", "forehead", into=happy).image).image
+    np.testing.assert_array_equal(facegen.load_image(both), want)
+    # a bad target: one line naming organ and target
+    res = _cli("generate", face, "-e", "happy", "--points", points, "--transfer",
+               "eye_r:eye_r", "-o", tmp_path / "bad.png")
+    assert res.returncode == 1 and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "eye_r to 'eye_r' overlaps" in res.stderr

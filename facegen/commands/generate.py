@@ -10,6 +10,8 @@ examples:
   facegen generate photo.jpg --expression sad --intensity 0.6 --points photo.points.json -o sad.png
   facegen generate photo.jpg --expression happy --displace mouth_r_corner=-2,-3 \\
       mouth_l_corner=2,-3 -o big_smile.png
+  facegen generate photo.jpg --expression happy --intensity 0 --transfer eye_r:forehead \\
+      -o third_eye.png
 
 Points come from --points (a JSON written by 'facegen analyze --json', a 68-point .pts or
 .json, or a points .csv), else from analysing the photo. --displace moves named points by
@@ -38,6 +40,11 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--clamp", action="store_true",
                    help="limit a displacement that would fold a triangle to the largest safe "
                         "step instead of failing")
+    p.add_argument("--transfer", action="append", default=[], metavar="ORGAN:PLACE",
+                   help="then draw an organ's triangles at another place (the paper's "
+                        "Conclusions): ORGAN eye_r, eye_l, brow_r, brow_l or mouth, PLACE "
+                        "forehead, an organ's name or X,Y, optionally :SCALE (eye_r:forehead, "
+                        "eye_l:mouth, mouth:250,90:0.8); repeatable")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png",
                    help="where to write the new image (.png, .jpg, .webp, .tif)")
     p.set_defaults(func=run)
@@ -118,6 +125,12 @@ def run(args) -> int:
     result = generate(image, points, expression=args.expression, intensity=args.intensity,
                       displacements=displacements or None, params=params,
                       clamp=True if args.clamp else None)
+    for item in args.transfer:  # the Conclusions' region transfer, over the expression
+        from ..transfer import parse_transfer, transfer
+
+        organ, to, scale = parse_transfer(item)
+        result.image = transfer(image, points, organ, to, scale, params=params,
+                                into=result.image).image
     t2 = time.perf_counter()
     save_image(out, result.image)
     h, w = result.image.shape[:2]
