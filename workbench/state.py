@@ -67,7 +67,10 @@ Other widget keys, by page: Input ``upload``, ``camera``, ``json_upload``, ``use
 Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``,
 ``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``; Triangles ``tri_zoom``; Expression
 ``w.expression``, ``w.intensity``, ``w.organ``, ``w.organ_corr``, ``w.d.<point>.x``/``y``,
-``expr_zoom``, ``expr_reset``, ``make_gif``; Export ``export_zip``.
+``expr_zoom``, ``expr_reset``, ``make_gif`` and its Transfer section (``transfer_ui.py``)
+``tr_on``, ``tr_organ``, ``tr_place``, ``tr_scale``, ``tr_over``, ``tr_click``,
+``tr_click_seen``, ``tr_xy``, ``tr_download``; Triangles also ``tri_paper``, ``px_x``,
+``px_y``, ``px_click``, ``px_click_seen`` (one pixel step by step); Export ``export_zip``.
 
 Caching
 -------

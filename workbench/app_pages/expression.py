@@ -4,6 +4,7 @@ import logic
 import numpy as np
 import state
 import streamlit as st
+import transfer_ui
 import ui
 
 from facegen.errors import FaceGenError, MeshError
@@ -190,4 +191,5 @@ with view:
                                    file_name=f"{ss['image_name']}_{expr}.gif",
                                    mime="image/gif", on_click="ignore")
 
+transfer_ui.section(img, pts, result)  # the Conclusions' region transfer (transfer_ui.py)
 ui.timings(o, ["corrections"], t0, extra={"warp (generate)": seconds} if result else None)
