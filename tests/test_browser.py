@@ -91,3 +91,70 @@ def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
         assert after != before
         assert page.locator('[data-testid="stException"]').count() == 0
         assert not errors, errors
+
+
+def _pick_point(page, wb, name: str) -> None:
+    box = page.locator('[data-testid="stSelectbox"]').filter(has_text="Point to place")
+    box.click()
+    page.keyboard.type(name)
+    page.keyboard.press("Enter")
+    wb.wait_idle(page)
+
+
+def _points_json(page, wb) -> dict:
+    import json
+
+    wb.goto(page, "export")
+    with page.expect_download() as dl:
+        page.get_by_role("button", name="Points (JSON)").click()
+    data = json.loads(Path(dl.value.path()).read_text())
+    return data
+
+
+def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
+    """On the Points page: choose a point, click its new place on the photo; zoom in 8x and
+    click the centre of the picture (the point must stay within a pixel: the click is read at
+    full-image precision); the exported points JSON has it there with source "manual"."""
+    _require_browser()
+    import browser as wb
+
+    out = artifacts / "browser"
+    out.mkdir(exist_ok=True)
+    with wb.serve() as url, wb.browser(1440, 1400) as page:
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        wb.open_page(page, url, "input")
+        assert page.get_by_text("Deploy", exact=True).count() == 0   # config: toolbar minimal
+        detected = _points_json(page, wb)
+        x0, y0 = detected["points"]["mouth_r_corner"]
+        assert detected["meta"]["mouth_r_corner"]["source"] != "manual"
+
+        wb.goto(page, "points")
+        _pick_point(page, wb, "mouth_r_corner")
+        img = wb.click_image(page)
+        box = img.bounding_box()
+        img.click(position={"x": box["width"] * 0.3, "y": box["height"] * 0.8})
+        wb.wait_idle(page)
+        page.screenshot(path=str(out / "4_points_clicked.png"))
+        moved = _points_json(page, wb)
+        x1, y1 = moved["points"]["mouth_r_corner"]
+        assert moved["meta"]["mouth_r_corner"]["source"] == "manual"
+        assert (x1, y1) != (x0, y0)
+        assert moved["meta"]["mouth_l_corner"]["source"] != "manual"
+
+        wb.goto(page, "points")
+        page.locator('[data-testid="stButtonGroup"]').get_by_text("8x", exact=True).click()
+        wb.wait_idle(page)
+        img = wb.click_image(page)
+        box = img.bounding_box()
+        img.click(position={"x": box["width"] / 2, "y": box["height"] / 2})
+        wb.wait_idle(page)
+        page.screenshot(path=str(out / "5_points_zoomed.png"))
+        fine = _points_json(page, wb)
+        x2, y2 = fine["points"]["mouth_r_corner"]
+        # the 8x view is centred on the point (to the pixel): its centre is within a pixel
+        assert abs(x2 - x1) < 1.0 and abs(y2 - y1) < 1.0
+        assert (x2, y2) != (x1, y1)
+        assert fine["meta"]["mouth_r_corner"]["source"] == "manual"
+        assert page.locator('[data-testid="stException"]').count() == 0
+        assert not errors, errors

@@ -131,6 +131,16 @@ def use_synthetic(page, name: str = "easy/easy_0003") -> None:
     wait_idle(page)
 
 
+CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordinates"]'
+
+
+def click_image(page, index: int = 0):
+    """The picture of the points a click places a point on (``ui.point_picker``)."""
+    img = page.frame_locator(CLICK_FRAME).nth(index).locator("img")
+    img.wait_for(timeout=60_000)
+    return img
+
+
 def set_slider(page, label: str, key: str = "End") -> None:
     thumb = page.locator('[data-testid="stSlider"]').filter(
         has_text=label).locator('input[type="range"]').first

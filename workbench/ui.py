@@ -312,22 +312,13 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
             missing[0] if missing else names[0])
     if f"{key}.zoom" not in ss:
         ss[f"{key}.zoom"] = kept[1]
-    if compact:
-        c1, c2 = st.columns([1, 1], vertical_alignment="bottom")
-    else:
-        c1, c2, c3, c4 = st.columns([3, 3, 1, 2], vertical_alignment="bottom")
+    c1, c2 = st.columns([1, 1] if compact else [2, 3], vertical_alignment="bottom")
     name = c1.selectbox("Point to place", names, key=f"{key}.point", format_func=label,
                         help="Choose a point, then click its right place on the picture.")
     zoom = c2.segmented_control("Zoom", list(ZOOMS), key=f"{key}.zoom",
                                 help="Zoom in around the chosen point to place it to a "
                                      "fraction of a pixel.") or "face"
     ss["fix_choice"][page] = (name, zoom)
-    if compact:
-        c3, c4 = st.columns([1, 2], vertical_alignment="bottom")
-    c3.button("Undo", key=f"{key}.undo", on_click=state.undo_points,
-              disabled=not ss.get("manual_undo"), icon=":material/undo:")
-    c4.button("Back to the detected points", key=f"{key}.reset", on_click=state.reset_points,
-              disabled=not manual and ss.get("points_override") is None)
     center = pts[name] if name in pts else None
     view = logic.zoom_view(base, center, ZOOMS[zoom], img.shape, side=side)
     shown = logic.draw_points_view(img, view, pts, manual=manual, selected=name,
@@ -335,11 +326,17 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
     data = logic.encode_image(shown, "JPEG", quality=92)
     click = streamlit_image_coordinates(_Encoded(data), key=f"{key}.click", width="stretch",
                                         image_format="JPEG", cursor="crosshair")
+    c3, c4 = st.columns([1, 3], vertical_alignment="center")[:2] if compact else \
+        st.columns([1, 2, 2], vertical_alignment="center")[:2]
+    c3.button("Undo", key=f"{key}.undo", on_click=state.undo_points,
+              disabled=not ss.get("manual_undo"), icon=":material/undo:", width="stretch")
+    c4.button("Back to the detected points", key=f"{key}.reset", on_click=state.reset_points,
+              disabled=not manual and ss.get("points_override") is None, width="stretch")
     px = (view.box[2] - view.box[0]) / max(1, shown.shape[1])
     st.caption((caption + " " if caption else "") +
-               f"Click where **{name}** belongs (one screen pixel here is about {px:.2g} "
-               "image pixels at the picture's own size). Points placed by hand are marked "
-               "*manual* and stay when thresholds change.")
+               f"Click where **{name}** belongs; zoom in to place it finer (each pixel of "
+               f"this picture is {px:.2g} photo pixels). Points placed by hand are drawn in a "
+               "square, marked *manual*, and stay when thresholds change.")
     if click and click.get("unix_time") != ss.get("fix_click_done"):
         ss["fix_click_done"] = click.get("unix_time")
         xy = logic.click_to_image(click, view)
