@@ -31,7 +31,8 @@ from .io import load_image, require_color
 from .params import Params
 from .points import FeaturePoints
 
-__all__ = ["STAGES", "Analysis", "FaceRegion", "TraceStep", "analyze", "run_stage", "start"]
+__all__ = ["STAGES", "Analysis", "FaceRegion", "TraceStep", "analyze", "colour_image",
+           "run_stage", "start"]
 
 #: The stage names, in the order analyze() runs them.
 STAGES: tuple[str, ...] = ("skin", "cleanup", "face", "maps", "eyes", "brows", "mouth",
@@ -136,6 +137,23 @@ class Analysis:
         Small per-stage facts (component areas, eta of Eq. 10, candidate list...).
     errors : list of FaceGenError
         With ``partial=True``, the stages that gave up.
+    faces : list of FaceCandidate
+        The candidate faces of the photo (:func:`facegen.find_faces`), best first.
+    face_index : int or None
+        Which of them this analysis is of (-1: a box the caller gave; None: none found).
+    scale : float
+        Working size / full size (``maps`` are at working size; ``points``, ``face`` and
+        ``trace`` in full-image coordinates; ``info`` in working coordinates, like the maps).
+    origin : (x0, y0)
+        Full-image pixel of the working copy's top-left corner (a crop on large photos).
+    work : Analysis or None
+        The analysis of the working copy itself (its stages' own view); None when this *is*
+        the working analysis.
+
+    Notes
+    -----
+    On a photo no larger than ``work.max_size`` the working copy is the photo itself (scale 1,
+    origin (0, 0)): the paper's behaviour at its own image sizes.
     """
 
     image: np.ndarray
@@ -148,6 +166,48 @@ class Analysis:
     info: dict[str, Any] = field(default_factory=dict)
     errors: list[FaceGenError] = field(default_factory=list)
     done: tuple[str, ...] = ()
+    faces: list[Any] = field(default_factory=list)
+    face_index: int | None = None
+    geometry: Any = None
+    work: Analysis | None = None
+
+    @property
+    def scale(self) -> float:
+        """Working size / full size (x axis; the y axis differs by rounding only)."""
+        return 1.0 if self.geometry is None else float(self.geometry.sx)
+
+    @property
+    def scale_xy(self) -> tuple[float, float]:
+        g = self.geometry
+        return (1.0, 1.0) if g is None else (float(g.sx), float(g.sy))
+
+    @property
+    def origin(self) -> tuple[int, int]:
+        return (0, 0) if self.geometry is None else self.geometry.origin
+
+    @property
+    def work_image(self) -> np.ndarray:
+        """The RGB working copy the maps align with (``image`` itself at scale 1)."""
+        return self.image if self.work is None else self.work.image
+
+    def to_work(self, xy: Any) -> np.ndarray:
+        """Full-image ``(x, y)`` points -> the maps' (working) coordinates."""
+        return np.asarray(xy, np.float64) if self.geometry is None else \
+            self.geometry.to_work(xy)
+
+    def at_work_size(self, array: np.ndarray) -> np.ndarray:
+        """A full-image array (a mask, a map, an image) cropped and scaled like the working
+        copy, so that it lines up with ``maps`` (bool arrays stay bool)."""
+        if self.geometry is None:
+            return array
+        if array.dtype == bool:
+            return self.geometry.apply(array.astype(np.uint8) * 255) >= 128
+        return self.geometry.apply(array)
+
+    def to_full(self, xy: Any) -> np.ndarray:
+        """Working ``(x, y)`` points (the maps') -> full-image coordinates."""
+        return np.asarray(xy, np.float64) if self.geometry is None else \
+            self.geometry.to_full(xy)
 
     def copy(self) -> Analysis:
         """A shallow copy: new containers, the same arrays (stages never write in place)."""
@@ -186,6 +246,9 @@ def _stage_function(name: str) -> Callable[[Analysis], None]:
 
 
 def _corrections_stage(a: Analysis) -> None:
+    if a.params.points.consistency:
+        from .consistency import consistency_stage
+        consistency_stage(a)
     before = set(a.points)
     a.points = a.points.with_corrections(brow_mask=a.maps.get("brow_mask"))
     for name in a.points:
@@ -193,24 +256,125 @@ def _corrections_stage(a: Analysis) -> None:
             a.trace.append(TraceStep(name, "Table 1", "candidate", a.points[name]))
 
 
-def start(image: Any, params: Params | None = None) -> Analysis:
-    """An empty Analysis of ``image`` (loaded with :func:`load_image` if it is not an RGB
-    uint8 array already); raises InvalidImageError for grayscale input."""
+def colour_image(a: Analysis) -> np.ndarray:
+    """The RGB image the colour rules read: the colour-balanced working copy when the skin
+    stage made one (``skin.constancy``), else ``a.image``."""
+    return a.maps.get("balanced", a.image)
+
+
+def _as_rgb(image: Any) -> np.ndarray:
     rgb = image if (isinstance(image, np.ndarray) and image.dtype == np.uint8
                     and image.ndim == 3 and image.shape[2] == 3) else load_image(image)
     require_color(rgb)
-    return Analysis(image=rgb, params=params or Params(),
+    return rgb
+
+
+def _bare_start(rgb: np.ndarray, params: Params) -> Analysis:
+    """An empty working Analysis of ``rgb`` as it is (no candidates, no working copy)."""
+    return Analysis(image=rgb, params=params,
                     points=FeaturePoints(image={"width": rgb.shape[1], "height": rgb.shape[0]}))
+
+
+def start(image: Any, params: Params | None = None, *, face: Any = None) -> Analysis:
+    """An empty Analysis of ``image``, with its candidate faces and its working copy.
+
+    ``image`` is loaded with :func:`load_image` unless it is an RGB uint8 array already
+    (InvalidImageError for grayscale input). :func:`facegen.find_faces` lists the candidates;
+    ``face`` (None: the best; an index; an ``(x0, y0, x1, y1)`` box) chooses the one to
+    analyse, and :func:`facegen.faces.working_geometry` the working copy the stages run on.
+    """
+    from .faces import find_faces, select_face, working_geometry
+
+    rgb = _as_rgb(image)
+    p = params or Params()
+    faces = find_faces(rgb, p)
+    chosen = select_face(faces, face, rgb.shape)
+    geometry = working_geometry(rgb.shape, chosen, p.work)
+    work = _bare_start(geometry.apply(rgb), p)
+    # the paper's own choice (the largest skin component that passes, on a photo analysed
+    # whole) needs no target: the face stage makes it, with the fallback's trace
+    if chosen is not None and (face is not None or chosen.source != "skin"
+                               or not geometry.identity):
+        box = geometry.box_to_work(chosen.box)
+        work.info["face_target"] = tuple(float(v) for v in box)
+        work.info["face_source"] = chosen.source
+        if "haar" in chosen.source or chosen.source == "user":
+            work.info["face_prior"] = work.info["face_target"]
+    work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
+                             "scale": [geometry.sx, geometry.sy]}
+    outer = _bare_start(rgb, p)
+    outer.faces = list(faces)
+    outer.face_index = None if chosen is None else chosen.index
+    outer.geometry = geometry
+    outer.work = work
+    return _wrap(outer, work)
+
+
+def _wrap(outer: Analysis, work: Analysis) -> Analysis:
+    """``outer`` (the full-image analysis) showing the state of its working analysis
+    ``work``: the same maps, info, timings and errors; face, points and trace in full-image
+    coordinates."""
+    g = outer.geometry
+    out = dataclasses.replace(
+        outer, params=work.params, maps=work.maps, info=work.info, timings=dict(work.timings),
+        errors=list(work.errors), done=work.done, work=work)
+    out.face = None if work.face is None else _face_to_full(work.face, g)
+    out.points = _points_to_full(work.points, g, outer.image.shape)
+    out.trace = [_step_to_full(t, g) for t in work.trace]
+    return out
+
+
+def _xy_full(g, xy):
+    if xy is None:
+        return None
+    q = g.to_full(np.asarray(xy, np.float64))
+    return (float(q[0]), float(q[1]))
+
+
+def _face_to_full(f: FaceRegion, g) -> FaceRegion:
+    if g.identity:
+        return f
+    x0, y0, x1, y1 = g.box_to_full(f.bbox)
+    c = _xy_full(g, f.center)
+    return dataclasses.replace(
+        f, bbox=(int(np.floor(x0)), int(np.floor(y0)), int(np.ceil(x1)), int(np.ceil(y1))),
+        center=c, axes=(f.axes[0] / g.sx, f.axes[1] / g.sy),
+        top=int(round(_xy_full(g, (0, f.top))[1])),
+        bottom=int(round(_xy_full(g, (0, f.bottom))[1])),
+        width=f.width / g.sx, length=f.length / g.sy)
+
+
+def _points_to_full(pts: FeaturePoints, g, shape) -> FeaturePoints:
+    size = {"width": int(shape[1]), "height": int(shape[0])}
+    if g.identity:
+        return pts if pts.image == size else pts.with_image(size)
+    return pts.mapped(lambda xy: _xy_full(g, xy), image=size)
+
+
+def _step_to_full(t: TraceStep, g) -> TraceStep:
+    if g.identity:
+        return t
+    return dataclasses.replace(t, xy=_xy_full(g, t.xy), before=_xy_full(g, t.before))
 
 
 def run_stage(a: Analysis, name: str, params: Params | None = None) -> Analysis:
     """Run one stage on a copy of ``a`` and return the copy.
 
-    ``params`` (optional) replaces ``a.params`` from this stage on. Errors propagate
-    (FaceNotFoundError, FeatureNotFoundError) with ``partial`` set to the copy as far as it got.
+    ``params`` (optional) replaces ``a.params`` from this stage on. The stage runs on the
+    working analysis (``a.work``) and the result shows it in full-image coordinates. Errors
+    propagate (FaceNotFoundError, FeatureNotFoundError) with ``partial`` set to the copy as far
+    as it got.
     """
     if name not in STAGES:
         raise ValueError(f"unknown stage {name!r}; stages are {', '.join(STAGES)}")
+    if a.work is not None:
+        try:
+            w = run_stage(a.work, name, params)
+        except (FaceNotFoundError, FeatureNotFoundError) as exc:
+            if exc.partial is not None and exc.partial.work is None:
+                exc.partial = _wrap(a, exc.partial)
+            raise
+        return _wrap(a, w)
     out = a.copy()
     if params is not None:
         out.params = params
@@ -228,8 +392,8 @@ def run_stage(a: Analysis, name: str, params: Params | None = None) -> Analysis:
     return out
 
 
-def analyze(image: Any, params: Params | None = None, *, partial: bool = False,
-            until: str | None = None) -> Analysis:
+def analyze(image: Any, params: Params | None = None, *, face: Any = None,
+            partial: bool = False, until: str | None = None) -> Analysis:
     """Run the analysis of the paper on one face photo.
 
     Parameters
@@ -237,7 +401,11 @@ def analyze(image: Any, params: Params | None = None, *, partial: bool = False,
     image : ndarray or path or bytes
         An RGB uint8 image, or anything :func:`facegen.load_image` reads.
     params : Params, optional
-        Stage parameters; the paper's defaults when omitted.
+        Stage parameters; today's defaults when omitted (``Params.paper()``: the paper's).
+    face : int or (x0, y0, x1, y1), optional
+        Which face: an index into the candidates of :func:`facegen.find_faces` (0 = the best,
+        the default) or a box in full-image pixels. The analysis runs on a working copy
+        around it (``a.scale``, ``a.origin``; see :mod:`facegen.faces`).
     partial : bool, optional
         When a feature stage gives up, record the error in ``Analysis.errors`` and go on
         with the stages that can still run, instead of raising. A missing face still
@@ -258,16 +426,30 @@ def analyze(image: Any, params: Params | None = None, *, partial: bool = False,
     FeatureNotFoundError
         A feature could not be located (unless ``partial``).
     """
-    a = start(image, params)
+    a = start(image, params, face=face)
     names = STAGES if until is None else STAGES[:STAGES.index(until) + 1]
+    # with points.consistency a feature that gives up is estimated from the others (at the
+    # corrections stage); its error is raised only when that fails too
+    recover = a.params.points.consistency and "corrections" in names
     for name in names:
         try:
             a = run_stage(a, name)
         except FeatureNotFoundError as exc:
-            if not partial:
+            if not (partial or recover):
                 raise
             a = exc.partial
-            a.errors.append(exc)
             exc.partial = None  # no reference cycle through the analysis
-            a.done = a.done + (name,)
+            w = a.work if a.work is not None else a
+            w.errors.append(exc)
+            w.done = w.done + (name,)
+            a = _wrap(a, w) if a.work is not None else a
+    if recover and a.errors:
+        from .points import LOCATED_POINTS
+        if not a.points.missing(LOCATED_POINTS):
+            w = a.work if a.work is not None else a
+            w.info["recovered_errors"] = [str(e) for e in w.errors]
+            w.errors = []
+            a = _wrap(a, w) if a.work is not None else a
+        elif not partial:
+            raise a.errors[0]
     return a

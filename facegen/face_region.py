@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from .analysis import FaceRegion
-from .cleanup import _check_mask, component_mask
+from .cleanup import _check_mask, component_mask, fill_holes
 from .errors import FaceNotFoundError, InvalidParamsError
 from .params import FaceRegionParams, Params
 
@@ -66,7 +66,10 @@ __all__ = [
     "face_width",
     "find_face_region",
     "neck_cut",
+    "agrees_with_box",
     "neck_junction",
+    "order_by_target",
+    "region_from_box",
     "paper_params",
     "region_of",
     "row_extents",
@@ -419,8 +422,29 @@ def paper_params(params: Params | None = None) -> Params:
                            "reject_frame": False})
 
 
+def order_by_target(labels: np.ndarray, components: list[dict[str, Any]],
+                    target: tuple[float, float, float, float]) -> list[dict[str, Any]]:
+    """The components reordered for a chosen face: by how many of their pixels lie in the
+    ``target`` box (x0, y0, x1, y1), most first; those with none keep their order of size
+    after them (ours: the candidate that :func:`facegen.find_faces` chose, or a box a user
+    drew, picks the component instead of the paper's "largest")."""
+    h, w = labels.shape
+    x0, y0, x1, y1 = target
+    r0, r1 = max(0, int(np.floor(y0))), min(h, int(np.ceil(y1)))
+    c0, c1 = max(0, int(np.floor(x0))), min(w, int(np.ceil(x1)))
+    if r1 <= r0 or c1 <= c0 or not components:
+        return list(components)
+    n = max(c["label"] for c in components) + 1
+    counts = np.bincount(labels[r0:r1, c0:c1].ravel(), minlength=n)
+    inside = [c for c in components if c["label"] < counts.size and counts[c["label"]] > 0]
+    inside.sort(key=lambda c: -counts[c["label"]])
+    rest = [c for c in components if c not in inside]
+    return inside + rest
+
+
 def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict[str, Any]],
                      *, params: FaceRegionParams | None = None,
+                     target: tuple[float, float, float, float] | None = None,
                      ) -> tuple[FaceRegion, np.ndarray, list[dict[str, Any]]]:
     """The face region with the fallback of the Conclusions.
 
@@ -433,6 +457,9 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
     components : list of dict
         The components, largest first (after small-area removal).
     params : FaceRegionParams, optional
+    target : (x0, y0, x1, y1), optional
+        The chosen face's box: the components are tried in the order of
+        :func:`order_by_target` instead of size.
 
     Returns
     -------
@@ -469,6 +496,8 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
         raise FaceNotFoundError("no skin region to take as the face; use a well-lit colour "
                                 "photo of a face", reason="no_skin_region")
     min_area = p.min_face_fraction * s.size
+    if target is not None:
+        components = order_by_target(labels, components, target)
     candidates: list[dict[str, Any]] = []
     for rank, comp in enumerate(components[:max(1, p.max_candidates)]):
         mask = component_mask(labels, comp, fill=True)
@@ -507,6 +536,45 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
     raise exc
 
 
+def region_from_box(box: tuple[float, float, float, float], skin: np.ndarray, *,
+                    params: FaceRegionParams | None = None) -> FaceRegion:
+    """A face region built from a face detector's box instead of a skin component (ours).
+
+    For OpenCV's frontal cascade the face's top edge (the hairline) lies about at the box's
+    top, the chin about ``chin`` = 1.1 box heights below it, and the face (ear to ear, the
+    paper's widest row) is about 0.9 box widths wide: measured on the synthetic faces' exact
+    points (eye line at 0.42, chin at 1.07 box heights) and close to a 68-point detector's on
+    real photos. The ellipse spans that, enlarged by ``margin`` like :func:`region_of`'s.
+    """
+    p = params or FaceRegionParams()
+    h, w = skin.shape[:2]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    bw, bh = x1 - x0, y1 - y0
+    width = 0.9 * bw
+    top = y0
+    length = 1.1 * bh
+    cx, cy = (x0 + x1) / 2.0 - 0.5, top - 0.5 + length / 2.0
+    ax, ay = width / 2.0 * (1.0 + p.margin), length / 2.0 * (1.0 + p.margin)
+    bottom = min(h - 1, math.floor(cy + ay))
+    ex0, ey0, ex1, ey1 = _ellipse_box(skin.shape, (cx, cy), (ax, ay))
+    ey1 = max(ey0, min(ey1, bottom + 1))
+    return FaceRegion(bbox=(ex0, ey0, ex1, ey1), center=(float(cx), float(cy)),
+                      axes=(float(ax), float(ay)), top=int(max(0, round(top))),
+                      bottom=int(bottom), width=float(width), length=float(length), label=0,
+                      skin_ratio=float(skin_ratio(skin, (cx, cy), (ax, ay))), rank=-1)
+
+
+def agrees_with_box(region: FaceRegion, box: tuple[float, float, float, float]) -> bool:
+    """Whether a skin component's face region fits a detector's face box (ours): its centre
+    within a quarter box width of the box's, its width 0.7-1.6 box widths, its top edge
+    between 0.8 box heights above the box and a quarter below its top."""
+    x0, y0, x1, y1 = box
+    bw, bh = x1 - x0, y1 - y0
+    return (abs(region.center[0] - (x0 + x1) / 2.0) <= 0.25 * bw
+            and 0.7 * bw <= region.width <= 1.6 * bw
+            and y0 - 0.8 * bh <= region.top <= y0 + 0.25 * bh)
+
+
 def face_region_stage(a) -> None:
     """Pipeline stage ``face``: sets ``a.face`` and adds maps ``face_mask``,
     ``face_ellipse`` and ``neck``; ``info["face_candidates"]`` lists the components tried and
@@ -521,11 +589,21 @@ def face_region_stage(a) -> None:
     skin = a.maps["skin"]
     try:
         region, comp, cands = find_face_region(skin, a.maps["labels"],
-                                               a.info.get("components", []), params=p)
+                                               a.info.get("components", []), params=p,
+                                               target=a.info.get("face_target"))
     except FaceNotFoundError as exc:
         a.info["face_candidates"] = getattr(exc, "candidates", [])
         raise
     a.info["face_candidates"] = cands
+    prior = a.info.get("face_prior")
+    if prior is not None and p.prior_check and not agrees_with_box(region, prior):
+        # the skin component is not this face (a hand, hair, a broken-up face): the region
+        # comes from the prior's box, the "component" is the skin inside it
+        a.info["face_region_from"] = "prior"
+        region = region_from_box(prior, skin, params=p)
+        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
+    else:
+        a.info["face_region_from"] = "skin"
     ell = ellipse_mask(skin.shape, region.center, region.axes)
     face, neck = neck_cut(comp, region.bottom)
     a.face = region

@@ -228,6 +228,16 @@ class FeaturePoints(Mapping):
                for n, p in self._points.items()}
         return FeaturePoints(pts, self._meta, image=self._image)
 
+    def mapped(self, fn, *, image: Mapping[str, Any] | None = None) -> FeaturePoints:
+        """A copy with every point passed through ``fn((x, y)) -> (x, y)`` (meta unchanged),
+        e.g. from working to full-image coordinates; ``image`` replaces the image facts."""
+        pts = {n: fn(p) for n, p in self._points.items()}
+        return FeaturePoints(pts, self._meta, image=self._image if image is None else image)
+
+    def with_image(self, image: Mapping[str, Any]) -> FeaturePoints:
+        """The same points with other image facts."""
+        return FeaturePoints(self._points, self._meta, image=image)
+
     def with_corrections(self, *, brow_mask: np.ndarray | None = None,
                          overwrite: bool = True) -> FeaturePoints:
         """A copy with the Table 1 correction points added (see :func:`correction_points`)."""

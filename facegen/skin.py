@@ -38,7 +38,11 @@ from .params import SkinParams
 __all__ = [
     "PRINTED_LOCUS_UPPER",
     "PRINTED_YCBCR_MATRIX",
+    "adaptive_skin_mask",
+    "box_mask",
     "cbcr_mask",
+    "color_constancy",
+    "fit_skin_model",
     "normalized_rgb",
     "rgb_rule_mask",
     "skin_locus_mask",
@@ -400,15 +404,241 @@ def skin_mask(rgb: np.ndarray, params: SkinParams | None = None) -> np.ndarray:
     return skin_masks(rgb, params)["skin"]
 
 
+# ---------------------------------------------------------------------------------------------
+# beyond the paper (the robust mode): colour constancy and a per-image skin model
+def color_constancy(rgb: np.ndarray, *, method: str = "shades_of_grey",
+                    power: float = SkinParams.constancy_power,
+                    strength: float = SkinParams.constancy_strength,
+                    ) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The image with its illuminant's colour removed (ours, before the skin rules).
+
+    Parameters
+    ----------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    method : {"grey_world", "shades_of_grey", "max_rgb", "none"}
+        Grey world (Buchsbaum 1980: the scene averages to grey), shades of grey (Finlayson &
+        Trezzi 2004: the Minkowski ``power``-mean of each channel is grey; p = 1 is grey world,
+        p -> inf is max-RGB) or max-RGB (the brightest pixel is white).
+    power : float, optional
+        The Minkowski p of shades of grey (6, Finlayson and Trezzi's best on their set).
+    strength : float, optional
+        0..1: the gains are raised to this power (1: full correction, 0: none).
+
+    Returns
+    -------
+    balanced : ndarray of uint8, shape (H, W, 3)
+    gains : (gR, gG, gB)
+        The per-channel gains applied (their mean is 1: the brightness is kept).
+
+    Notes
+    -----
+    Not in [1]_: Eq. 2-6 are fixed regions of a colour space and fail under a coloured
+    illuminant (a cold or magenta cast moves every face outside them). The illuminant
+    estimate ignores clipped pixels (any channel at 255) and black ones. On a photo that is
+    mostly face, grey world also greys the skin; shades of grey with p = 6 weighs the bright
+    (often neutral) pixels more and suffers less from that.
+
+    References
+    ----------
+    .. [1] Sheu, Hsieh, Shou (2014), section 2.1.
+    .. [5] G. Finlayson, E. Trezzi, "Shades of gray and colour constancy", Proc. IS&T/SID
+       Color Imaging Conference, 2004.
+    """
+    rgb = _check_rgb(rgb)
+    if method == "none" or strength == 0:
+        return rgb, (1.0, 1.0, 1.0)
+    f = rgb.reshape(-1, 3)
+    step = max(1, f.shape[0] // 200_000)          # a subsample is as good an estimate
+    f = f[::step].astype(np.float64)
+    ok = (f.max(axis=1) < 255) & (f.sum(axis=1) > 30)
+    if ok.sum() < 16:
+        return rgb, (1.0, 1.0, 1.0)
+    f = f[ok] / 255.0
+    if method == "grey_world":
+        e = f.mean(axis=0)
+    elif method == "shades_of_grey":
+        if not np.isfinite(power) or power <= 0:
+            raise InvalidImageError(f"constancy power must be a positive number, got {power}")
+        e = np.mean(f ** power, axis=0) ** (1.0 / power)
+    elif method == "max_rgb":
+        e = np.percentile(f, 99.5, axis=0)
+    else:
+        raise InvalidImageError(f"unknown colour constancy {method!r}; choose grey_world, "
+                                "shades_of_grey, max_rgb or none")
+    e = np.maximum(e, 1e-6)
+    gains = (e.mean() / e) ** float(strength)
+    gains = gains / gains.mean()
+    lut = np.clip(np.arange(256)[None, :] * gains[:, None] + 0.5, 0, 255).astype(np.uint8)
+    out = np.empty_like(rgb)
+    for c in range(3):
+        out[..., c] = cv2.LUT(rgb[..., c], lut[c])
+    return out, tuple(float(g) for g in gains)
+
+
+def box_mask(shape: tuple[int, ...], box, *, margin: float = 0.0, top: float | None = None,
+             bottom: float | None = None) -> np.ndarray:
+    """Bool ``(H, W)`` mask of an ``(x0, y0, x1, y1)`` box (pixel edges) widened by
+    ``margin`` box widths left and right, ``top`` and ``bottom`` box heights above and below
+    (both ``margin`` box widths when omitted)."""
+    h, w = shape[:2]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    m = margin * (x1 - x0)
+    up = m if top is None else top * (y1 - y0)
+    down = m if bottom is None else bottom * (y1 - y0)
+    out = np.zeros((h, w), bool)
+    r0, r1 = max(0, int(np.floor(y0 - up))), min(h, int(np.ceil(y1 + down)))
+    c0, c1 = max(0, int(np.floor(x0 - m))), min(w, int(np.ceil(x1 + m)))
+    out[r0:r1, c0:c1] = True
+    return out
+
+
+def fit_skin_model(rgb: np.ndarray, box, *, seed: float = SkinParams.adaptive_seed,
+                   params: SkinParams | None = None) -> dict[str, Any] | None:
+    """Fit a Gaussian skin model in r-g (Eq. 1) and in CbCr (Eq. 5) to a face's own pixels.
+
+    Parameters
+    ----------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    box : (x0, y0, x1, y1)
+        The face prior's box (a cascade face: brows to mouth, cheek to cheek).
+    seed : float, optional
+        The seed is the middle ``seed`` of the box's width, over the rows from 0.42 to 0.72
+        of its height (nose and cheeks, under the eyes, above the mouth).
+
+    Returns
+    -------
+    dict or None
+        ``mean_rg``, ``cov_rg``, ``mean_cbcr``, ``cov_cbcr`` (2-vectors and 2x2 matrices),
+        ``seed_box`` and ``n`` (pixels used); None when the seed holds fewer than 20 pixels.
+
+    Notes
+    -----
+    Ours (the robust mode). The seed's pixels between the 10th and 90th percentile of Y
+    (no nostrils, no highlights) are fitted, twice trimmed to those within 2 sigma (so that
+    the remaining highlights and shadows do not stretch the model towards grey); each
+    covariance gets a floor (a face of one flat colour would otherwise give a model a few
+    units wide).
+    """
+    p = params or SkinParams()
+    rgb = _check_rgb(rgb)
+    x0, y0, x1, y1 = (float(v) for v in box)
+    cx, bw, bh = (x0 + x1) / 2.0, x1 - x0, y1 - y0
+    sx0, sx1 = int(round(cx - seed * bw / 2)), int(round(cx + seed * bw / 2))
+    sy0, sy1 = int(round(y0 + 0.42 * bh)), int(round(y0 + 0.72 * bh))
+    h, w = rgb.shape[:2]
+    sx0, sx1, sy0, sy1 = max(0, sx0), min(w, sx1), max(0, sy0), min(h, sy1)
+    patch = rgb[sy0:sy1, sx0:sx1].reshape(-1, 3)
+    if patch.shape[0] < 20:
+        return None
+    y, cb, cr = ycbcr(patch.reshape(-1, 1, 3), matrix=p.ycbcr_matrix, offset=p.ycbcr_offset)
+    y, cb, cr = y.ravel(), cb.ravel(), cr.ravel()
+    lo, hi = np.percentile(y, [10, 90])
+    keep = (y >= lo) & (y <= hi)
+    if keep.sum() < 20:
+        return None
+    r, g, _ = normalized_rgb(patch[keep].reshape(-1, 1, 3))
+    rg = np.stack([r.ravel(), g.ravel()], axis=1).astype(np.float64)
+    cc = np.stack([cb[keep], cr[keep]], axis=1).astype(np.float64)
+    inl = np.ones(len(rg), bool)
+    for _ in range(2):          # trim: highlights and shadows stretch the model towards grey
+        m1, c1 = rg[inl].mean(axis=0), np.cov(rg[inl].T) + np.eye(2) * 0.006 ** 2
+        m2, c2 = cc[inl].mean(axis=0), np.cov(cc[inl].T) + np.eye(2) * 1.5 ** 2
+        d1 = np.einsum("ij,jk,ik->i", rg - m1, np.linalg.inv(c1), rg - m1)
+        d2 = np.einsum("ij,jk,ik->i", cc - m2, np.linalg.inv(c2), cc - m2)
+        nxt = (d1 < 4.0) & (d2 < 4.0)
+        if nxt.sum() < 20:
+            break
+        inl = nxt
+    return {"mean_rg": rg[inl].mean(axis=0),
+            "cov_rg": np.cov(rg[inl].T) + np.eye(2) * 0.006 ** 2,
+            "mean_cbcr": cc[inl].mean(axis=0),
+            "cov_cbcr": np.cov(cc[inl].T) + np.eye(2) * 1.5 ** 2,
+            "seed_box": (sx0, sy0, sx1, sy1), "n": int(inl.sum())}
+
+
+def _mahalanobis2(x: np.ndarray, y: np.ndarray, mean, cov) -> np.ndarray:
+    inv = np.linalg.inv(cov)
+    dx = x - np.float32(mean[0])
+    dy = y - np.float32(mean[1])
+    return (np.float32(inv[0, 0]) * dx * dx + np.float32(2 * inv[0, 1]) * dx * dy
+            + np.float32(inv[1, 1]) * dy * dy)
+
+
+def adaptive_skin_mask(rgb: np.ndarray, model: dict[str, Any], *,
+                       radius: float = SkinParams.adaptive_radius,
+                       params: SkinParams | None = None) -> np.ndarray:
+    """Pixels within ``radius`` (Mahalanobis) of a fitted skin model in both r-g and CbCr.
+
+    Parameters
+    ----------
+    rgb : ndarray of uint8, shape (H, W, 3)
+    model : dict
+        From :func:`fit_skin_model`.
+    radius : float, optional
+        The Mahalanobis radius in each plane (3: about 99 % of a Gaussian's pixels).
+
+    Returns
+    -------
+    ndarray of bool, shape (H, W)
+
+    Notes
+    -----
+    Ours: the paper's locus (Eq. 2) and CbCr box (Eq. 6) are fixed; the face's own colour
+    under this photo's light is the better reference when a face prior says where the face
+    is. Black pixels (R + G + B = 0) and clipped ones (a channel at 250 or more: a white
+    backdrop) are never skin, nor the near-grey ones that Eq. 3's white filter refuses.
+    """
+    p = params or SkinParams()
+    rgb = _check_rgb(rgb)
+    r, g, _ = normalized_rgb(rgb)
+    _, cb, cr = ycbcr(rgb, matrix=p.ycbcr_matrix, offset=p.ycbcr_offset)
+    r2 = float(radius) ** 2
+    m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"]) < r2
+    m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"]) < r2
+    m &= (rgb.max(axis=2) > 0) & (rgb.max(axis=2) < 250)   # neither black nor clipped
+    m &= white_filter_mask(r, g, center=p.white_center, radius=p.white_radius)   # Eq. 3
+    return m
+
+
 def skin_stage(a) -> None:
     """Pipeline stage ``skin``: adds maps skin_locus, skin_white, skin_rgb, skin_cbcr, skin.
+
+    With the robust steps (each off in ``Params.paper()`` and ``Params()``):
+    ``skin.constancy`` first balances the colours (map ``balanced``, the image every later
+    colour rule reads; ``info["constancy_gains"]``); ``skin.adaptive`` fits a skin model to the
+    face prior's centre (map ``skin_model``, ``info["skin_model"]``) and the skin is the paper's
+    (map ``skin_paper``) OR the model's; with a face prior and ``detect.bound_search`` the skin
+    outside the prior's box widened by ``detect.bound_margin`` is dropped (map ``skin_bound``).
 
     Raises InvalidImageError for a grayscale image and FaceNotFoundError (reason
     ``"no_skin"``) when no pixel is skin-coloured (the maps are added first, so
     ``exc.partial`` shows them).
     """
     require_color(a.image, stage="skin segmentation")
-    masks = skin_masks(a.image, a.params.skin)
+    p: SkinParams = a.params.skin
+    rgb = a.image
+    if p.constancy != "none":
+        rgb, gains = color_constancy(rgb, method=p.constancy, power=p.constancy_power,
+                                     strength=p.constancy_strength)
+        a.maps["balanced"] = rgb
+        a.info["constancy_gains"] = gains
+    masks = skin_masks(rgb, p)
+    prior = a.info.get("face_prior")
+    if p.adaptive and prior is not None:
+        model = fit_skin_model(rgb, prior, seed=p.adaptive_seed, params=p)
+        if model is not None:
+            sm = adaptive_skin_mask(rgb, model, radius=p.adaptive_radius, params=p)
+            masks["skin_paper"] = masks["skin"]
+            masks["skin_model"] = sm
+            masks["skin"] = masks["skin"] | sm
+            a.info["skin_model"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                    for k, v in model.items()}
+    d = getattr(a.params, "detect", None)
+    if prior is not None and d is not None and d.bound_search:
+        bound = box_mask(rgb.shape, prior, margin=d.bound_margin, top=d.bound_top,
+                         bottom=d.bound_bottom)
+        masks["skin_bound"] = bound
+        masks["skin"] = masks["skin"] & bound
     a.maps.update(masks)
     n = int(np.count_nonzero(masks["skin"]))
     a.info["skin_pixels"] = n

@@ -124,4 +124,4 @@ def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
         rows.append((path.stem, sc, err))
         _draw(img, pts, ref, artifacts / f"features_{path.stem}.png")
     _table(rows, "dev faces vs dlib 68 points, NME % (figures for the issue note)")
-    assert len(rows) == 6
+    assert len(rows) == len(dev_faces)

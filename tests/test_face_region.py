@@ -229,18 +229,28 @@ def test_astronaut_ellipse_holds_all_68_points(astronaut, astronaut_ref68):
     assert paper.face.top < 30 and paper.face.contains(astronaut_ref68).mean() < 0.7
 
 
-def test_dev_faces_regions(dev_faces):
-    """Real photos: most of the 68 points lie in the region (the figures are in the issue)."""
+def _dev_region_shares(dev_faces, params):
     shares = []
     for path, ref in dev_faces:
         try:
-            a = facegen.analyze(facegen.load_image(path), until="face")
+            a = facegen.analyze(facegen.load_image(path), params, until="face")
         except FaceNotFoundError as exc:
             assert exc.reason
             shares.append(0.0)
             continue
         shares.append(float(a.face.contains(ref).mean()))
-    assert sum(s >= 0.85 for s in shares) >= len(shares) - 1, shares
+    return shares
+
+
+def test_dev_faces_regions(dev_faces):
+    """Real photos: with the face prior (robust mode) the 68 points lie in the region on
+    every dev face; the skin component alone (today's defaults) on fewer (a cold cast, a
+    hand, a beard that breaks the component), the paper's construction on fewer still."""
+    robust = _dev_region_shares(dev_faces, facegen.Params.robust())
+    assert sum(s >= 0.9 for s in robust) == len(robust), robust
+    default = _dev_region_shares(dev_faces, facegen.Params())
+    assert sum(s >= 0.85 for s in default) >= len(default) - 4, default
+    assert sum(s >= 0.85 for s in robust) > sum(s >= 0.85 for s in default)
 
 
 def synthetic_set(name):
@@ -259,7 +269,7 @@ def test_easy_set_face_mask_and_points():
     worst = []
     for f in faces:
         a = facegen.analyze(f.image, until="face")
-        score = iou(a.maps["face_mask"], f.mask)
+        score = iou(a.maps["face_mask"], a.at_work_size(f.mask))
         inside = a.face.contains(f.points.array())
         missing = [n for n, ok in zip(f.points, inside, strict=True) if not ok]
         worst.append((score, f.name))

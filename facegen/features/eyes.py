@@ -11,6 +11,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..analysis import colour_image
 from ..params import EyeParams
 from ._common import Tracer, clip_box, components, ellipse_mask, require_maps
 from .maps import eye_map, eye_map_chroma
@@ -552,7 +553,7 @@ def eyes_stage(a) -> None:
         # ours: the 7x7 SE of Eq. 7 has the scale of an eye in the paper's small photos; on
         # a large face, search the pair on the band resampled to search_width face widths
         sw, sh = max(8, int(round((x1 - x0) * scale))), max(4, int(round((y1 - y0) * scale)))
-        small = cv2.resize(np.ascontiguousarray(a.image[y0:y1, x0:x1]), (sw, sh),
+        small = cv2.resize(np.ascontiguousarray(colour_image(a)[y0:y1, x0:x1]), (sw, sh),
                            interpolation=cv2.INTER_AREA)
         ns_small = cv2.resize(nonskin.astype(np.float32), (sw, sh),
                               interpolation=cv2.INTER_NEAREST)
@@ -573,7 +574,7 @@ def eyes_stage(a) -> None:
         a.info["eye_search_scale"] = (sx, sy)
     else:
         em = a.maps["eyemap"][y0:y1, x0:x1]
-        chroma = eye_map_chroma(np.ascontiguousarray(a.image[y0:y1, x0:x1])) \
+        chroma = eye_map_chroma(np.ascontiguousarray(colour_image(a)[y0:y1, x0:x1])) \
             if p.use_chroma else None
         irs = iris_map(a.maps["grey"][y0:y1, x0:x1], face.width, iris=p.iris_size) \
             if p.iris_floor >= 0 else None

@@ -16,6 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from ..analysis import colour_image
 from ..errors import FaceNotFoundError, InvalidImageError
 from ..params import EyeParams, MouthParams, NoseParams, SkinParams
 
@@ -672,7 +673,7 @@ def maps_stage(a) -> None:
     bx0, by0, bx1, by1 = max(0, x0 - m), max(0, y0 - m), min(w, x1 + m), min(h, y1 + m)
     box = (bx0, by0, bx1, by1)
     inner = (x0, y0, x1, y1)
-    crop = np.ascontiguousarray(a.image[by0:by1, bx0:bx1])
+    crop = np.ascontiguousarray(colour_image(a)[by0:by1, bx0:bx1])
     ep, mp, npar = a.params.eyes, a.params.mouth, a.params.nose
 
     face_mask = a.maps.get("face_mask")

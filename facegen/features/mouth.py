@@ -10,6 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from ..analysis import colour_image
 from ..params import MouthParams
 from ._common import Tracer, clip_box, components, ellipse_mask, fill_holes, require_maps
 
@@ -145,10 +146,13 @@ def mouth_mask(mouthmap: np.ndarray, lip_color: np.ndarray | None = None, *,
     labels = comps[0]["labels"]
     # hysteresis: only components holding seed pixels; the main one has the most
     counts = np.bincount(labels[seed], minlength=labels.max() + 1)
+    by_label = {c["label"]: c for c in comps}
+    kept = np.zeros(counts.size, bool)
+    kept[list(by_label)] = True
+    counts[~kept] = 0          # seeds in components below min_area do not choose the main one
     if counts.size <= 1 or counts[1:].max() == 0:
         return np.zeros(mouthmap.shape, bool)
     main = int(np.argmax(counts[1:]) + 1)
-    by_label = {c["label"]: c for c in comps}
     mx0, my0, mx1, my1 = by_label[main]["bbox"]
     keep = labels == main
     # the other lip: a seeded component above or below the main one, overlapping it in x
@@ -427,7 +431,7 @@ def mouth_stage(a) -> None:
     inside = ellipse_mask(face, box) if eyes is None else np.ones((y1 - y0, x1 - x0), bool)
     mm = np.where(inside, a.maps["mouthmap"][y0:y1, x0:x1], 0.0).astype(np.float32)
     lip = (a.maps["lip_color"][y0:y1, x0:x1] & inside) if p.use_lip_color else None
-    teeth = teeth_mask(np.ascontiguousarray(a.image[y0:y1, x0:x1]),
+    teeth = teeth_mask(np.ascontiguousarray(colour_image(a)[y0:y1, x0:x1]),
                        min_value=p.teeth_min_value, max_saturation=p.teeth_max_saturation) \
         & inside if p.teeth else None
     m = mouth_mask(mm, lip, teeth=teeth, threshold=p.mouthmap_threshold,
@@ -454,7 +458,7 @@ def mouth_stage(a) -> None:
     c = int(round(cx))
     strip = np.zeros(shape[:2], np.uint8)
     c0, c1 = max(0, c - 3), min(shape[1], c + 4)
-    strip[:, c0:c1] = cv2.cvtColor(np.ascontiguousarray(a.image[:, c0:c1]),
+    strip[:, c0:c1] = cv2.cvtColor(np.ascontiguousarray(colour_image(a)[:, c0:c1]),
                                    cv2.COLOR_RGB2GRAY)
     unit = float(np.hypot(*np.subtract(eyes[1], eyes[0]))) if eyes is not None \
         else 0.45 * face.width

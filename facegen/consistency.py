@@ -1,0 +1,255 @@
+"""Geometric consistency of the located points (ours, the robust mode).
+
+Each organ of section 3.1 is located on its own, so one wrong rule leaves a point that breaks
+the face's proportions: an eye below the nose, a mouth corner outside the face, brows under the
+eyes, a chin in the beard. This step fits a mean face shape to the points that agree with each
+other and replaces those that do not (and those not found) by the shape's estimate::
+
+    fit = fit_shape(points)                     # which points agree, the transform, residuals
+    fixed, steps = consistent_points(points)    # outliers and missing points replaced
+
+The mean shape (:data:`MEAN_SHAPE`) is a frontal adult face in units of the distance between
+the outer eye corners, origin between them, y down: the usual proportions of anthropometry
+(eye width about a third of that distance, nose base at 0.55, mouth corners at 0.77, chin at
+1.4) rounded, not fitted to any photo of this project. A 2-point similarity proposed from
+every pair of trusted points (RANSAC, [1]_) chooses the largest set of points that agree;
+an affine fit on that set (it absorbs a long or wide face and the foreshortening of a turned
+head) gives the residuals. A point farther than its tolerance (:data:`TOLERANCE`, x
+``PointsParams.tolerance``) from its estimate is an outlier.
+
+References
+----------
+.. [1] M. A. Fischler, R. C. Bolles, "Random sample consensus", Comm. ACM 24(6), 1981.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MEAN_SHAPE", "TOLERANCE", "ShapeFit", "consistent_points", "fit_shape",
+           "consistency_stage"]
+
+#: A frontal face in units of the outer-eye-corner distance (origin between the outer
+#: corners, x to the image's right, y down); r is the subject's right (the image's left).
+MEAN_SHAPE: dict[str, tuple[float, float]] = {
+    "eye_r_outer": (-0.50, 0.00), "eye_l_outer": (0.50, 0.00),
+    "eye_r_inner": (-0.20, 0.01), "eye_l_inner": (0.20, 0.01),
+    "eye_r_top": (-0.36, -0.06), "eye_l_top": (0.36, -0.06),
+    "eye_r_bottom": (-0.36, 0.03), "eye_l_bottom": (0.36, 0.03),
+    "brow_r_inner": (-0.12, -0.20), "brow_l_inner": (0.12, -0.20),
+    "brow_r_top": (-0.42, -0.27), "brow_l_top": (0.42, -0.27),
+    "brow_r_outer": (-0.66, -0.10), "brow_l_outer": (0.66, -0.10),
+    "nose_center": (0.00, 0.55), "nose_r_wing": (-0.17, 0.50), "nose_l_wing": (0.17, 0.50),
+    "mouth_r_corner": (-0.33, 0.77), "mouth_l_corner": (0.33, 0.77),
+    "mouth_top": (0.00, 0.72), "mouth_bottom": (0.00, 0.95), "mouth_center": (0.00, 0.82),
+    "mouth_r_upper": (-0.10, 0.71), "mouth_l_upper": (0.10, 0.71),
+    "mouth_r_lower": (-0.10, 0.94), "mouth_l_lower": (0.10, 0.94),
+    "face_bottom": (0.00, 1.40),
+}
+
+#: How far (outer-eye-corner distances) a point may lie from the fitted shape's estimate:
+#: a few standard deviations of real faces' proportions, wider where faces and expressions
+#: differ most (the mouth opens and smiles, the chin's length varies most).
+TOLERANCE: dict[str, float] = {
+    "eyes": 0.15, "brows": 0.22, "nose": 0.22, "mouth": 0.28, "face_bottom": 0.4,
+}
+
+#: Points a hypothesis is proposed from (the most reliable, spread over the face).
+_TRUSTED = ("eye_r_outer", "eye_l_outer", "eye_r_inner", "eye_l_inner", "nose_center",
+            "mouth_r_corner", "mouth_l_corner", "brow_r_top", "brow_l_top")
+
+
+def _tolerance(name: str) -> float:
+    if name == "face_bottom":
+        return TOLERANCE["face_bottom"]
+    for group in ("eye", "brow"):
+        if name.startswith(group + "_"):
+            return TOLERANCE[group + "s"]
+    return TOLERANCE[name.split("_", 1)[0]]
+
+
+@dataclass
+class ShapeFit:
+    """The mean shape fitted to a point set.
+
+    Attributes
+    ----------
+    names : list of str
+        The points used (present in both the set and :data:`MEAN_SHAPE`).
+    inliers : list of str
+        Those that agree with the fit.
+    matrix : ndarray (2, 3)
+        Affine map from mean-shape units to image pixels.
+    scale : float
+        The fitted outer-eye-corner distance, pixels.
+    residual : dict str -> float
+        Each point's distance from its estimate, in outer-eye-corner distances.
+    """
+
+    names: list[str]
+    inliers: list[str]
+    matrix: np.ndarray
+    scale: float
+    residual: dict[str, float]
+
+    def estimate(self, name: str) -> tuple[float, float]:
+        """The fitted shape's position of ``name`` (image pixels)."""
+        c = np.array([*MEAN_SHAPE[name], 1.0])
+        x, y = self.matrix @ c
+        return (float(x), float(y))
+
+    def outliers(self, tolerance: float = 1.0) -> list[str]:
+        return [n for n in self.names if self.residual[n] > tolerance * _tolerance(n)]
+
+
+def _similarity(c: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """2x3 similarity mapping the two points c[0], c[1] to p[0], p[1]."""
+    dc, dp = c[1] - c[0], p[1] - p[0]
+    zc, zp = complex(*dc), complex(*dp)
+    if abs(zc) < 1e-9:
+        return np.zeros((2, 3))
+    z = zp / zc
+    a, b = z.real, z.imag
+    m = np.array([[a, -b, 0.0], [b, a, 0.0]])
+    m[:, 2] = p[0] - m[:, :2] @ c[0]
+    return m
+
+
+def _lstsq(c: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
+    if affine:
+        a = np.hstack([c, np.ones((len(c), 1))])
+        sol, *_ = np.linalg.lstsq(a, p, rcond=None)
+        return sol.T
+    # similarity: x' = a x - b y + tx, y' = b x + a y + ty
+    rows = []
+    rhs = []
+    for (x, y), (u, v) in zip(c, p, strict=True):
+        rows += [[x, -y, 1, 0], [y, x, 0, 1]]
+        rhs += [u, v]
+    (a, b, tx, ty), *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    return np.array([[a, -b, tx], [b, a, ty]])
+
+
+def _scale(m: np.ndarray) -> float:
+    """The outer-eye-corner distance under ``m`` (pixels)."""
+    return float(np.linalg.norm(m[:, :2] @ np.array([1.0, 0.0])))
+
+
+def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0) -> ShapeFit | None:
+    """Fit :data:`MEAN_SHAPE` to the points that agree with each other.
+
+    Parameters
+    ----------
+    points : mapping name -> (x, y)
+    tolerance : float, optional
+        Multiplies every :data:`TOLERANCE`.
+
+    Returns
+    -------
+    ShapeFit or None
+        None when fewer than three trusted points are present, or when no hypothesis is
+        agreed with by at least half of the points (the set is too broken to tell which
+        points are right).
+    """
+    names = [n for n in MEAN_SHAPE if n in points]
+    trusted = [n for n in _TRUSTED if n in points]
+    if len(trusted) < 3 or len(names) < 6:
+        return None
+    c = np.array([MEAN_SHAPE[n] for n in names], np.float64)
+    p = np.array([points[n] for n in names], np.float64)
+    tol = np.array([tolerance * _tolerance(n) for n in names])
+    index = {n: i for i, n in enumerate(names)}
+    best, best_score = None, -1.0
+    for i, j in itertools.combinations([index[n] for n in trusted], 2):
+        if np.linalg.norm(c[i] - c[j]) < 0.3:
+            continue
+        m = _similarity(c[[i, j]], p[[i, j]])
+        s = _scale(m)
+        if s < 1e-6:
+            continue
+        # a mirrored face cannot come out of a similarity; a rotation beyond 60 degrees is
+        # not a face the later stages could have found
+        if abs(np.arctan2(m[1, 0], m[0, 0])) > np.pi / 3:
+            continue
+        r = np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / s
+        ok = r < tol
+        score = float(np.sum(1.0 - r[ok] / tol[ok])) + ok.sum()
+        if score > best_score:
+            best, best_score = ok, score
+    if best is None or best.sum() < max(4, 0.5 * len(names)):
+        return None
+    inl = best
+    for _ in range(2):   # refit on the inliers, affine when they span the face
+        rows = np.flatnonzero(inl)
+        spread = np.ptp(c[rows, 1]) > 0.5 and np.ptp(c[rows, 0]) > 0.5
+        m = _lstsq(c[rows], p[rows], affine=spread and len(rows) >= 6)
+        s = _scale(m)
+        r = np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / max(s, 1e-6)
+        inl = r < tol
+        if inl.sum() < 4:
+            return None
+    return ShapeFit(names=names, inliers=[n for n, k in zip(names, inl, strict=True) if k],
+                    matrix=m, scale=s,
+                    residual={n: float(v) for n, v in zip(names, r, strict=True)})
+
+
+def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True):
+    """The points with those that break the face's proportions replaced.
+
+    Parameters
+    ----------
+    points : FeaturePoints
+    tolerance : float, optional
+        Multiplies every :data:`TOLERANCE`.
+    fill_missing : bool, optional
+        Also estimate the points of :data:`MEAN_SHAPE` that were not found.
+
+    Returns
+    -------
+    points : FeaturePoints
+        Replaced and added points carry ``source="consistency"``.
+    steps : list of dict
+        One per changed point: ``point``, ``xy``, ``before`` (None when it was missing),
+        ``residual`` (outer-eye-corner distances), ``inliers`` (how many agreed).
+    """
+    fit = fit_shape(points, tolerance=tolerance)
+    if fit is None:
+        return points, []
+    updates, steps = {}, []
+    for n in fit.outliers(tolerance):
+        updates[n] = fit.estimate(n)
+        steps.append({"point": n, "xy": updates[n], "before": tuple(points[n]),
+                      "residual": fit.residual[n], "inliers": len(fit.inliers)})
+    if fill_missing:
+        for n in MEAN_SHAPE:
+            if n not in points:
+                updates[n] = fit.estimate(n)
+                steps.append({"point": n, "xy": updates[n], "before": None,
+                              "residual": float("nan"), "inliers": len(fit.inliers)})
+    if not updates:
+        return points, []
+    return points.with_points(updates, source="consistency", rule="face shape"), steps
+
+
+def consistency_stage(a) -> None:
+    """Part of the ``corrections`` stage with ``points.consistency``: replace the located
+    points that break the face's proportions (and add the missing ones) before Table 1;
+    ``info["consistency"]`` lists them and the trace says why."""
+    from .analysis import TraceStep
+
+    p = a.params.points
+    pts, steps = consistent_points(a.points, tolerance=p.tolerance)
+    a.points = pts
+    a.info["consistency"] = steps
+    for s in steps:
+        note = ("not found; estimated from the face shape fitted to "
+                f"{s['inliers']} points") if s["before"] is None else (
+            f"{s['residual']:.2f} eye distances from the face shape fitted to "
+            f"{s['inliers']} points that agree")
+        a.trace.append(TraceStep(s["point"], "consistency", "corrected", s["xy"],
+                                 s["before"], note))

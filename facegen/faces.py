@@ -1,0 +1,498 @@
+"""Face candidates and the working resolution (ours: the photos people bring).
+
+The paper analyses one face that fills a small photo. Real photos hold several people, hands
+and necks, skin-coloured walls, and are 12 MP. Before the paper's stages run, this module
+
+1. finds the **candidate faces** (:func:`find_faces`) on a small copy of the photo (long side
+   ``work.detect_size``): every skin component that the paper's face-region test accepts
+   (section 2.3 and the Conclusions' skin-ratio fallback, in the paper's order of size), and,
+   with ``detect.prior = "haar"``, the faces that OpenCV's bundled Haar cascades see (frontal,
+   profile both ways, confirmed by the eye and eyeglasses cascades). A cascade face that lies on
+   a skin component is one candidate ("skin+haar"), the best; then cascade faces, then skin
+   components alone;
+2. chooses the **working geometry** (:func:`working_geometry`): photos whose long side is at
+   most ``work.max_size`` are analysed as they are (the paper's behaviour at its own sizes);
+   larger ones are cropped around the chosen face (``work.context`` face widths on each side)
+   and scaled so that the face is ``work.face_width`` pixels wide. Every pixel threshold and
+   structuring element of the paper then applies at that size, and the analysis costs the
+   same for a 12 MP photo as for a 640x480 one.
+
+Coordinates: boxes are ``(x0, y0, x1, y1)`` pixel *edges* of the full image (``x1``, ``y1``
+exclusive); points are ``(x, y)`` with the centre of pixel ``[row, col]`` at ``(col, row)``.
+The working copy maps a full-image point to ``((x - ox + 0.5) * sx - 0.5, (y - oy + 0.5) * sy
+- 0.5)`` (``cv2.resize``'s pixel-centre convention), see :class:`WorkGeometry`.
+
+References
+----------
+.. [1] C.-Y. Sheu, W.-T. Hsieh, Y.-W. Shou (2014), sections 2.2-2.3 and the Conclusions.
+.. [2] P. Viola, M. Jones, "Rapid object detection using a boosted cascade of simple
+   features", CVPR 2001 (the cascades that OpenCV ships).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from typing import Any
+
+import cv2
+import numpy as np
+
+from .errors import FaceNotFoundError, InvalidParamsError
+from .io import load_image, require_color
+from .params import DetectParams, Params, WorkParams
+
+__all__ = [
+    "FaceCandidate",
+    "WorkGeometry",
+    "box_iou",
+    "find_faces",
+    "haar_faces",
+    "select_face",
+    "skin_candidates",
+    "working_geometry",
+]
+
+
+@dataclass(frozen=True)
+class FaceCandidate:
+    """One candidate face.
+
+    Attributes
+    ----------
+    box : (x0, y0, x1, y1)
+        Pixel edges in the full image (floats; ``x1``/``y1`` exclusive).
+    score : float
+        Higher is better; the list from :func:`find_faces` is sorted by it. Skin components
+        alone score below 1 (in the paper's order: accepted ones by size, then refused ones),
+        cascade faces 1 and above, cascade faces on a skin component 2 and above.
+    source : str
+        ``"skin"`` (a skin component), ``"haar"`` (the cascades), ``"skin+haar"`` (both agree)
+        or ``"user"`` (a box given to :func:`facegen.analyze`).
+    index : int
+        Position in the list (0 = best).
+    detail : dict
+        How it was found: ``skin_ratio``, ``area``, ``accepted``/``reason`` of the face-region
+        test, ``cascade`` (frontal / profile), ``weight`` (the cascade's level weight),
+        ``eyes`` (eye detections inside), ``skin_cover`` (skin share of the box).
+    """
+
+    box: tuple[float, float, float, float]
+    score: float
+    source: str
+    index: int = 0
+    detail: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def width(self) -> float:
+        return float(self.box[2] - self.box[0])
+
+    @property
+    def height(self) -> float:
+        return float(self.box[3] - self.box[1])
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return ((self.box[0] + self.box[2]) / 2.0, (self.box[1] + self.box[3]) / 2.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"box": [round(float(v), 2) for v in self.box], "score": round(self.score, 4),
+                "source": self.source, "index": self.index,
+                "detail": {k: (round(v, 4) if isinstance(v, float) else v)
+                           for k, v in self.detail.items()}}
+
+
+def box_iou(a: Sequence[float], b: Sequence[float]) -> float:
+    """Intersection over union of two ``(x0, y0, x1, y1)`` boxes (0 when either is empty)."""
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / union) if union > 0 else 0.0
+
+
+def _overlap(a: Sequence[float], b: Sequence[float]) -> float:
+    """Share of box ``a`` inside box ``b``."""
+    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
+    area = (a[2] - a[0]) * (a[3] - a[1])
+    return float(ix * iy / area) if area > 0 else 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# the cascades
+_CASCADES = {
+    "frontal": "haarcascade_frontalface_alt2.xml",
+    "profile": "haarcascade_profileface.xml",
+    "eye": "haarcascade_eye.xml",
+    "eyeglasses": "haarcascade_eye_tree_eyeglasses.xml",
+}
+
+
+@cache
+def _cascade(name: str) -> cv2.CascadeClassifier:
+    path = os.path.join(cv2.data.haarcascades, _CASCADES[name])
+    c = cv2.CascadeClassifier(path)
+    if c.empty():  # pragma: no cover - the wheel ships them
+        raise FaceNotFoundError(f"OpenCV's {name} cascade could not be loaded from {path}; "
+                                "reinstall opencv-contrib-python-headless", reason="no_cascade")
+    return c
+
+
+def _detect(cascade: cv2.CascadeClassifier, gray: np.ndarray, min_size: int,
+            neighbours: int = 3, scale_factor: float = 1.15) -> list[tuple[tuple[float, float, float, float], float]]:
+    rects, _, weights = cascade.detectMultiScale3(
+        gray, scaleFactor=scale_factor, minNeighbors=neighbours, minSize=(min_size, min_size),
+        outputRejectLevels=True)
+    out = []
+    for (x, y, w, h), wt in zip(np.asarray(rects).reshape(-1, 4),
+                                np.asarray(weights, np.float64).reshape(-1), strict=True):
+        out.append(((float(x), float(y), float(x + w), float(y + h)), float(wt)))
+    return out
+
+
+def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
+               profile: bool = DetectParams.profile, eyes: bool = DetectParams.eyes,
+               ) -> list[dict[str, Any]]:
+    """Faces found by OpenCV's bundled Haar cascades on one (small) RGB image.
+
+    Parameters
+    ----------
+    rgb : ndarray of uint8, shape (H, W, 3)
+        Best a copy a few hundred pixels across (the cascades' cost grows with the pixels).
+    min_face : float, optional
+        Smallest face looked for, as a share of the short side (at least 24 px).
+    profile : bool, optional
+        When the frontal cascade finds no face: the profile cascade, on the image and on its
+        mirror (turned heads).
+    eyes : bool, optional
+        Count the eye (and eyeglasses) cascade's detections in the upper part of each face.
+
+    Returns
+    -------
+    list of dict
+        ``box`` (x0, y0, x1, y1), ``weight`` (the last stage's level weight: the cascade's
+        confidence), ``cascade`` ("frontal" or "profile"), ``eyes`` (0, 1 or 2), after
+        non-maximum suppression (IoU 0.3), most confident first.
+
+    Notes
+    -----
+    Viola and Jones [2]_, with the cascades OpenCV ships in ``cv2.data.haarcascades``; nothing
+    is downloaded. The grey image is histogram-equalised first (the cascades were trained on
+    equalised windows).
+    """
+    gray = cv2.equalizeHist(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY))
+    h, w = gray.shape
+    min_size = max(24, int(round(min_face * min(h, w))))
+    if min(h, w) < min_size:
+        return []
+    found = [{"box": b, "weight": wt, "cascade": "frontal"}
+             for b, wt in _detect(_cascade("frontal"), gray, min_size)]
+    if profile and not found:
+        found += [{"box": b, "weight": wt - 1.0, "cascade": "profile"}
+                  for b, wt in _detect(_cascade("profile"), gray, min_size)]
+        flipped = np.ascontiguousarray(gray[:, ::-1])
+        for (x0, y0, x1, y1), wt in _detect(_cascade("profile"), flipped, min_size):
+            found.append({"box": (w - x1, y0, w - x0, y1), "weight": wt - 1.0,
+                          "cascade": "profile"})
+    found.sort(key=lambda f: -f["weight"])
+    kept: list[dict[str, Any]] = []
+    for f in found:                                   # non-maximum suppression
+        if all(box_iou(f["box"], k["box"]) < 0.3 and _overlap(f["box"], k["box"]) < 0.6
+               for k in kept):
+            kept.append(f)
+    for f in kept:
+        f["eyes"] = _count_eyes(gray, f["box"]) if eyes else 0
+    return kept
+
+
+def _count_eyes(gray: np.ndarray, box: Sequence[float]) -> int:
+    """Eye detections (0, 1, 2) in the upper 60 % of a face box, either eye cascade."""
+    x0, y0, x1, y1 = (int(round(v)) for v in box)
+    roi = gray[max(0, y0):max(0, y0 + int(0.6 * (y1 - y0))), max(0, x0):max(0, x1)]
+    if roi.size == 0:
+        return 0
+    size = max(8, int(0.12 * (x1 - x0)))
+    centres = []
+    for name in ("eye", "eyeglasses"):
+        for (ex0, _, ex1, _), _wt in _detect(_cascade(name), roi, size, neighbours=2):
+            cx = (ex0 + ex1) / 2.0
+            if all(abs(cx - c) > 0.2 * (x1 - x0) for c in centres):
+                centres.append(cx)
+    return min(2, len(centres))
+
+
+# ---------------------------------------------------------------------------------------------
+# skin components as candidates
+def skin_candidates(rgb: np.ndarray, params: Params | None = None) -> tuple[list[dict], dict]:
+    """The skin components of one (small) image with the paper's face-region test.
+
+    Runs the skin stage (Eq. 1-6, with ``skin.constancy`` when set), the noise filtering of
+    section 2.2 and, for every component that is kept, the face region and its skin ratio
+    (section 2.3, the Conclusions' fallback).
+
+    Returns
+    -------
+    candidates : list of dict
+        ``box`` (the face region's box), ``area``, ``skin_ratio``, ``width``, ``accepted``,
+        ``reason`` (as :func:`facegen.face_region.find_face_region` gives them), largest first.
+    maps : dict
+        ``skin`` and ``cleaned`` masks of the image (for the skin cover of cascade faces).
+    """
+    from .analysis import _bare_start, run_stage
+    from .cleanup import component_mask
+    from .face_region import region_of
+
+    p = params or Params()
+    a = _bare_start(rgb, p)
+    try:
+        a = run_stage(run_stage(a, "skin"), "cleanup")
+    except FaceNotFoundError as exc:
+        part = exc.partial
+        return [], {"skin": (part.maps.get("skin") if part is not None else None)}
+    skin = a.maps["skin"]
+    fp = p.face
+    out = []
+    min_area = fp.min_face_fraction * skin.size
+    for comp in a.info.get("components", [])[:max(1, p.detect.max_faces)]:
+        mask = component_mask(a.maps["labels"], comp, fill=True)
+        region = region_of(mask, skin, params=fp, label=comp["label"])
+        x0, y0, x1, y1 = comp["bbox"]
+        reason = ""
+        if region.width < fp.min_face_width or comp["area"] < min_area:
+            reason = "too_small"
+        elif fp.reject_frame and y0 == 0 and x0 == 0 and x1 == skin.shape[1]:
+            reason = "background"
+        elif region.skin_ratio < fp.min_skin_ratio:
+            reason = "low_skin_ratio"
+        out.append({"box": tuple(float(v) for v in region.bbox), "area": int(comp["area"]),
+                    "skin_ratio": float(region.skin_ratio), "width": float(region.width),
+                    "accepted": not reason, "reason": reason})
+    return out, {"skin": skin, "cleaned": a.maps.get("cleaned")}
+
+
+def _skin_cover(skin: np.ndarray | None, box: Sequence[float]) -> float:
+    """Skin share of the central half of a box (the cheeks and nose of a cascade face)."""
+    if skin is None:
+        return 0.0
+    x0, y0, x1, y1 = box
+    cx, cy, hw, hh = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 4, (y1 - y0) / 4
+    r0, r1 = max(0, int(cy - hh)), min(skin.shape[0], int(math.ceil(cy + hh)))
+    c0, c1 = max(0, int(cx - hw)), min(skin.shape[1], int(math.ceil(cx + hw)))
+    roi = skin[r0:r1, c0:c1]
+    return float(roi.mean()) if roi.size else 0.0
+
+
+def find_faces(image: Any, params: Params | None = None) -> list[FaceCandidate]:
+    """The candidate faces of a photo, best first.
+
+    Parameters
+    ----------
+    image : ndarray or path or bytes
+        An RGB uint8 image or anything :func:`facegen.load_image` reads.
+    params : Params, optional
+        ``work.detect_size`` (the small copy), ``detect`` (the prior and its cascades) and the
+        skin, cleanup and face-region stages (the skin components).
+
+    Returns
+    -------
+    list of FaceCandidate
+        In full-image coordinates, sorted by ``score``; empty when nothing looks like a face.
+
+    Notes
+    -----
+    Without a prior (the paper) the order is the paper's: skin components that pass the
+    face-region test by size, then the others (the analysis of such a photo is the paper's).
+    With ``detect.prior = "haar"``, a cascade face scores ``1 + confidence + eyes + skin
+    cover`` (each term in [0, 1)) and ``+1`` when a skin component holds it; a skin component
+    that holds no cascade face keeps its score below 1.
+    """
+    rgb = image if (isinstance(image, np.ndarray) and image.dtype == np.uint8
+                    and image.ndim == 3 and image.shape[2] == 3) else load_image(image)
+    require_color(rgb, stage="face detection")
+    p = params or Params()
+    d: DetectParams = p.detect
+    if d.prior not in ("none", "haar"):
+        raise InvalidParamsError(f"detect.prior must be 'none' or 'haar', got {d.prior!r}")
+    h, w = rgb.shape[:2]
+    s = min(1.0, p.work.detect_size / max(h, w)) if p.work.enabled else 1.0
+    small = _resize(rgb, s)
+    sy, sx = small.shape[0] / h, small.shape[1] / w
+    comps, maps = skin_candidates(small, p)
+    biggest = max((c["area"] for c in comps), default=1)
+    cands: list[dict[str, Any]] = []
+    for c in comps:
+        share = c["area"] / biggest
+        score = (0.5 + 0.49 * share) if c["accepted"] else 0.49 * share * 0.5
+        cands.append({"box": c["box"], "score": score, "source": "skin",
+                      "detail": {"area": c["area"], "skin_ratio": c["skin_ratio"],
+                                 "accepted": c["accepted"], "reason": c["reason"]}})
+    if d.prior == "haar":
+        ps = min(1.0, d.prior_size / max(small.shape[:2]))
+        tiny = _resize(small, ps)
+        k = small.shape[1] / tiny.shape[1]
+        for f in haar_faces(tiny, min_face=d.min_face, profile=d.profile, eyes=d.eyes):
+            box = tuple(v * k for v in f["box"])
+            cover = _skin_cover(maps.get("skin"), box)
+            conf = 1.0 - math.exp(-max(0.0, f["weight"]) / 2.0)
+            score = 1.0 + 0.4 * conf + 0.3 * f["eyes"] / 2.0 + 0.3 * min(1.0, cover / 0.6)
+            detail = {"cascade": f["cascade"], "weight": f["weight"], "eyes": f["eyes"],
+                      "skin_cover": cover}
+            # the skin component that holds this face, if any
+            host = max((c for c in cands if c["source"] == "skin"),
+                       key=lambda c: _overlap(box, c["box"]), default=None)
+            source = "haar"
+            if host is not None and _overlap(box, host["box"]) >= 0.6 and cover >= 0.2:
+                source = "skin+haar"
+                score += 1.0
+                detail.update({k: v for k, v in host["detail"].items()})
+                host["held"] = True
+            cands.append({"box": box, "score": score, "source": source, "detail": detail})
+        # a skin component holding a cascade face is that face; the cascade box is kept
+        cands = [c for c in cands if not c.get("held")]
+    cands.sort(key=lambda c: -c["score"])
+    out = []
+    for i, c in enumerate(cands[:max(1, d.max_faces)]):
+        x0, y0, x1, y1 = c["box"]
+        box = (x0 / sx, y0 / sy, x1 / sx, y1 / sy)
+        out.append(FaceCandidate(box=tuple(round(float(v), 2) for v in box),
+                                 score=float(c["score"]), source=c["source"], index=i,
+                                 detail=c["detail"]))
+    return out
+
+
+def _resize(rgb: np.ndarray, s: float) -> np.ndarray:
+    if s == 1.0:
+        return rgb
+    h, w = rgb.shape[:2]
+    size = (max(1, int(round(w * s))), max(1, int(round(h * s))))
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+
+
+def select_face(faces: Sequence[FaceCandidate], face: Any,
+                shape: Sequence[int]) -> FaceCandidate | None:
+    """The candidate :func:`facegen.analyze` works on: ``None`` (the best, or none when
+    ``faces`` is empty), an index into ``faces``, or an ``(x0, y0, x1, y1)`` box (a "user"
+    candidate). Raises FaceNotFoundError for an index past the list and InvalidParamsError
+    for a box that is not four numbers inside the image with x0 < x1 and y0 < y1."""
+    if face is None:
+        return faces[0] if faces else None
+    if isinstance(face, (int, np.integer)) and not isinstance(face, bool):
+        k = int(face)
+        if not 0 <= k < len(faces):
+            raise FaceNotFoundError(
+                f"face {k} asked for, but {len(faces)} candidate face(s) were found"
+                + (f" (0..{len(faces) - 1})" if faces else "") + "; use find_faces to list "
+                "them, or pass a box (x0, y0, x1, y1)", reason="no_such_face")
+        return faces[k]
+    try:
+        box = tuple(float(v) for v in face)
+    except (TypeError, ValueError):
+        raise InvalidParamsError(f"face must be an index or a box (x0, y0, x1, y1), "
+                                 f"got {face!r}") from None
+    h, w = shape[:2]
+    if len(box) != 4 or not all(math.isfinite(v) for v in box) or not (
+            box[0] < box[2] and box[1] < box[3]) or box[2] <= 0 or box[3] <= 0 or \
+            box[0] >= w or box[1] >= h:
+        raise InvalidParamsError(f"face box must be (x0, y0, x1, y1) with x0 < x1, y0 < y1 "
+                                 f"overlapping the {w}x{h} image, got {face!r}")
+    box = (max(0.0, box[0]), max(0.0, box[1]), min(float(w), box[2]), min(float(h), box[3]))
+    return FaceCandidate(box=box, score=float("inf"), source="user", index=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# the working geometry
+@dataclass(frozen=True)
+class WorkGeometry:
+    """Where the working copy lies in the full image and at what scale.
+
+    ``crop`` = (x0, y0, x1, y1) integer pixel edges of the full image; the working copy is that
+    crop resized to ``size`` = (width, height); ``sx``, ``sy`` = working / full pixels per axis.
+    """
+
+    crop: tuple[int, int, int, int]
+    size: tuple[int, int]
+
+    @property
+    def sx(self) -> float:
+        return self.size[0] / (self.crop[2] - self.crop[0])
+
+    @property
+    def sy(self) -> float:
+        return self.size[1] / (self.crop[3] - self.crop[1])
+
+    @property
+    def origin(self) -> tuple[int, int]:
+        return (self.crop[0], self.crop[1])
+
+    @property
+    def identity(self) -> bool:
+        return self.size == (self.crop[2] - self.crop[0], self.crop[3] - self.crop[1]) and \
+            self.crop[:2] == (0, 0)
+
+    def to_work(self, xy: Any) -> np.ndarray:
+        """Full-image (x, y) points -> working-copy points (pixel centres kept)."""
+        p = np.asarray(xy, np.float64)
+        ox, oy = self.origin
+        return np.stack([(p[..., 0] - ox + 0.5) * self.sx - 0.5,
+                         (p[..., 1] - oy + 0.5) * self.sy - 0.5], axis=-1)
+
+    def to_full(self, xy: Any) -> np.ndarray:
+        """Working-copy (x, y) points -> full-image points."""
+        p = np.asarray(xy, np.float64)
+        ox, oy = self.origin
+        return np.stack([(p[..., 0] + 0.5) / self.sx - 0.5 + ox,
+                         (p[..., 1] + 0.5) / self.sy - 0.5 + oy], axis=-1)
+
+    def box_to_work(self, box: Sequence[float]) -> tuple[float, float, float, float]:
+        ox, oy = self.origin
+        return ((box[0] - ox) * self.sx, (box[1] - oy) * self.sy,
+                (box[2] - ox) * self.sx, (box[3] - oy) * self.sy)
+
+    def box_to_full(self, box: Sequence[float]) -> tuple[float, float, float, float]:
+        ox, oy = self.origin
+        return (box[0] / self.sx + ox, box[1] / self.sy + oy,
+                box[2] / self.sx + ox, box[3] / self.sy + oy)
+
+    def apply(self, rgb: np.ndarray) -> np.ndarray:
+        """The working copy of the full image ``rgb``."""
+        x0, y0, x1, y1 = self.crop
+        crop = rgb[y0:y1, x0:x1]
+        if self.size == (x1 - x0, y1 - y0):
+            return crop if self.crop[:2] != (0, 0) or crop.shape[:2] != rgb.shape[:2] else rgb
+        down = self.size[0] < x1 - x0
+        return cv2.resize(np.ascontiguousarray(crop), self.size,
+                          interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
+
+
+def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
+                     params: WorkParams | None = None) -> WorkGeometry:
+    """The working copy for a photo of ``shape`` and the chosen candidate ``face``.
+
+    Photos whose long side is at most ``max_size`` (and every photo with ``enabled=False``)
+    are analysed whole at their own size. Otherwise, with a candidate: the crop is its box
+    widened by ``context`` face widths on every side (clipped to the photo), scaled so that
+    the face is ``face_width`` pixels wide (never enlarged beyond ``max_upscale``); without
+    one: the whole photo, scaled to a long side of ``max_size``.
+    """
+    p = params or WorkParams()
+    h, w = int(shape[0]), int(shape[1])
+    if not p.enabled or max(h, w) <= p.max_size:
+        return WorkGeometry((0, 0, w, h), (w, h))
+    if face is None:
+        s = p.max_size / max(h, w)
+        return WorkGeometry((0, 0, w, h), (max(1, round(w * s)), max(1, round(h * s))))
+    fw = max(1.0, face.width, 0.8 * face.height)
+    m = p.context * fw
+    x0 = max(0, int(math.floor(face.box[0] - m)))
+    y0 = max(0, int(math.floor(face.box[1] - m)))
+    x1 = min(w, int(math.ceil(face.box[2] + m)))
+    y1 = min(h, int(math.ceil(face.box[3] + m)))
+    s = min(p.max_upscale, p.face_width / fw)
+    # never larger than the whole photo at max_size would be: a huge face is scaled down
+    s = min(s, max(1.0, p.max_size / max(h, w)) if s > 1 else s)
+    size = (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s)))
+    return WorkGeometry((x0, y0, x1, y1), size)
