@@ -28,6 +28,7 @@ from .errors import (
     MeshError,
 )
 from .expressions import EXPRESSIONS, Expression
+from .faces import FaceCandidate, find_faces
 from .generate import GenerateResult, generate  # binds the function over the submodule
 from .io import ImageInfo, is_grayscale, load_image, save_image
 from .params import (
@@ -55,8 +56,8 @@ from .points import (
     correction_points,
     read_points,
 )
-from .tune import TuneResult, tune  # the function over the submodule (light: pandas on use)
 from .transfer import TransferResult, transfer  # binds the function over the submodule
+from .tune import TuneResult, tune  # the function over the submodule (light: pandas on use)
 
 __version__ = "0.1.0"
 
@@ -91,6 +92,7 @@ __all__ = [
     "DetectParams",
     "Expression",
     "EyeParams",
+    "FaceCandidate",
     "FaceGenError",
     "FaceNotFoundError",
     "FaceRegion",
@@ -109,14 +111,15 @@ __all__ = [
     "PointsParams",
     "SkinParams",
     "TraceStep",
-    "TuneResult",
     "TransferResult",
+    "TuneResult",
     "WarpParams",
     "WorkParams",
     "__version__",
     "analyze",
     "correction_points",
     "default_face",
+    "find_faces",
     "generate",
     "is_grayscale",
     "load_image",
@@ -125,6 +128,6 @@ __all__ = [
     "run_stage",
     "save_image",
     "start",
-    "tune",
     "transfer",
+    "tune",
 ]
