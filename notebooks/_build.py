@@ -922,6 +922,24 @@ print("a few triangles, by point names:", m.triangle_names[:4])
 fbox = np.r_[m.xy.min(0) - 10, m.xy.max(0) + 10]
 show(crop(draw_triangles(img, r.source_mesh), fbox), titles=("the predefined triangles",),
      height=380, save="06_mesh")'''),
+    md(r"""## Which triangles are the paper's
+
+The one mesh is the paper's organ meshes joined: `facegen.explain.organ_of_triangles` reads
+each triangle's point names against `facegen.mesh`'s name tables: the **brows** of Figure 6,
+the **eyes and eyelids** of Figure 9 and the **mouth** of Figure 4b are the paper's; the
+**nose** and **cheek** triangles that join them, the triangles **above the brows** (to a fixed
+point, `WarpParams.brow_headroom`) and the **anchor ring**'s stitching are ours. White dots are
+the paper's points (feature points and Table 1 correction points), hollow squares ours."""),
+    code('''\
+from facegen import explain
+
+print(pd.Series(explain.organ_of_triangles(m)).value_counts().to_string())
+show(crop(explain.draw_organs(img, m, legend=False), fbox),
+     crop(explain.draw_organs(img, m, paper_only=True, legend=False), fbox),
+     titles=("every triangle, by organ", "the paper's triangles only"), height=380,
+     save="06_organs")
+r_happy = facegen.generate(img, pts, "happy")
+explain.organ_table(m, r_happy.transforms["face"].dst)   # happy: which organs move, how much'''),
     md(r"""The outer points named `face_ring_NN` are fixed **anchors** (not in the paper, see
 `facegen.mesh`): without them the brow top and the mouth corners, which lie on the paper's
 outer boundary, could not move outwards without folding a triangle, and the moved skin would
@@ -974,6 +992,21 @@ rows_, cols_, tri_, _ = warp.triangle_ids(img.shape[:2], tr.dst, tr.triangles,
 ids = np.zeros(img.shape[:2], np.int32)
 ids[rows_, cols_] = tri_ + 1
 show(crop(ids, mbox), titles=("triangle of each pixel",), height=220, save="06_ids")'''),
+    md(r"""## ▶ One pixel, step by step
+
+`facegen.explain.explain_pixel` takes one output pixel of a moved triangle and redoes what
+`generate` did: the triangle ABC that holds it (Eq. 11's areas), its $(t, s)$, the source
+$A' + t\,\vec{A'B'} + s\,\vec{A'C'}$ in the original triangle, the 4 × 4 taps there with their
+Eq. 13 weights, and their sum, which is the pixel `generate` wrote. Change `PIXEL` (it must be
+in a moved triangle: the tinted ones above) or the kernel in the cell above."""),
+    code('''\
+PIXEL = None                 # (x, y); None: the middle pixel of the moved triangles
+rows_m, cols_m, _ = explain.moved_pixels(r)
+xy = PIXEL or (int(cols_m[len(cols_m) // 2]), int(rows_m[len(rows_m) // 2]))
+e = explain.explain_pixel(img, r, xy, params=p)
+print(e.summary())
+print("the recomputed value is generate's pixel:", e.matches)
+e.tap_table()'''),
     md(r"""## Too far: MeshError
 
 A displacement that would turn a triangle over (or push a point off the picture) raises
@@ -985,6 +1018,23 @@ try:
 except facegen.MeshError as exc:
     print("MeshError:", exc)
 print("with clamp=True the factor kept:", facegen.generate(img, pts, displacements=too_far, clamp=True).clamped)'''),
+    md(r"""## The Conclusions: an eye on the forehead
+
+The paper's section 4: since every pixel only needs its triangle's three source corners, an
+organ can be drawn *anywhere* by changing the original image coordinates of its triangles
+("eye transformation can be generated in the specified forehead and mouth").
+`facegen.transfer` does it with the same warp; pixels outside the target triangles are the
+input's."""),
+    code('''\
+third = facegen.transfer(img, pts, organ="eye_r", to="forehead")
+on_mouth = facegen.transfer(img, pts, organ="eye_l", to="mouth")
+show(crop(third.image, fbox), crop(on_mouth.image, fbox),
+     titles=("eye_r -> forehead", "eye_l -> mouth (its 4 points)"), height=380,
+     save="06_transfer")
+try:
+    facegen.transfer(img, pts, organ="eye_r", to="eye_r")
+except facegen.MeshError as exc:
+    print("MeshError:", exc)'''),
     md(r"""## Exercises
 
 1. Zoom on the lips with `KERNEL = "bilinear"` and with `"bicubic"`, `CUBIC_A = -1` and
