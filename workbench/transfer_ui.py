@@ -63,7 +63,6 @@ def section(img: np.ndarray, pts, result) -> None:
                        disabled=result is None,
                        help="Draw into the expression's result (else into the photo); the "
                             "colours always come from the photo.")
-    view = logic.face_view(None, img.shape, side=720, margin=0.25, points_xy=pts.array())
     base = result.image if (over and result is not None) else img
     if place == "click":
         key_pts = np.array([pts[n] for n in ORGAN_KEYS[organ] if n in pts])
@@ -78,6 +77,11 @@ def section(img: np.ndarray, pts, result) -> None:
         error = ""
     except FaceGenError as exc:
         r, error = None, str(exc)
+    if place == "click":        # anywhere on the photo (the view does not follow the target,
+        view = logic.face_view(None, img.shape, side=720)   # so a click maps back exactly)
+    else:                       # the face and the copy
+        both = pts.array() if r is None else np.vstack([pts.array(), r.target_xy])
+        view = logic.face_view(None, img.shape, side=720, margin=0.15, points_xy=both)
     shown = logic.render_view(r.image if r is not None else base, view)
     if r is not None:
         shown = _outline(shown, view, r.source_xy, r.transform.triangles, (0, 220, 255))
@@ -117,7 +121,7 @@ def section(img: np.ndarray, pts, result) -> None:
                 {"point": r.names,
                  "from (x, y)": [f"({x:.1f}, {y:.1f})" for x, y in r.source_xy],
                  "to (x, y)": [f"({x:.1f}, {y:.1f})" for x, y in r.target_xy]},
-                hide_index=True, height=220)
+                hide_index=True)
             name = ss.get("image_name", "face")
             st.download_button("Download the picture (PNG)", logic.encode_image(r.image, "PNG"),
                                file_name=f"{name}_{organ}_transfer.png", mime="image/png",
