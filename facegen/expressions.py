@@ -209,7 +209,8 @@ class Expression:
 
     # --- evaluation --------------------------------------------------------------------
     def displacements(self, points: Mapping[str, Sequence[float]], *,
-                      intensity: float = 1.0) -> dict[str, tuple[float, float]]:
+                      intensity: float = 1.0, limits: bool = True
+                      ) -> dict[str, tuple[float, float]]:
         """Per-point ``(dx, dy)`` in pixels for these points, times ``intensity``.
 
         Parameters
@@ -218,6 +219,11 @@ class Expression:
             Located and correction points.
         intensity : float
             0 is the identity, 1 the paper's amounts, at most 1.5.
+        limits : bool
+            Apply the safety limits of the moves (:data:`FROWN_KEEP_GAP`, :data:`LIP_KEEP`,
+            :data:`CHIN_KEEP`, :data:`CHEEK_KEEP`, :data:`LID_KEEP`). False gives the
+            tables' displacements as printed, which :func:`facegen.generate` reports the
+            applied share of.
 
         Returns
         -------
@@ -239,10 +245,11 @@ class Expression:
         units = organ_units(pts)
         if intensity == 0:
             return {}
-        total = self._displace(pts, u, v, units, intensity)
+        total = self._displace(pts, u, v, units, intensity, limits=limits)
         return {n: (float(d[0]), float(d[1])) for n, d in total.items() if d[0] or d[1]}
 
-    def _displace(self, pts, u, v, units, scale: float = 1.0) -> dict[str, np.ndarray]:
+    def _displace(self, pts, u, v, units, scale: float = 1.0, *, limits: bool = True
+                  ) -> dict[str, np.ndarray]:
         """Displacements times ``scale`` (intensity x part weights); the keep limits apply to
         the scaled amounts, so they hold at any intensity."""
         total: dict[str, np.ndarray] = {}
@@ -250,7 +257,8 @@ class Expression:
         gaps_done = False
         for mv in [*sorted(self.moves, key=lambda m: m.follow is not None), None]:
             if not gaps_done and (mv is None or mv.follow is not None):
-                self._keep_gaps(own, pts, u)   # before any point follows a limited one
+                if limits:
+                    self._keep_gaps(own, pts, u)   # before any point follows a limited one
                 gaps_done = True
             if mv is None:
                 break
@@ -271,7 +279,7 @@ class Expression:
         for n, d in own.items():
             total[n] = total.get(n, np.zeros(2)) + d
         for part, w in self.parts:
-            for n, d in part._displace(pts, u, v, units, scale * w).items():
+            for n, d in part._displace(pts, u, v, units, scale * w, limits=limits).items():
                 total[n] = total.get(n, np.zeros(2)) + d
         return total
 

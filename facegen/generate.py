@@ -24,7 +24,7 @@ from .params import Params, WarpParams
 from .points import CORRECTION_POINTS, FeaturePoints, read_points
 from .warp import warp_mesh
 
-__all__ = ["GenerateResult", "generate", "resolve_points", "safe_targets"]
+__all__ = ["GenerateResult", "applied_share", "generate", "resolve_points", "safe_targets"]
 
 
 @dataclass
@@ -48,6 +48,13 @@ class GenerateResult:
     clamped : dict name -> float
         Points whose displacement ``clamp=True`` shortened, with the factor kept.
     timings : dict name -> seconds
+    table : dict name -> (dx, dy)
+        The displacement the expression's tables ask for (times ``intensity``, without the
+        safety limits of :mod:`facegen.expressions`), plus the per-point ``displacements``.
+    applied : dict name -> float
+        Per point of ``table``: the share of its table displacement actually applied (the
+        applied vector projected on the table's, over the table's length) after the safety
+        limits and ``clamp``; 1 where nothing was shortened.
     """
 
     image: np.ndarray
@@ -59,6 +66,57 @@ class GenerateResult:
     displacements: dict[str, tuple[float, float]]
     clamped: dict[str, float] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    table: dict[str, tuple[float, float]] = field(default_factory=dict)
+    applied: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def share(self) -> float:
+        """The share of the table's displacement applied, over all points: the sum over
+        points of the applied vector projected on the table's, over the sum of the table's
+        lengths (1: the whole table; 1 when nothing moves)."""
+        return applied_share(self.table, self.displacements)[1]
+
+    def summary(self) -> str:
+        """One line: the applied share and the points that were shortened most."""
+        share = self.share
+        if share >= 0.9995:
+            return "applied 100% of the table's displacement"
+        worst = sorted(self.applied.items(), key=lambda kv: kv[1])[:3]
+        pts = ", ".join(f"{n} {f:.0%}" for n, f in worst if f < 0.9995)
+        why = " (clamped to avoid a fold)" if self.clamped else " (safety limits)"
+        return f"applied {share:.0%} of the table's displacement{why}: {pts}"
+
+
+def applied_share(table: Mapping[str, Sequence[float]],
+                  applied: Mapping[str, Sequence[float]]) -> tuple[dict[str, float], float]:
+    """How much of a table displacement was applied, per point and overall.
+
+    Parameters
+    ----------
+    table : mapping name -> (dx, dy)
+        What the tables ask for.
+    applied : mapping name -> (dx, dy)
+        What was applied (missing: nothing).
+
+    Returns
+    -------
+    per_point : dict name -> float
+        ``applied . table / |table|^2`` for every point of ``table`` that moves.
+    overall : float
+        ``sum(applied . table / |table|) / sum(|table|)``; 1 when the table moves nothing.
+    """
+    per, num, den = {}, 0.0, 0.0
+    for n, t in table.items():
+        t = np.asarray(t, dtype=np.float64)
+        length = float(np.hypot(*t))
+        if length <= 1e-12:
+            continue
+        a = np.asarray(applied.get(n, (0.0, 0.0)), dtype=np.float64)
+        along = float(a @ t) / length
+        per[n] = along / length
+        num += along
+        den += length
+    return per, (num / den if den > 0 else 1.0)
 
 
 def resolve_points(points: Any) -> FeaturePoints:
@@ -114,10 +172,12 @@ def safe_targets(mesh: OrganMesh, disp: np.ndarray, shape: Sequence[int], *,
     src, tri = mesh.xy, mesh.triangles
     a0 = signed_areas(src, tri)
 
+    moves = np.hypot(*np.asarray(disp, dtype=np.float64).T) > 0
+
     def problems(k):
         dst = src + k[:, None] * disp
-        off = np.flatnonzero((dst[:, 0] < 0) | (dst[:, 0] > w - 1) | (dst[:, 1] < 0)
-                             | (dst[:, 1] > h - 1))
+        off = np.flatnonzero(moves & ((dst[:, 0] < 0) | (dst[:, 0] > w - 1) | (dst[:, 1] < 0)
+                                      | (dst[:, 1] > h - 1)))
         fold = np.flatnonzero(signed_areas(dst, tri) < min_area_fraction * a0)
         return dst, off, fold
 
@@ -235,6 +295,8 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     fp = resolve_points(points)
     h, w = img.shape[:2]
     for n, (x, y) in fp.items():
+        if n in CORRECTION_POINTS and fp.meta[n].source == "correction":
+            continue            # derived by Table 1: the mesh takes them off the image too
         if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
             raise MeshError(f"point {n!r} at ({x:.1f}, {y:.1f}) is outside the {w}x{h} image; "
                             "check that the points belong to this image", point=n)
@@ -243,6 +305,7 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     meshes = _meshes(tuple(fp.items()), img.shape[:2], wp)
     expr = get_expression(expression)
     disp = dict(expr.displacements(fp, intensity=intensity))
+    table = dict(expr.displacements(fp, intensity=intensity, limits=False))
     names_in_mesh = {n for m in meshes.values() for n in m.names}
     for n, d in (displacements or {}).items():
         if n not in names_in_mesh:
@@ -257,6 +320,8 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
             raise InvalidParamsError(f"displacement of {n!r} is not finite: {d!r}")
         old = disp.get(n, (0.0, 0.0))
         disp[n] = (old[0] + dx, old[1] + dy)
+        old = table.get(n, (0.0, 0.0))
+        table[n] = (old[0] + dx, old[1] + dy)
     transforms: dict[str, MeshTransform] = {}
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
@@ -283,6 +348,7 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     timings["total"] = time.perf_counter() - t_start
     src_tris = np.concatenate([m.xy[m.triangles] for m in meshes.values()])
     dst_tris = np.concatenate([tr.dst[tr.triangles] for tr in transforms.values()])
+    per_point, _ = applied_share(table, applied)
     return GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
-                          timings)
+                          timings, table, per_point)
 

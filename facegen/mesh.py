@@ -82,6 +82,7 @@ import numpy as np
 
 from .errors import MeshError
 from .params import WarpParams
+from .points import CORRECTION_POINTS, correction_points
 
 __all__ = [
     "EYE_TRIANGLES",
@@ -93,6 +94,7 @@ __all__ = [
     "contour_radius",
     "face_contour",
     "face_frame",
+    "frame_corrections",
     "mouth_fixed_points",
     "signed_areas",
 ]
@@ -275,7 +277,8 @@ CONTOUR_EXPONENT = 2.5
 CONTOUR_RAISE = 0.2
 
 
-def face_contour(points: Mapping[str, Sequence[float]]) -> tuple[np.ndarray, float, float]:
+def face_contour(points: Mapping[str, Sequence[float]]
+                 ) -> tuple[np.ndarray, tuple[float, float], float]:
     """An estimate of the face outline from the feature points (the jaw is not among them).
 
     Parameters
@@ -286,11 +289,15 @@ def face_contour(points: Mapping[str, Sequence[float]]) -> tuple[np.ndarray, flo
     Returns
     -------
     centre : ndarray (2,)
-        (x, y) of the contour's centre: between the brow ends across, :data:`CONTOUR_RAISE`
-        eye-to-chin heights above the eye line.
-    half_width, half_height : float
-        Half the brow-end distance, and the centre's distance to ``face_bottom``, in pixels
-        (along the face frame of :func:`face_frame`).
+        (x, y) of the contour's centre: across, under the chin (``face_bottom``);
+        :data:`CONTOUR_RAISE` eye-to-chin heights above the eye line.
+    half_width : (float, float)
+        The distances across (along ``u`` of :func:`face_frame`) from the centre to the
+        brow end of the subject's right side (image left) and left side: equal on a frontal
+        face, unequal on a turned one, where the chin and nose lie nearer one side (a
+        symmetric outline put the near mouth corner and the chin outside it).
+    half_height : float
+        The centre's distance to ``face_bottom``, in pixels (along ``v``).
 
     Raises
     ------
@@ -316,15 +323,29 @@ def face_contour(points: Mapping[str, Sequence[float]]) -> tuple[np.ndarray, flo
         raise MeshError(f"point {exc.args[0]!r} is missing; the face contour needs the brow "
                         "ends, the eye corners and face_bottom", point=exc.args[0]) from None
     eye = 0.25 * (p["eye_r_inner"] + p["eye_r_outer"] + p["eye_l_inner"] + p["eye_l_outer"])
-    mid = 0.5 * (p["brow_r_outer"] + p["brow_l_outer"])
-    half_width = max(0.5 * float(np.dot(p["brow_l_outer"] - p["brow_r_outer"], u)), 1.0)
+    width = float(np.dot(p["brow_l_outer"] - p["brow_r_outer"], u))
     depth = float(np.dot(p["face_bottom"] - eye, v))
     if depth <= 0:
         raise MeshError("face_bottom is not below the eyes; check the face points",
                         point="face_bottom")
-    cu, cv = float(mid @ u), float(eye @ v) - CONTOUR_RAISE * depth
+    if width <= 0:
+        raise MeshError("the brow ends are in the wrong order across the face; check the "
+                        "brow points", point="brow_l_outer")
+    # the midline under the chin, kept at least a tenth of the width from either brow end
+    ur, ul = float(p["brow_r_outer"] @ u), float(p["brow_l_outer"] @ u)
+    cu = float(np.clip(p["face_bottom"] @ u, ur + 0.1 * width, ul - 0.1 * width))
+    cv = float(eye @ v) - CONTOUR_RAISE * depth
     centre = cu * u + cv * v
-    return centre, half_width, (1 + CONTOUR_RAISE) * depth
+    return centre, (cu - ur, ul - cu), (1 + CONTOUR_RAISE) * depth
+
+
+def _half_width(a, du) -> np.ndarray:
+    """The contour's half width on the side of signed distances ``du`` across (a float, or
+    the (right, left) pair of :func:`face_contour`)."""
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 0:
+        return np.broadcast_to(a, np.shape(du))
+    return np.where(np.asarray(du) < 0, a[0], a[1])
 
 
 def contour_radius(xy: np.ndarray, contour: tuple[np.ndarray, float, float], u: np.ndarray,
@@ -336,7 +357,7 @@ def contour_radius(xy: np.ndarray, contour: tuple[np.ndarray, float, float], u: 
     """
     c, a, b = contour
     d = np.asarray(xy, dtype=np.float64).reshape(-1, 2) - c
-    x = np.abs(d @ u) / a
+    x = np.abs(d @ u) / _half_width(a, d @ u)
     y = np.maximum(d @ v, 0.0) / b
     return (x ** CONTOUR_EXPONENT + y ** CONTOUR_EXPONENT) ** (1 / CONTOUR_EXPONENT)
 
@@ -606,6 +627,8 @@ def build_meshes(points: Mapping[str, Sequence[float]], image_shape: Sequence[in
     h, w = int(image_shape[0]), int(image_shape[1])
     pts = {n: np.asarray(p, dtype=np.float64) for n, p in points.items()}
     u, v = face_frame(pts)
+    pts = frame_corrections(pts)
+    pts = _bridge_inside(pts, u)
     pts = _with_headroom(pts, v, brow_headroom)
     pts, contour = _mouth_fixed(pts, u, v, (h, w), cheek_reach=cheek_reach,
                                 chin_headroom=chin_headroom, contour_scale=contour_scale,
@@ -686,6 +709,7 @@ def mouth_fixed_points(points: Mapping[str, Sequence[float]],
     """
     pts = {n: np.asarray(p, dtype=np.float64) for n, p in points.items()}
     u, v = face_frame(pts)
+    pts = frame_corrections(pts)
     shape = (np.inf, np.inf) if image_shape is None else (int(image_shape[0]),
                                                           int(image_shape[1]))
     pts, _ = _mouth_fixed(pts, u, v, shape, cheek_reach=cheek_reach,
@@ -713,6 +737,76 @@ def _mouth_fixed(pts, u, v, shape, *, cheek_reach, chin_headroom, contour_scale,
                 pts[below] = _under(pts[below], pts[corner], pts["mouth_bottom"], inner,
                                     contour, u, v)
     return pts, contour
+
+
+def frame_corrections(points: Mapping[str, Sequence[float]], *, tol: float = 0.01
+                      ) -> dict[str, np.ndarray]:
+    """The points with Table 1's correction points re-derived in the face frame.
+
+    Table 1 places the correction points by image x and y (the brow's upper points at the
+    brow upper point's height above the brow start and end, the points below the eyes and
+    the mouth at the brow end's x...). On a rolled face that puts them across the organs
+    (at 45 degrees the brow's upper points fall beside the eyes) and the mesh folds. Here
+    the located points are turned into the face frame of :func:`face_frame` (x along the
+    eyes, y down the face, about the eyes' centre), :func:`facegen.points.correction_points`
+    applied there and the result turned back. A correction point that is not where Table 1
+    puts it in image axes (within ``tol`` px: moved by hand, or the brow centre found on the
+    brow mask) is kept, and a missing one stays missing; on an upright face both are the
+    same.
+
+    Parameters
+    ----------
+    points : mapping name -> (x, y)
+    tol : float
+        Pixels within which a given correction point counts as Table 1's (image axes).
+
+    Returns
+    -------
+    dict name -> ndarray (2,)
+
+    Notes
+    -----
+    Not in [1]_, whose faces are upright.
+
+    References
+    ----------
+    .. [1] J.-S. Sheu, T.-S. Hsieh, H.-N. Shou, "Automatic Generation of Facial Expression
+       Using Triangular Geometric Deformation", J. Appl. Res. Technol. 12(6), 2014.
+    """
+    pts = {n: np.asarray(p, dtype=np.float64) for n, p in points.items()}
+    u, v = face_frame(pts)
+    located = {n: p for n, p in pts.items() if n not in CORRECTION_POINTS}
+    c = 0.25 * (pts["eye_r_inner"] + pts["eye_r_outer"] + pts["eye_l_inner"]
+                + pts["eye_l_outer"])
+    axes = correction_points({n: (float(p[0]), float(p[1])) for n, p in located.items()})
+    framed = correction_points({n: (float((p - c) @ u), float((p - c) @ v))
+                                for n, p in located.items()})
+    for n, (fx, fy) in framed.items():
+        given = pts.get(n)
+        if given is not None and n in axes and float(np.hypot(*(given - axes[n]))) <= tol:
+            pts[n] = c + fx * u + fy * v
+    return pts
+
+
+def _bridge_inside(pts: dict[str, np.ndarray], u: np.ndarray, margin: float = 0.25
+                   ) -> dict[str, np.ndarray]:
+    """Each nose bridge point moved across (along ``u``) to between the eye's inner corner
+    and the nose ridge (the bridges' midpoint), at least ``margin`` of that gap from the
+    corner. On a turned face the 68-point estimate of the near side's bridge point (a fixed
+    share of the nostril width from the ridge) lands beyond the eye corner, which turns the
+    triangle (brow start, eye inner corner, bridge point) over."""
+    names = ("nose_r_bridge", "nose_l_bridge", "eye_r_inner", "eye_l_inner")
+    if not all(n in pts for n in names):
+        return pts
+    pts = dict(pts)
+    ridge = 0.5 * float((pts["nose_r_bridge"] + pts["nose_l_bridge"]) @ u)
+    for s, sign in (("r", -1.0), ("l", 1.0)):
+        b, e = pts[f"nose_{s}_bridge"], pts[f"eye_{s}_inner"]
+        gap = sign * (float(e @ u) - ridge)          # > 0: the corner is out from the ridge
+        at = sign * (float(b @ u) - ridge)
+        if gap > 0 and at > (1 - margin) * gap:
+            pts[f"nose_{s}_bridge"] = b + sign * ((1 - margin) * gap - at) * u
+    return pts
 
 
 def _with_headroom(pts: dict[str, np.ndarray], v: np.ndarray, headroom: float):
@@ -788,22 +882,18 @@ def _with_chin_headroom(pts, v, headroom, shape):
     if "mouth_r_corner" not in pts or "mouth_l_corner" not in pts:
         return pts
     lip = float(np.hypot(*(pts["mouth_l_corner"] - pts["mouth_r_corner"])))
-    h = shape[0]
     for s in ("r", "l"):
         below, corner = pts.get(f"mouth_{s}_below"), pts[f"mouth_{s}_corner"]
         if below is None:
             continue
         depth = float(np.dot(below - corner, v))
         if depth < headroom * lip:
-            p = below + (headroom * lip - depth) * v
-            p[1] = min(p[1], h - 1)
-            pts[f"mouth_{s}_below"] = p
+            pts[f"mouth_{s}_below"] = below + (headroom * lip - depth) * v
     return pts
 
 
 def _with_cheeks(pts, u, reach, shape):
     pts = dict(pts)
-    h, w = shape
     for s in ("r", "l"):
         corner, outer = pts.get(f"mouth_{s}_corner"), pts.get(f"brow_{s}_outer")
         if corner is None or outer is None:
@@ -811,7 +901,7 @@ def _with_cheeks(pts, u, reach, shape):
         out = -u if s == "r" else u
         dist = max(float(np.dot(outer - corner, out)), 1.0)
         p = corner + (1 + reach) * dist * out
-        pts[f"mouth_{s}_cheek"] = np.array([np.clip(p[0], 0, w - 1), np.clip(p[1], 0, h - 1)])
+        pts[f"mouth_{s}_cheek"] = p
     return pts
 
 
@@ -844,11 +934,7 @@ def _ring(boundary: np.ndarray, u, v, *, organ, split, scale, pad, n, shape) -> 
     if split is not None:
         s = split - float(c @ v)
         qv = np.minimum(qv, s) if organ == "eyes" else np.maximum(qv, s)
-    ring = c + qu[:, None] * u + qv[:, None] * v
-    h, w = shape
-    ring[:, 0] = np.clip(ring[:, 0], 0, w - 1)
-    ring[:, 1] = np.clip(ring[:, 1], 0, h - 1)
-    return ring
+    return c + qu[:, None] * u + qv[:, None] * v
 
 
 def _pull_across(p: np.ndarray, limit: float, contour, u, v) -> np.ndarray:
@@ -861,7 +947,7 @@ def _pull_across(p: np.ndarray, limit: float, contour, u, v) -> np.ndarray:
     y = max(float(d @ v), 0.0) / b
     x = max(limit ** CONTOUR_EXPONENT - y ** CONTOUR_EXPONENT, 0.0) ** (1 / CONTOUR_EXPONENT)
     du = float(d @ u)
-    return p + (np.sign(du) * x * a - du) * u
+    return p + (np.sign(du) * x * float(_half_width(a, du)) - du) * u
 
 
 def _under(p: np.ndarray, corner: np.ndarray, bottom: np.ndarray, limit: float, contour,
@@ -872,6 +958,7 @@ def _under(p: np.ndarray, corner: np.ndarray, bottom: np.ndarray, limit: float, 
     c, a, b = contour
     side = float((corner - c) @ u)
     x_corner = abs(side)
+    a = float(_half_width(a, side))
     if abs(float((p - c) @ u)) >= x_corner:
         return p
     e = CONTOUR_EXPONENT

@@ -260,3 +260,88 @@ def test_every_expression_on_every_easy_face_with_its_true_points():
                 continue
             assert not r.clamped, (face.name, name)
     assert not failed, failed
+
+
+# --- issue 13: every plausible face (tests/face_cases.py) ----------------------------------
+
+def _check_case(case, expressions, intensities, *, clamp=True, params=None):
+    """generate on one transformed face: an image, no fold, outside the moved triangles
+    and at intensity 0 bit-identical; returns {(expression, intensity): share applied}."""
+    from face_cases import texture
+
+    from facegen.mesh import signed_areas
+    from facegen.warp import triangle_ids
+
+    img = texture(case.shape, seed=len(case.name))
+    zero = generate(img, case.points, expression="happy", intensity=0, params=params)
+    assert np.array_equal(zero.image, img), case.name
+    shares = {}
+    for e in expressions:
+        for k in intensities:
+            try:
+                r = generate(img, case.points, expression=e, intensity=k, clamp=clamp,
+                             params=params)
+            except MeshError as exc:            # pragma: no cover - the failure report
+                pytest.fail(f"{case.name} {e} {k}: {exc}")
+            assert r.image.shape == img.shape
+            changed = np.zeros(img.shape[:2], bool)
+            for tr in r.transforms.values():
+                assert (signed_areas(tr.dst, tr.triangles) > 0).all(), (case.name, e, k)
+                rows, cols, _, _ = triangle_ids(img.shape[:2], tr.dst, tr.triangles,
+                                                np.flatnonzero(tr.moved))
+                changed[rows, cols] = True
+            assert np.array_equal(r.image[~changed], img[~changed]), (case.name, e, k)
+            shares[(e, k)] = r.share
+    return shares
+
+
+def _quick_synthetic_cases():
+    from face_cases import cases_for, synthetic_faces
+
+    name, pts = synthetic_faces(("easy_0000",))[0]
+    return cases_for(name, pts, quick=True)
+
+
+@pytest.mark.parametrize("case", _quick_synthetic_cases(), ids=lambda c: c.name)
+def test_every_expression_on_hard_faces_from_committed_points(case):
+    """Rolled 45 degrees, turned 1:4, scaled 0.25x/4x, cropped 2 px from the jaw/brows,
+    open mouth (built from a committed synthetic face's true points): before issue 13,
+    the rolled, turned and cropped ones raised MeshError for every expression."""
+    shares = _check_case(case, facegen.EXPRESSIONS, (1.0, 1.5))
+    # the paper's amounts hold without shortening by a fold here (limits aside)
+    strict = _check_case(case, ("happy", "sad", "angry", "tired"), (1.0,), clamp=False)
+    assert min(strict.values()) > 0.5, strict
+    assert min(shares.values()) > 0.3, shares
+
+
+@pytest.mark.slow
+def test_every_expression_on_hard_dev_faces(dev_faces):
+    """The transformed cases of all twelve dev faces (68-point sets), intensities to 1.5."""
+    from face_cases import cases_for, dev_faces68
+
+    low = []
+    for name, p68 in dev_faces68():
+        for case in cases_for(name, p68):
+            shares = _check_case(case, facegen.EXPRESSIONS, (0.5, 1.0, 1.5))
+            low += [(case.name, e, k, round(s, 2)) for (e, k), s in shares.items() if s < 0.3]
+    assert not low, low
+
+
+def test_applied_share_is_reported_and_strict_still_raises():
+    img = face_image()
+    fp = face_points()
+    r = generate(img, fp, expression="neutral", displacements={"mouth_top": (0.0, 40.0)},
+                 clamp=True)
+    k = r.clamped["mouth_top"]
+    assert r.applied["mouth_top"] == pytest.approx(k)
+    assert r.share == pytest.approx(k)
+    assert "mouth_top" in r.summary() and f"{k:.0%}" in r.summary()
+    with pytest.raises(MeshError):
+        generate(img, fp, displacements={"mouth_top": (0.0, 40.0)})
+    full = generate(img, fp, expression="corners_up", intensity=0.5)
+    assert full.share == pytest.approx(1.0) and full.summary().startswith("applied 100%")
+    # the safety limits count as shortening too: happy's lip points stop short of the centre
+    from facegen.generate import applied_share
+    per, share = applied_share({"a": (3.0, 4.0), "b": (0.0, 1.0)},
+                               {"a": (1.5, 2.0), "b": (0.0, 0.0)})
+    assert per == pytest.approx({"a": 0.5, "b": 0.0}) and share == pytest.approx(2.5 / 6)

@@ -141,20 +141,29 @@ def test_face_contour_passes_the_brow_ends_and_the_chin():
     fp = dict(face_points().items())
     u, v = face_frame(fp)
     c, a, b = face_contour(fp)
-    # brow ends 110 and 290 -> half width 90 around x 200; eye corners at y 150 and 151
+    # brow ends 110 and 290, the chin (face_bottom: the mean of jaw points 7-9) at x
+    # 199.8 -> half widths 89.8 and 90.2 either side of it; eye corners at y 150 and 151
     # -> eye line 150.5, chin y 300: the centre 0.2 x 149.5 above the eye line, the half
     # height 1.2 x 149.5
-    assert a == pytest.approx(90.0)
-    assert c == pytest.approx([200.0, 150.5 - 0.2 * 149.5])
+    cx = fp["face_bottom"][0]
+    assert cx == pytest.approx(199.8)
+    assert a == pytest.approx((cx - 110, 290 - cx))
+    assert c == pytest.approx([cx, 150.5 - 0.2 * 149.5])
     assert b == pytest.approx(1.2 * 149.5)
-    assert contour_radius(np.array([[200.0, 300.0]]), (c, a, b), u, v)[0] == pytest.approx(1)
+    assert contour_radius(np.array([[cx, 300.0]]), (c, a, b), u, v)[0] == pytest.approx(1)
     # across at the centre's height, and on each side of the chin
     assert contour_radius(np.array([[110.0, c[1]], [295.0, c[1]]]), (c, a, b), u, v) == \
-        pytest.approx([1.0, 95 / 90])
-    assert contour_radius(np.array([[200.0, 299.0], [200.0, 301.0]]), (c, a, b), u, v)[0] < 1
-    # a point 60 px out at 3/4 of the height: (60/90)^2.5 + 0.75^2.5 = 0.36 + 0.49
+        pytest.approx([1.0, (295 - cx) / (290 - cx)])
+    assert contour_radius(np.array([[cx, 299.0], [cx, 301.0]]), (c, a, b), u, v)[0] < 1
+    # a point 60 px out at 3/4 of the height: (60/90.2)^2.5 + 0.75^2.5
     r = contour_radius(c + 60 * u + 0.75 * b * v, (c, a, b), u, v)[0]
-    assert r == pytest.approx(((2 / 3) ** 2.5 + 0.75 ** 2.5) ** 0.4)
+    assert r == pytest.approx(((60 / (290 - cx)) ** 2.5 + 0.75 ** 2.5) ** 0.4)
+    # a turned face: the chin nearer one brow end, the outline follows it
+    fp["face_bottom"] = (150.0, 300.0)
+    c, a, b = face_contour(fp)
+    assert a == pytest.approx((40.0, 140.0))
+    assert contour_radius(np.array([[110.0, c[1]], [290.0, c[1]], [150.0, 300.0]]),
+                          (c, a, b), u, v) == pytest.approx([1.0, 1.0, 1.0])
 
 
 @pytest.mark.parametrize("tilt", [0.0, 12.0])

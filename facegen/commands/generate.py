@@ -38,8 +38,11 @@ def register(sub) -> argparse.ArgumentParser:
                    help="extra per-point displacement in pixels (repeatable)")
     p.add_argument("--params", metavar="P.json", help="parameters (exported by the workbench)")
     p.add_argument("--clamp", action="store_true",
-                   help="limit a displacement that would fold a triangle to the largest safe "
-                        "step instead of failing")
+                   help="shorten a displacement that would fold a triangle to the largest "
+                        "safe step (the default; the share applied is printed)")
+    p.add_argument("--strict", action="store_true",
+                   help="fail (exit status 1, naming the point) where the full displacement "
+                        "would fold a triangle, instead of shortening it")
     p.add_argument("--transfer", action="append", default=[], metavar="ORGAN:PLACE",
                    help="then draw an organ's triangles at another place (the paper's "
                         "Conclusions): ORGAN eye_r, eye_l, brow_r, brow_l or mouth, PLACE "
@@ -124,7 +127,7 @@ def run(args) -> int:
     t1 = time.perf_counter()
     result = generate(image, points, expression=args.expression, intensity=args.intensity,
                       displacements=displacements or None, params=params,
-                      clamp=True if args.clamp else None)
+                      clamp=not args.strict)
     for item in args.transfer:  # the Conclusions' region transfer, over the expression
         from ..transfer import parse_transfer, transfer
 
@@ -136,5 +139,5 @@ def run(args) -> int:
     h, w = result.image.shape[:2]
     extra = f", {len(displacements)} point(s) displaced" if displacements else ""
     print(f"wrote {out} ({w}x{h}): {args.expression} at intensity {args.intensity:g}{extra}; "
-          f"{how}, generated in {(t2 - t1) * 1e3:.0f} ms")
+          f"{how}, generated in {(t2 - t1) * 1e3:.0f} ms; {result.summary()}")
     return 0
