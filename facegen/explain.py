@@ -77,6 +77,7 @@ ORGANS: dict[str, OrganInfo] = {o.key: o for o in (
     OrganInfo("nose", "nose", "ours (joins the organs)", False, (150, 255, 120)),
     OrganInfo("cheeks", "cheeks", "ours (cheek_reach)", False, (90, 170, 90)),
     OrganInfo("ring", "anchor ring", "ours (ring_scale, ring_pad)", False, (150, 150, 150)),
+    OrganInfo("other", "other", "ours (in no name table)", False, (255, 255, 255)),
 )}
 
 #: Points that are ours (not feature or Table 1 correction points): the fixed cheek points and
@@ -109,12 +110,8 @@ def organ_of_triangle(names: Sequence[str], boundary: Sequence[str] = ()) -> str
     the brow centre that :func:`facegen.mesh.build_meshes` may split along the other diagonal
     are brow triangles too. The stitching between the mesh's outer ``boundary`` and its ring
     (:func:`facegen.mesh.build_meshes`: by angle, or by ear clipping when that fails) may also
-    join three boundary points; such a triangle, in no table, is the ring's too.
-
-    Raises
-    ------
-    InvalidParamsError
-        A triangle that is in none of the tables.
+    join three boundary points; such a triangle, in no table, is the ring's too. Any other
+    triangle in none of the tables (a mesh made some other way) is ``"other"``.
     """
     n = tuple(str(v) for v in names)
     s = frozenset(n)
@@ -134,8 +131,7 @@ def organ_of_triangle(names: Sequence[str], boundary: Sequence[str] = ()) -> str
         return "eyes"
     if boundary and s <= set(boundary):
         return "ring"
-    raise InvalidParamsError(f"triangle {n} is in none of facegen.mesh's name tables; "
-                             "organ_of_triangles needs a mesh from build_meshes")
+    return "other"
 
 
 def organ_of_triangles(mesh: OrganMesh) -> list[str]:

@@ -32,7 +32,7 @@ def test_every_triangle_of_the_face_mesh_has_an_organ(easy, astronaut, astronaut
         m = build_meshes(dict(pts.with_corrections(overwrite=False)), img.shape)["face"]
         organs = explain.organ_of_triangles(m)
         assert len(organs) == len(m.triangles)
-        assert set(organs) <= set(explain.ORGANS)
+        assert set(organs) <= set(explain.ORGANS) - {"other"}
         by_name = dict(zip(map(frozenset, m.triangle_names), organs, strict=True))
         # the name tables decide: every mouth triangle of Figure 4b is "mouth"
         assert [by_name[frozenset(t)] for t in MOUTH_TRIANGLES] == ["mouth"] * 19
@@ -58,9 +58,10 @@ def test_every_triangle_of_the_face_mesh_has_an_organ(easy, astronaut, astronaut
                 assert by_name[frozenset(t)] in ("eyes", "brows", "above_brows")
 
 
-def test_organ_of_a_triangle_in_no_table_is_an_error():
-    with pytest.raises(InvalidParamsError, match="none of facegen.mesh's name tables"):
-        explain.organ_of_triangle(("eye_r_top", "mouth_top", "nose_center"))
+def test_organ_of_a_triangle_in_no_table_is_other():
+    assert explain.organ_of_triangle(("eye_r_top", "mouth_top", "nose_center")) == "other"
+    assert explain.organ_of_triangle(("eye_r_top", "mouth_top", "nose_center"),
+                                     ("eye_r_top", "mouth_top", "nose_center")) == "ring"
 
 
 def test_organ_table_counts_moved_and_folded(easy):
