@@ -45,6 +45,7 @@ __all__ = [
     "CRITERIA",
     "TUNE_GROUPS",
     "TuneResult",
+    "extract_zip",
     "first_stage",
     "parse_name",
     "sweep_values",
@@ -354,6 +355,57 @@ def _faces(images: Any, refs: Any) -> tuple[list[_Face], list[tuple[str, str]]]:
         raise InvalidParamsError("nothing to score: no usable reference point file"
                                  + (f" ({skipped[0][0]}: {skipped[0][1]})" if skipped else ""))
     return faces, skipped
+
+
+#: Limits of :func:`extract_zip` (a zip bomb is refused before anything is written).
+MAX_ZIP_FILES = 2000
+MAX_ZIP_BYTES = 200 * 2**20
+
+
+def extract_zip(data: bytes, folder: str | Path) -> list[str]:
+    """Unpack a zip of images and reference point files, flat, into ``folder`` (for
+    :func:`tune`: ``tune(folder, folder, ...)``). Only file names are kept (no folders, so
+    nothing lands outside ``folder``); hidden files, ``_*`` and macOS metadata are left out.
+
+    Returns
+    -------
+    list of str
+        The entries left out.
+
+    Raises
+    ------
+    InvalidParamsError
+        Not a zip, more than :data:`MAX_ZIP_FILES` files, more than :data:`MAX_ZIP_BYTES`
+        unpacked, or two entries with the same file name.
+    """
+    import io as _io
+    import zipfile
+
+    folder = Path(folder)
+    try:
+        zf = zipfile.ZipFile(_io.BytesIO(data))
+    except zipfile.BadZipFile:
+        raise InvalidParamsError("this is not a zip file") from None
+    with zf:
+        infos = [i for i in zf.infolist() if not i.is_dir()]
+        if len(infos) > MAX_ZIP_FILES:
+            raise InvalidParamsError(f"the zip holds {len(infos)} files; at most "
+                                     f"{MAX_ZIP_FILES}")
+        if sum(i.file_size for i in infos) > MAX_ZIP_BYTES:
+            raise InvalidParamsError(f"the zip unpacks to more than {MAX_ZIP_BYTES // 2**20} MB")
+        left_out, seen = [], set()
+        for info in infos:
+            raw = info.filename.replace("\\", "/")
+            name = raw.rsplit("/", 1)[-1]
+            if not name or name.startswith((".", "_")) or "__MACOSX" in raw:
+                left_out.append(info.filename)
+                continue
+            if name in seen:
+                raise InvalidParamsError(f"the zip holds two files named {name}; keep one")
+            seen.add(name)
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / name).write_bytes(zf.read(info))
+    return left_out
 
 
 # --- the work of one face --------------------------------------------------------------------

@@ -325,3 +325,30 @@ def test_cli_errors_are_one_line(faces_dir, capsys):
                "--values", "30", "--range", "1", "2", "--count", "2"])
     assert rc == 1 and "not both" in capsys.readouterr().err
     assert json.loads(Params().to_json())  # the defaults still serialise
+
+
+def test_a_zip_of_faces_unpacks_flat_and_tunes(faces_dir, tmp_path):
+    import io
+    import zipfile
+
+    from facegen.tune import extract_zip
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for stem in ("hard_0000", "easy_0003"):
+            for suffix in (".png", ".json"):
+                zf.write(faces_dir / f"{stem}{suffix}", f"set/sub/{stem}{suffix}")
+        zf.writestr("../../escape.json", b"{}")
+        zf.writestr("__MACOSX/set/._hard_0000.png", b"x")
+        zf.writestr("set/.DS_Store", b"x")
+    out = tmp_path / "z"
+    left = extract_zip(buf.getvalue(), out)
+    assert sorted(p.name for p in out.iterdir()) == ["easy_0003.json", "easy_0003.png",
+                                                      "escape.json", "hard_0000.json",
+                                                      "hard_0000.png"]
+    assert len(left) == 2 and not (tmp_path.parent / "escape.json").exists()
+    r = tune(out, out, "eyes.canny_low", values=[50.0])
+    assert r.table["faces"][0] == 2      # escape.json ({}) is not a usable reference
+    assert r.skipped and r.skipped[0][0] == "escape"
+    with pytest.raises(InvalidParamsError, match="not a zip"):
+        extract_zip(b"PK no zip", tmp_path / "y")

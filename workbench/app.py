@@ -18,6 +18,7 @@ PAGES = {
         st.Page("app_pages/eyes.py", title="Eyes and brows", icon=":material/visibility:"),
         st.Page("app_pages/mouth.py", title="Mouth and nose", icon=":material/mood_bad:"),
         st.Page("app_pages/points.py", title="Points", icon=":material/scatter_plot:"),
+        st.Page("app_pages/tuning.py", title="Tuning", icon=":material/tune:"),
     ],
     "Deformation": [
         st.Page("app_pages/triangles.py", title="Triangles", icon=":material/change_history:"),
