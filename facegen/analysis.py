@@ -300,6 +300,7 @@ def start(image: Any, params: Params | None = None, *, face: Any = None) -> Anal
         work.info["face_source"] = chosen.source
         if "haar" in chosen.source or chosen.source == "user":
             work.info["face_prior"] = work.info["face_target"]
+            work.info["face_prior_cascade"] = chosen.detail.get("cascade", chosen.source)
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy]}
     outer = _bare_start(rgb, p)

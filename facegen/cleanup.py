@@ -100,7 +100,10 @@ def scaled_kernel_size(shape: tuple[int, ...], *,
     k = int(kernel_size)
     if reference_size and reference_size > 0:
         scaled = k * min(shape[:2]) / float(reference_size)
-        k = max(k, 2 * int(round((scaled - 1) / 2)) + 1)
+        # never (much) larger than the image: a bigger element gives the same result and
+        # would only cost memory and time (kernel_size 51 at reference_size 1: 10 GB)
+        cap = 2 * (max(shape[:2]) // 2) + 1
+        k = max(k, min(2 * int(round((scaled - 1) / 2)) + 1, cap))
     return k
 
 
@@ -361,6 +364,8 @@ def cleanup_stage(a) -> None:
         a.maps["cleaned"] = np.zeros(skin.shape, bool)
         why = (f"every skin region is smaller than {min_area:.0f} pixels" if comps else
                "the 3x3 opening removed every skin pixel")
+        if a.info.get("face_prior") is not None and a.params.face.prior_check:
+            return      # the face stage builds the region from the prior
         raise FaceNotFoundError(
             f"no skin region large enough for a face after noise filtering ({why}); use a "
             "photo where the face is larger and well lit",

@@ -9,12 +9,15 @@ other and replaces those that do not (and those not found) by the shape's estima
     fixed, steps = consistent_points(points)    # outliers and missing points replaced
 
 The mean shape (:data:`MEAN_SHAPE`) is a frontal adult face in units of the distance between
-the outer eye corners, origin between them, y down: the usual proportions of anthropometry
-(eye width about a third of that distance, nose base at 0.55, mouth corners at 0.77, chin at
-1.4) rounded, not fitted to any photo of this project. A 2-point similarity proposed from
-every pair of trusted points (RANSAC, [1]_) chooses the largest set of points that agree;
-an affine fit on that set (it absorbs a long or wide face and the foreshortening of a turned
-head) gives the residuals. A point farther than its tolerance (:data:`TOLERANCE`, x
+the outer eye corners, origin between them, y down, in the convention of the common 68-point
+annotations (iBUG/dlib) that our points map to (FEATURE_POINTS.md): the rounded mean of such
+points on real photos (eye width about a third of that distance, nose base at 0.55, mouth
+corners at 0.77, chin at 1.4); the nose bridge points, which the 68 points lack, from the
+synthetic faces' exact ones. Without a face prior, a 2-point similarity proposed from every
+pair of trusted points (RANSAC, [1]_) chooses the largest set of points that agree; with one
+(a frontal cascade's box), the fit starts from the shape the box predicts. An affine fit on
+the points that agree (it absorbs a long or wide face and the foreshortening of a turned head)
+gives the residuals. A point farther than its tolerance (:data:`TOLERANCE`, x
 ``PointsParams.tolerance``) from its estimate is an outlier.
 
 References
@@ -31,8 +34,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MEAN_SHAPE", "TOLERANCE", "ShapeFit", "consistent_points", "fit_shape",
-           "consistency_stage"]
+__all__ = ["BOX_EYE_DISTANCE", "BOX_EYE_LINE", "MEAN_SHAPE", "TOLERANCE", "ShapeFit",
+           "consistency_stage", "consistent_points", "fit_shape", "prior_transform"]
 
 #: A frontal face in units of the outer-eye-corner distance (origin between the outer
 #: corners, x to the image's right, y down); r is the subject's right (the image's left).
@@ -45,6 +48,7 @@ MEAN_SHAPE: dict[str, tuple[float, float]] = {
     "brow_r_top": (-0.42, -0.27), "brow_l_top": (0.42, -0.27),
     "brow_r_outer": (-0.66, -0.10), "brow_l_outer": (0.66, -0.10),
     "nose_center": (0.00, 0.55), "nose_r_wing": (-0.17, 0.50), "nose_l_wing": (0.17, 0.50),
+    "nose_r_bridge": (-0.07, 0.25), "nose_l_bridge": (0.07, 0.25),
     "mouth_r_corner": (-0.33, 0.77), "mouth_l_corner": (0.33, 0.77),
     "mouth_top": (0.00, 0.72), "mouth_bottom": (0.00, 0.95), "mouth_center": (0.00, 0.82),
     "mouth_r_upper": (-0.10, 0.71), "mouth_l_upper": (0.10, 0.71),
@@ -140,7 +144,31 @@ def _scale(m: np.ndarray) -> float:
     return float(np.linalg.norm(m[:, :2] @ np.array([1.0, 0.0])))
 
 
-def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0) -> ShapeFit | None:
+#: Where the mean shape lies in a frontal cascade's face box: the outer eye corners'
+#: distance in box widths, their midpoint's height in box heights (x: the box's centre).
+#: Real faces (a 68-point detector's points on photos: 0.50, 0.40) more than the synthetic
+#: faces, whose eyes are set wider (0.585, 0.416).
+BOX_EYE_DISTANCE = 0.51
+BOX_EYE_LINE = 0.41
+
+
+def prior_transform(box: tuple[float, float, float, float]) -> np.ndarray:
+    """The 2x3 map from mean-shape units to pixels that a frontal face box predicts."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    d = BOX_EYE_DISTANCE * (x1 - x0)
+    return np.array([[d, 0.0, (x0 + x1) / 2.0], [0.0, d, y0 + BOX_EYE_LINE * (y1 - y0)]])
+
+
+def _agrees_with_prior(m: np.ndarray, prior: np.ndarray) -> bool:
+    """A fit is plausible when its eye distance is within 25 % of the prior's and its eye
+    midpoint within 0.2 of the prior's eye distances (the box's own error on real photos:
+    up to 15 % and 0.05)."""
+    s, sp = _scale(m), _scale(prior)
+    return 0.75 * sp <= s <= 1.25 * sp and np.linalg.norm(m[:, 2] - prior[:, 2]) <= 0.2 * sp
+
+
+def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0,
+              prior: tuple[float, float, float, float] | None = None) -> ShapeFit | None:
     """Fit :data:`MEAN_SHAPE` to the points that agree with each other.
 
     Parameters
@@ -148,16 +176,23 @@ def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0) -> ShapeFit 
     points : mapping name -> (x, y)
     tolerance : float, optional
         Multiplies every :data:`TOLERANCE`.
+    prior : (x0, y0, x1, y1), optional
+        A frontal face detector's box. The fit then starts from the shape the box predicts
+        (:func:`prior_transform`) and is refined on the points near it, staying close to it:
+        points that agree among themselves on a face of the wrong size or place (the mouth
+        found in the beard, the eyes in the brows) cannot win.
 
     Returns
     -------
     ShapeFit or None
-        None when fewer than three trusted points are present, or when no hypothesis is
-        agreed with by at least half of the points (the set is too broken to tell which
-        points are right).
+        None when fewer than three trusted points are present (and no prior), or when no
+        hypothesis is agreed with by at least half of the points (the set is too broken to
+        tell which points are right).
     """
     names = [n for n in MEAN_SHAPE if n in points]
     trusted = [n for n in _TRUSTED if n in points]
+    if prior is not None:
+        return _fit_from(prior_transform(prior), names, points, tolerance)
     if len(trusted) < 3 or len(names) < 6:
         return None
     c = np.array([MEAN_SHAPE[n] for n in names], np.float64)
@@ -198,7 +233,36 @@ def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0) -> ShapeFit 
                     residual={n: float(v) for n, v in zip(names, r, strict=True)})
 
 
-def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True):
+def _fit_from(prior: np.ndarray, names: list[str], points, tolerance: float) -> ShapeFit:
+    """A fit that starts from the prior's own shape: three rounds of (the points within
+    tolerance of the current fit) -> a least-squares fit on them (affine when they span the
+    face), each kept only while it still agrees with the prior (:func:`_agrees_with_prior`)."""
+    c = np.array([MEAN_SHAPE[n] for n in names], np.float64).reshape(-1, 2)
+    p = np.array([points[n] for n in names], np.float64).reshape(-1, 2)
+    tol = np.array([tolerance * _tolerance(n) for n in names])
+    m = prior
+
+    def residuals(m):
+        return np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / _scale(m)
+
+    r = residuals(m)
+    for _ in range(3):
+        inl = r < tol
+        if inl.sum() < 4:
+            break
+        spread = np.ptp(c[inl, 1]) > 0.5 and np.ptp(c[inl, 0]) > 0.5
+        m2 = _lstsq(c[inl], p[inl], affine=spread and inl.sum() >= 6)
+        if not _agrees_with_prior(m2, prior):
+            break
+        m, r = m2, residuals(m2)
+    inl = r < tol
+    return ShapeFit(names=names, inliers=[n for n, k in zip(names, inl, strict=True) if k],
+                    matrix=m, scale=_scale(m),
+                    residual={n: float(v) for n, v in zip(names, r, strict=True)})
+
+
+def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True,
+                      prior: tuple[float, float, float, float] | None = None):
     """The points with those that break the face's proportions replaced.
 
     Parameters
@@ -208,6 +272,8 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
         Multiplies every :data:`TOLERANCE`.
     fill_missing : bool, optional
         Also estimate the points of :data:`MEAN_SHAPE` that were not found.
+    prior : (x0, y0, x1, y1), optional
+        A frontal face detector's box (see :func:`fit_shape`).
 
     Returns
     -------
@@ -217,7 +283,7 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
         One per changed point: ``point``, ``xy``, ``before`` (None when it was missing),
         ``residual`` (outer-eye-corner distances), ``inliers`` (how many agreed).
     """
-    fit = fit_shape(points, tolerance=tolerance)
+    fit = fit_shape(points, tolerance=tolerance, prior=prior)
     if fit is None:
         return points, []
     updates, steps = {}, []
@@ -243,7 +309,8 @@ def consistency_stage(a) -> None:
     from .analysis import TraceStep
 
     p = a.params.points
-    pts, steps = consistent_points(a.points, tolerance=p.tolerance)
+    prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
+    pts, steps = consistent_points(a.points, tolerance=p.tolerance, prior=prior)
     a.points = pts
     a.info["consistency"] = steps
     for s in steps:

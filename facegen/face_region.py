@@ -587,6 +587,15 @@ def face_region_stage(a) -> None:
     """
     p: FaceRegionParams = a.params.face
     skin = a.maps["skin"]
+    prior = a.info.get("face_prior")
+    if prior is not None and p.prior_check and not a.info.get("components"):
+        # no skin region at all (very dark or very light skin, weak light): the prior's box
+        a.info["face_candidates"] = []
+        a.info["face_region_from"] = "prior"
+        region = region_from_box(prior, skin, params=p)
+        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
+        _set_region(a, region, comp, p)
+        return
     try:
         region, comp, cands = find_face_region(skin, a.maps["labels"],
                                                a.info.get("components", []), params=p,
@@ -595,7 +604,6 @@ def face_region_stage(a) -> None:
         a.info["face_candidates"] = getattr(exc, "candidates", [])
         raise
     a.info["face_candidates"] = cands
-    prior = a.info.get("face_prior")
     if prior is not None and p.prior_check and not agrees_with_box(region, prior):
         # the skin component is not this face (a hand, hair, a broken-up face): the region
         # comes from the prior's box, the "component" is the skin inside it
@@ -604,7 +612,14 @@ def face_region_stage(a) -> None:
         comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
     else:
         a.info["face_region_from"] = "skin"
+    _set_region(a, region, comp, p)
+
+
+def _set_region(a, region: FaceRegion, comp: np.ndarray, p: FaceRegionParams) -> None:
+    skin = a.maps["skin"]
     ell = ellipse_mask(skin.shape, region.center, region.axes)
+    if a.info.get("face_region_from") == "prior" and comp.sum() < 0.2 * ell.sum():
+        comp = ell        # hardly any skin in the prior's ellipse: the ellipse is the face
     face, neck = neck_cut(comp, region.bottom)
     a.face = region
     a.maps["face_ellipse"] = ell

@@ -550,9 +550,9 @@ def fit_skin_model(rgb: np.ndarray, box, *, seed: float = SkinParams.adaptive_se
             break
         inl = nxt
     return {"mean_rg": rg[inl].mean(axis=0),
-            "cov_rg": np.cov(rg[inl].T) + np.eye(2) * 0.006 ** 2,
+            "cov_rg": np.cov(rg[inl].T) + np.eye(2) * 0.01 ** 2,
             "mean_cbcr": cc[inl].mean(axis=0),
-            "cov_cbcr": np.cov(cc[inl].T) + np.eye(2) * 1.5 ** 2,
+            "cov_cbcr": np.cov(cc[inl].T) + np.eye(2) * 2.5 ** 2,
             "seed_box": (sx0, sy0, sx1, sy1), "n": int(inl.sum())}
 
 
@@ -643,7 +643,12 @@ def skin_stage(a) -> None:
     n = int(np.count_nonzero(masks["skin"]))
     a.info["skin_pixels"] = n
     a.info["skin_fraction"] = n / masks["skin"].size
-    if n == 0:
+    if n == 0 and not _prior_region(a):
         raise FaceNotFoundError(
             "no skin-coloured pixel in the image; use a well-lit colour photo of a face "
             "(or widen the skin thresholds)", reason="no_skin")
+
+
+def _prior_region(a) -> bool:
+    """Whether the face stage can build the region from a face prior when the skin fails."""
+    return a.info.get("face_prior") is not None and a.params.face.prior_check
