@@ -1,28 +1,33 @@
-"""Workbench latency: moving a deformation slider on a 1280 px photo.
+"""Workbench latency at any photo size: every threshold slider and the expression slider on a
+12 MP photo beside the same moves on a 640x480 photo, in one run, with the ratios.
 
-The analysis is cached per stage, so moving the Expression page's intensity slider reruns only
-the warp. This measures, under Streamlit's AppTest (the full page script, as the server runs
-it, plus AppTest's own overhead):
+The two photos have the same content (scikit-image's astronaut, scaled: 480x480 padded to
+640x480, and 3000x3000 padded to 4000x3000 by reflection), so each slider move asks the same
+of both; the target is a ratio of at most 2 (issue 14: "instant at any size"). The analysis
+runs on a working copy scaled to the face (``Params.work``), the deformation on the full
+photo, and the pages draw what they show at screen size.
 
-* the cold first run of the Expression page (the whole analysis, then the warp),
-* the first intensity change (the first warp of the process: any one-time set-up of the warp
-  lands there), on its own,
-* each further intensity change (a new value each time: a cache miss for the warp, hits for
-  every analysis stage), and the warp (``facegen.generate``) alone inside it,
-* the analysis alone (``facegen.analyze``) for comparison: what every slider move would cost
-  without the per-stage cache.
+Measured under Streamlit's AppTest (the full page script, as the server runs it). For each
+slider: one warm-up move (its first value: the stages after it rerun; on the Expression page
+the warp's one-time set-up), then ``--moves`` moves to new values (each a cache miss for the
+stages the slider feeds, hits for the stages before), reported as the median of
 
-"Page script on the server" is the page's own ``server_ms`` (``workbench/state.py``): from the
-top of the page script to its timings table, which is everything a slider move makes the page
-compute and send except that last collapsed table. It leaves out Streamlit's own work around
-the script (under AppTest this includes recompiling the page on every run, which a real server
-caches). The machine may be shared: compare medians of runs made together.
+* "server": the page's own ``server_ms`` (``workbench/state.py``): from the top of the page
+  script to its timings table, i.e. everything a slider move makes the page compute and send
+  except that last collapsed table;
+* "round trip": AppTest's ``run()`` around it (adds Streamlit's own work, recompiling the page,
+  and AppTest's polling).
 
-Run: ``.venv/bin/python benchmarks/bench_workbench.py``.
+``--browser`` also times the real thing in chromium (``workbench/browser.py``): from the key
+press on a slider to the new picture loaded in the page, for the same sliders, both photos.
+
+Run: ``.venv/bin/python benchmarks/bench_workbench.py [--moves 5] [--browser]``.
+The machine may be shared: compare the ratios of one run, not numbers across runs.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import sys
@@ -37,96 +42,123 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "workbench"))
 
 import facegen  # noqa: E402
-from facegen.points import FeaturePoints  # noqa: E402
 
-SIDE = 1280
-FACE = REPO / "data_synthetic" / "easy" / "easy_0003"
+#: (page, widget key, label on the page, values to move to; the first is the warm-up)
+SLIDERS = [
+    ("skin", "w.skin.white_radius", "White radius",
+     [0.025, 0.0225, 0.03, 0.0175, 0.0275, 0.015, 0.0325, 0.02]),
+    ("cleanup", "w.cleanup.min_area_fraction", "Smallest component",
+     [0.001, 0.0015, 0.002, 0.0025, 0.003, 0.0035, 0.004, 0.0045]),
+    ("face", "w.face.min_skin_ratio", "Least skin ratio",
+     [0.3, 0.32, 0.28, 0.34, 0.26, 0.36, 0.24, 0.38]),
+    ("eyes", "w.eyes.canny_low", "Canny low threshold",
+     [30.0, 35.0, 40.0, 45.0, 25.0, 50.0, 20.0, 55.0]),
+    ("mouth", "w.mouth.eta_factor", "eta factor",
+     [0.9, 0.92, 0.94, 0.96, 0.98, 1.02, 1.04, 1.06]),
+    ("expression", "w.intensity", "Intensity",
+     [0.15, 0.25, 0.5, 0.75, 1.0, 0.35, 0.65, 0.9]),
+]
+SIZES = {"640x480": (480, 640), "4000x3000 (12 MP)": (3000, 4000)}
 
 
-def photo_1280() -> tuple[np.ndarray, FeaturePoints]:
-    """A synthetic face scaled so that its longer side is 1280 px, and its true points."""
-    img = facegen.load_image(FACE.with_suffix(".png"))
-    pts = FeaturePoints.from_json(FACE.with_suffix(".json"))
-    f = SIDE / max(img.shape[:2])
-    big = cv2.resize(img, (round(img.shape[1] * f), round(img.shape[0] * f)),
-                     interpolation=cv2.INTER_CUBIC)
-    scaled = FeaturePoints({n: (x * f, y * f) for n, (x, y) in pts.items()}, pts.meta,
-                           image={"width": big.shape[1], "height": big.shape[0]})
-    return big, scaled
+def photo(height: int, width: int) -> np.ndarray:
+    """The astronaut scaled to ``height`` and padded (reflected) to ``width``."""
+    img = facegen.default_face()
+    sq = cv2.resize(img, (height, height), interpolation=cv2.INTER_AREA if height < 512
+                    else cv2.INTER_CUBIC)
+    pad = width - height
+    return cv2.copyMakeBorder(sq, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REFLECT_101)
 
 
-def main() -> int:
-    from streamlit import config
+def apptest_moves(path: Path, moves: int) -> dict[str, dict[str, float]]:
+    """{page: {"server": median s, "trip": median s, "warm": s}} for one photo."""
     from streamlit.testing.v1 import AppTest
 
-    # served as `make workbench` and workbench/browser.py serve it (no usage statistics: with
-    # them on, Streamlit also gathers telemetry on every widget call); BENCH_USAGE_STATS=1 to
-    # measure with Streamlit's default instead
-    stats = os.environ.get("BENCH_USAGE_STATS") == "1"
-    config.set_option("browser.gatherUsageStats", stats)
-    big, pts = photo_1280()
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "face1280.png"
-        facegen.save_image(path, big)
-        os.environ["FACEGEN_IMAGE"] = str(path)
-
-        t = time.perf_counter()
-        a = facegen.analyze(big, partial=True)
-        analyze_s = time.perf_counter() - t
-
-        at = AppTest.from_file(str(REPO / "workbench" / "app.py"), default_timeout=300)
+    os.environ["FACEGEN_IMAGE"] = str(path)
+    at = AppTest.from_file(str(REPO / "workbench" / "app.py"), default_timeout=600)
+    at.run()
+    out = {}
+    for page, key, _label, values in SLIDERS:
+        at.switch_page(f"app_pages/{page}.py")
         at.run()
-        at.session_state["points_override"] = pts
-        at.session_state["points_origin"] = "benchmark truth"
-        at.switch_page("app_pages/expression.py")
-        t = time.perf_counter()
-        at.run()
-        cold = time.perf_counter() - t
-        assert not at.exception, [e.value for e in at.exception]
-
-        # the first move: the first real warp of the process (any one-time set-up of the warp,
-        # e.g. compiling its sampler, lands here), reported on its own
-        t = time.perf_counter()
-        at.slider(key="w.intensity").set_value(0.15).run()
-        first = time.perf_counter() - t
-        first_server = at.session_state["server_ms"] / 1000
-        assert not at.exception, [e.value for e in at.exception]
-
-        runs, warps, server = [], [], []
-        # every other step of the slider once (each a new warp: no cache hit)
-        values = [0.25, 0.5, 0.75, 1.0, 0.35, 0.65, 0.9, 0.45, 0.55, 0.8,
-                  0.2, 0.3, 0.4, 0.6, 0.7, 0.85, 0.95, 0.05, 0.1]
-        for v in values:
+        assert not at.exception, (page, [e.value for e in at.exception])
+        server, trip = [], []
+        for i, v in enumerate(values[:moves + 1]):
             t = time.perf_counter()
-            at.slider(key="w.intensity").set_value(v).run()
-            runs.append(time.perf_counter() - t)
-            assert not at.exception, [e.value for e in at.exception]
+            at.slider(key=key).set_value(v).run()
+            dt = time.perf_counter() - t
+            assert not at.exception, (page, [e.value for e in at.exception])
+            if i == 0:
+                warm = dt
+                continue
+            trip.append(dt)
             server.append(at.session_state["server_ms"] / 1000)
-            warp = [m.value for m in at.metric if m.label == "Warp time"]
-            if warp:
-                warps.append(float(warp[0].split()[0]) / 1000)
-        os.environ.pop("FACEGEN_IMAGE", None)
+        out[page] = {"server": statistics.median(server), "trip": statistics.median(trip),
+                     "warm": warm}
+    os.environ.pop("FACEGEN_IMAGE", None)
+    return out
 
-    h, w = big.shape[:2]
-    med = statistics.median(runs)
-    print(f"photo {w}x{h}, {len(pts)} points; analysis found {len(a.points)} points itself; "
-          f"Streamlit usage statistics {'on' if stats else 'off (as make workbench serves)'}")
-    print(f"{'what':<52}{'ms':>9}")
-    print(f"{'facegen.analyze (every stage, no cache)':<52}{1000 * analyze_s:9.1f}")
-    print(f"{'Expression page, cold first run (analysis + warp)':<52}{1000 * cold:9.1f}")
-    print(f"{'first slider move, page script on the server':<52}{1000 * first_server:9.1f}")
-    print(f"{'first slider move, AppTest round trip':<52}{1000 * first:9.1f}")
-    print(f"{f'next {len(server)} moves, page script on the server, median':<52}"
-          f"{1000 * statistics.median(server):9.1f}")
-    print(f"{'  fastest':<52}{1000 * min(server):9.1f}")
-    print(f"{'  slowest':<52}{1000 * max(server):9.1f}")
-    print(f"{'slider move, AppTest round trip (incl. its polling)':<52}{1000 * med:9.1f}")
-    if warps:
-        print(f"{'  of which the warp (facegen.generate), median':<52}"
-              f"{1000 * statistics.median(warps):9.1f}")
-    smed = statistics.median(server)
-    print(f"ratio analysis / slider move (server): {analyze_s / smed:.1f}x; "
-          "target: well under 100 ms server time")
+
+def browser_moves(path: Path, moves: int) -> dict[str, float]:
+    """{page: median s from the key press on the slider to the new picture loaded}."""
+    import browser as wb
+
+    out = {}
+    with wb.serve(env={"FACEGEN_IMAGE": str(path)}, timeout=120) as url, \
+            wb.browser(1440, 1400) as page:
+        wb.open_page(page, url, "input")
+        for name, _key, label, _values in SLIDERS:
+            wb.goto(page, name)
+            times = []
+            for i in range(moves + 1):
+                dt = wb.time_slider_key(page, label, "ArrowRight" if i % 2 == 0 else "ArrowLeft")
+                if i:
+                    times.append(dt)
+            out[name] = statistics.median(times)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moves", type=int, default=5, help="timed moves per slider (default 5)")
+    ap.add_argument("--browser", action="store_true",
+                    help="also time the moves in chromium (workbench/browser.py)")
+    args = ap.parse_args(argv)
+    from streamlit import config
+
+    config.set_option("browser.gatherUsageStats", False)  # as .streamlit/config.toml serves
+    results, browser = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (h, w) in SIZES.items():
+            path = Path(tmp) / f"astronaut_{w}x{h}.png"
+            facegen.save_image(path, photo(h, w), compress_level=1)
+            results[name] = apptest_moves(path, args.moves)
+            if args.browser:
+                browser[name] = browser_moves(path, args.moves)
+    small, big = list(SIZES)
+    print(f"Workbench slider moves, median of {args.moves} per slider, the same content at "
+          f"{small} and {big} (ratio = {big.split()[0]} / {small}; target <= 2)")
+    head = (f"{'page: slider':<34}{'server ms':>11}{'':>8}{'ratio':>7}"
+            f"{'round trip ms':>16}{'':>8}{'ratio':>7}")
+    print(head)
+    print(f"{'':<34}{'small':>11}{'12 MP':>8}{'':>7}{'small':>16}{'12 MP':>8}")
+    worst = 0.0
+    for page, _key, label, _v in SLIDERS:
+        a, b = results[small][page], results[big][page]
+        rs, rt = b["server"] / a["server"], b["trip"] / a["trip"]
+        worst = max(worst, rs)
+        print(f"{page + ': ' + label:<34}{1000 * a['server']:11.1f}{1000 * b['server']:8.1f}"
+              f"{rs:7.2f}{1000 * a['trip']:16.1f}{1000 * b['trip']:8.1f}{rt:7.2f}")
+    print(f"worst server ratio {worst:.2f} (target <= 2)")
+    print("first move of each slider (warm-up: stage reruns, the warp's set-up), round trip ms: "
+          + ", ".join(f"{p} {1000 * results[small][p]['warm']:.0f} / "
+                      f"{1000 * results[big][p]['warm']:.0f}" for p, *_ in SLIDERS))
+    if browser:
+        print("\nReal browser (chromium): key press on the slider -> new picture loaded, ms")
+        print(f"{'page: slider':<34}{'small':>9}{'12 MP':>9}{'ratio':>7}")
+        for page, _key, label, _v in SLIDERS:
+            a, b = browser[small][page], browser[big][page]
+            print(f"{page + ': ' + label:<34}{1000 * a:9.0f}{1000 * b:9.0f}{b / a:7.2f}")
     return 0
 
 

@@ -97,7 +97,8 @@ def test_session_keys_are_documented_in_state():
         k = str(key)
         if k.startswith(stages):       # documented as w.<stage>.<field>
             continue
-        if k.startswith(("pick.", "reset.", "crop.", "w.d.", "fix.")):
+        if k.startswith(("pick.", "reset.", "crop.", "w.d.", "fix.", "face.", "face_box.",
+                         "compare.")):
             k = k.split(".")[0] + "." if not k.startswith("w.d.") else "w.d."
             assert f"``{k}" in doc, f"session key pattern {k!r} is not documented"
             continue
@@ -428,7 +429,7 @@ def test_a_grayscale_image_from_the_environment_falls_back_to_the_astronaut(tmp_
     assert any("FACEGEN_IMAGE" in e.value and "grayscale" in e.value for e in at.error)
 
 
-def test_choosing_one_face_of_two_crops_the_photo():
+def _pair() -> np.ndarray:
     from facegen.data import bundled_faces
 
     faces = bundled_faces()
@@ -437,20 +438,105 @@ def test_choosing_one_face_of_two_crops_the_photo():
     import facegen
 
     one = facegen.load_image(faces[SYNTHETIC])
-    two = np.concatenate([one, one[:, ::-1]], axis=1)
+    return np.concatenate([one, one[:, ::-1]], axis=1)
+
+
+def _table_x(at: AppTest, name: str) -> float:
+    for df in at.dataframe:
+        t = df.value
+        if "name" in t and "x" in t:
+            return float(t.loc[t["name"] == name, "x"].iloc[0])
+    raise AssertionError("no points table")
+
+
+def test_picking_the_second_of_two_faces_moves_every_page_to_it():
+    two = _pair()
+    w = two.shape[1]
     at = open_page("input")
     at.file_uploader(key="upload").upload("pair.png", _png_bytes(two), "image/png").run()
     at.run()
     assert not at.exception
-    crops = [b for b in at.button if b.key and b.key.startswith("crop.")]
-    if len(crops) < 2:
-        pytest.skip("the skin stage of this build does not separate the two faces")
-    crops[1].click().run()
+    picks = [b for b in at.button if b.key and b.key.startswith("face.")]
+    if len(picks) < 2:
+        pytest.skip("find_faces of this build does not separate the two faces")
+    at.switch_page("app_pages/points.py").run()
+    x_best = _table_x(at, "mouth_r_corner")
+    at.switch_page("app_pages/input.py").run()
+    other = 1 if x_best < w / 2 else 0
+    at.button(key=f"face.{other}").click().run()
     at.run()
     assert not at.exception
-    assert at.session_state["image_name"] == "pair (face 2)"
+    assert at.session_state["face_choice"] == other
+    assert any(f"face {other + 1}" in c.value for c in at.sidebar.caption)
+    for page in ("skin", "face", "eyes", "points"):
+        at.switch_page(f"app_pages/{page}.py").run()
+        assert not at.exception, (page, [e.value for e in at.exception])
+    x_other = _table_x(at, "mouth_r_corner")
+    assert (x_other < w / 2) != (x_best < w / 2)   # the points are on the other face now
+    # a drawn box (a drag on the photo) analyses that box; a typed one too
+    at.switch_page("app_pages/input.py").run()
+    at.session_state["face_drag"] = {"x1": 0, "y1": 0, "x2": 450, "y2": 280, "width": 900,
+                                     "height": 562, "unix_time": 5}
+    at.run()
+    assert not at.exception
+    box = at.session_state["face_choice"]
+    assert isinstance(box, tuple) and len(box) == 4 and box[0] == 0 and box[2] > 500
+    at.button(key="face_best").click().run()
+    assert at.session_state["face_choice"] is None
+
+
+def test_clicking_a_candidate_box_on_the_photo_picks_it():
+    two = _pair()
+    at = open_page("input")
+    at.file_uploader(key="upload").upload("pair.png", _png_bytes(two), "image/png").run()
+    at.run()
+    if len([b for b in at.button if b.key and b.key.startswith("face.")]) < 2:
+        pytest.skip("find_faces of this build does not separate the two faces")
+    import facegen
+
+    faces = facegen.find_faces(two, at.session_state["params"])
+    k = len(faces) - 1 if len(faces) > 1 else 0
+    x0, y0, x1, y1 = faces[k].box
     h, w = two.shape[:2]
-    assert any(f"{w} x {h}" not in c.value and " px" in c.value for c in at.sidebar.caption)
+    cx, cy = (x0 + x1) / 2 * 900 / w, (y0 + y1) / 2 * 900 / w   # the photo drawn 900 wide
+    at.session_state["face_drag"] = {"x1": cx, "y1": cy, "x2": cx, "y2": cy, "width": 900,
+                                     "height": round(h * 900 / w), "unix_time": 9}
+    at.run()
+    assert not at.exception
+    assert at.session_state["face_choice"] == k
+
+
+def test_the_mode_switch_sets_every_parameter_and_the_reset_follows_it():
+    import facegen
+
+    at = open_page("face")
+    at.slider(key="w.face.margin").set_value(0.3).run()
+    for mode in ("paper", "robust", "default"):
+        at.sidebar.button_group(key="w_mode").set_value(mode).run()
+        assert not at.exception, (mode, [e.value for e in at.exception])
+        want = facegen.params_for_mode(mode)
+        p = at.session_state["params"]
+        assert at.session_state["mode"] == mode
+        assert p.replace(warp=want.warp) == want          # every parameter but the warp's
+        assert at.radio(key="w.face.length_mode").value == want.face.length_mode
+    at.sidebar.button_group(key="w_mode").set_value("paper").run()
+    at.slider(key="w.face.margin").set_value(0.3).run()
+    at.button(key="reset.face").click().run()
+    assert at.session_state["params"].face == facegen.Params.paper().face
+
+
+@pytest.mark.parametrize("page", ["skin", "cleanup", "face", "eyes", "mouth", "points"])
+def test_compare_with_the_paper_shows_the_same_map_twice(page):
+    at = open_page(page)
+    before = main_images(at)
+    at.toggle(key=f"compare.{page}").set_value(True).run()
+    assert not at.exception, [e.value for e in at.exception]
+    caps = captions(at)
+    assert any(c.startswith("Yours (") for c in caps) or any(
+        "nothing to show" in i.value for i in at.info)
+    assert any(c.startswith("Paper mode:") for c in caps) or any(
+        "Paper mode" in i.value for i in at.info)
+    assert len(main_images(at)) > len(before) or at.info
 
 
 # --- configuration and sessions --------------------------------------------------------------

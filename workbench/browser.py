@@ -149,6 +149,41 @@ def set_slider(page, label: str, key: str = "End") -> None:
     wait_idle(page)
 
 
+_SNAPSHOT = """() => {
+    const imgs = Array.from(document.images).filter(i => !i.closest('[data-testid="stSidebar"]'));
+    const t = Array.from(document.querySelectorAll('[data-testid="stExpander"] summary'))
+        .map(e => e.innerText).filter(s => s.includes("server time")).join("|");
+    return {srcs: imgs.map(i => i.src), timing: t};
+}"""
+
+_CHANGED = """(before) => {
+    const app = document.querySelector('[data-testid="stApp"]');
+    if (!app || app.getAttribute('data-test-script-state') === 'running') return false;
+    if (document.querySelector('[data-testid="stSkeleton"]')) return false;
+    const imgs = Array.from(document.images).filter(i => !i.closest('[data-testid="stSidebar"]'));
+    if (!imgs.every(i => i.complete)) return false;
+    const t = Array.from(document.querySelectorAll('[data-testid="stExpander"] summary'))
+        .map(e => e.innerText).filter(s => s.includes("server time")).join("|");
+    const srcs = imgs.map(i => i.src);
+    return t !== before.timing || srcs.length !== before.srcs.length
+        || srcs.some((s, k) => s !== before.srcs[k]);
+}"""
+
+
+def time_slider_key(page, label: str, key: str = "ArrowRight",
+                    timeout: float = 120_000) -> float:
+    """Seconds from a key press on the slider labelled ``label`` to the page shown again: the
+    rerun finished (its timings line changed) and every picture of the page loaded."""
+    thumb = page.locator('[data-testid="stSlider"]').filter(
+        has_text=label).locator('input[type="range"], [role="slider"]').first
+    thumb.focus()
+    before = page.evaluate(_SNAPSHOT)
+    t0 = time.perf_counter()
+    page.keyboard.press(key)
+    page.wait_for_function(_CHANGED, arg=before, timeout=timeout, polling="raf")
+    return time.perf_counter() - t0
+
+
 def main(argv: list[str]) -> int:
     """``browser.py OUT_DIR [PAGE ...]``: screenshots of the pages on the default face with its
     detected points (the expression at intensity 1); ``SHOT_SYNTHETIC=1`` deforms a synthetic

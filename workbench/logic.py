@@ -30,6 +30,7 @@ __all__ = [
     "ALLOWED_UPLOAD_TYPES",
     "MAX_UPLOAD_BYTES",
     "STAGE_DEPS",
+    "START_DEPS",
     "apply_point_edits",
     "click_to_image",
     "check_upload",
@@ -39,10 +40,13 @@ __all__ = [
     "diff_map",
     "diff_stats",
     "displacement_range",
+    "drag_to_box",
+    "draw_face_boxes",
     "draw_face_region",
     "draw_points",
     "draw_search_band",
     "encode_image",
+    "face_at",
     "face_candidates",
     "fit_width",
     "gif_bytes",
@@ -74,6 +78,11 @@ MAX_UPLOAD_PIXELS: int = DEFAULT_MAX_PIXELS
 #: Which Params fields each stage reads (its own and those it borrows). The cache key of a
 #: stage is the union over it and every earlier stage, so a late slider never reruns an early
 #: stage and an early slider reruns everything after it.
+#: What the start of an analysis reads (``facegen.analysis.start``): the face candidates
+#: (``find_faces``: the small copy, the prior, and the skin, cleanup and face-region stages
+#: on it) and the working copy around the chosen face. Part of every stage's cache key.
+START_DEPS: tuple[str, ...] = ("work", "detect", "skin", "cleanup", "face")
+
 STAGE_DEPS: dict[str, tuple[str, ...]] = {
     "skin": ("skin",),
     "cleanup": ("cleanup",),
@@ -83,18 +92,20 @@ STAGE_DEPS: dict[str, tuple[str, ...]] = {
     "brows": ("brows", "eyes"),
     "mouth": ("mouth",),
     "nose": ("nose",),
-    "corrections": (),
+    "corrections": ("points",),
 }
 _ORDER = tuple(STAGE_DEPS)
 
 
 def _cumulative_deps(stage: str) -> tuple[str, ...]:
-    if stage not in STAGE_DEPS:
-        raise ValueError(f"unknown stage {stage!r}; stages are {', '.join(_ORDER)}")
-    fields: list[str] = []
+    if stage != "start" and stage not in STAGE_DEPS:
+        raise ValueError(f"unknown stage {stage!r}; stages are start, {', '.join(_ORDER)}")
+    fields: list[str] = [f for f in START_DEPS if f in Params.__dataclass_fields__]
+    if stage == "start":
+        return tuple(fields)
     for name in _ORDER[:_ORDER.index(stage) + 1]:
         for f in STAGE_DEPS[name]:
-            if f not in fields:
+            if f not in fields and f in Params.__dataclass_fields__:
                 fields.append(f)
     return tuple(fields)
 
@@ -625,6 +636,63 @@ def click_to_image(click: Mapping[str, Any] | None, view: View) -> tuple[float, 
     u = min(max(float(click["x"]) + 0.5, 0.0), w)
     v = min(max(float(click["y"]) + 0.5, 0.0), h)
     return (x0 + u * (x1 - x0) / w - 0.5, y0 + v * (y1 - y0) / h - 0.5)
+
+
+def drag_to_box(drag: Mapping[str, Any] | None, view: View, *,
+                min_side: float = 8.0) -> tuple[float, float, float, float] | None:
+    """The box ``(x0, y0, x1, y1)`` (full-image pixel edges) of a drag on a shown view, as
+    ``streamlit_image_coordinates(click_and_drag=True)`` reports it (``x1, y1`` where the
+    button went down, ``x2, y2`` where it came up, in CSS pixels of the picture as drawn);
+    None when it is smaller than ``min_side`` image pixels (a click, not a box)."""
+    if not drag or "x1" not in drag or "width" not in drag:
+        return None
+    w, h = float(drag["width"]), float(drag["height"])
+    if w <= 0 or h <= 0:
+        return None
+    x0, y0, x1, y1 = view.box
+    fx, fy = (x1 - x0) / w, (y1 - y0) / h
+    xs = sorted(min(max(float(drag[k]), 0.0), w) for k in ("x1", "x2"))
+    ys = sorted(min(max(float(drag[k]), 0.0), h) for k in ("y1", "y2"))
+    box = (x0 + xs[0] * fx, y0 + ys[0] * fy, x0 + xs[1] * fx, y0 + ys[1] * fy)
+    if box[2] - box[0] < min_side or box[3] - box[1] < min_side:
+        return None
+    return box
+
+
+def face_at(faces: Iterable[Any], xy: tuple[float, float]) -> int | None:
+    """The index of the smallest candidate face whose box holds ``xy`` (a click on it)."""
+    hits = [(float((f.box[2] - f.box[0]) * (f.box[3] - f.box[1])), i)
+            for i, f in enumerate(faces)
+            if f.box[0] <= xy[0] < f.box[2] and f.box[1] <= xy[1] < f.box[3]]
+    return min(hits)[1] if hits else None
+
+
+def draw_face_boxes(img: np.ndarray, view: View, boxes: Iterable[tuple[float, ...]], *,
+                    chosen: int | None = None, extra: tuple[float, ...] | None = None
+                    ) -> np.ndarray:
+    """Numbered candidate boxes (full-image coordinates) over an already rendered ``view``:
+    the chosen one yellow and thick, the others cyan; ``extra`` (a box of the user's) in
+    magenta."""
+    out = np.ascontiguousarray(img.copy())
+    t = max(2, round(max(out.shape[:2]) / 300))
+    items = [(i, b) for i, b in enumerate(boxes)]
+    if extra is not None:
+        items.append((-1, extra))
+    for i, b in sorted(items, key=lambda ib: ib[0] == chosen):
+        p0 = view.to_view(b[:2]).round().astype(int)
+        p1 = view.to_view(b[2:4]).round().astype(int)
+        c = (255, 220, 0) if i == chosen else ((255, 0, 200) if i == -1 else (0, 220, 255))
+        cv2.rectangle(out, tuple(int(v) for v in p0), tuple(int(v) for v in p1), (0, 0, 0),
+                      t + 2, cv2.LINE_AA)
+        cv2.rectangle(out, tuple(int(v) for v in p0), tuple(int(v) for v in p1), c,
+                      t if i != chosen else t + 1, cv2.LINE_AA)
+        if i >= 0:
+            org = (int(p0[0]) + 4, int(p0[1]) + 22)
+            cv2.putText(out, str(i + 1), org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4,
+                        cv2.LINE_AA)
+            cv2.putText(out, str(i + 1), org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, c, 2,
+                        cv2.LINE_AA)
+    return out
 
 
 def zoom_view(base: View, center: tuple[float, float] | None, zoom: float,

@@ -14,7 +14,15 @@ Session state keys (the one place they are documented; every page goes through h
     "default", "env", "gallery", "upload", "camera" or "crop".
 ``params`` : facegen.Params
     The parameters of every stage (the source of truth; the sliders mirror it). Starts as
-    ``DEFAULT_PARAMS``: the paper's values, with ``warp.clamp`` on.
+    ``DEFAULT_PARAMS``: those of ``DEFAULT_MODE``, with ``warp.clamp`` on.
+``mode`` : str
+    "paper", "default" or "robust": the sidebar's switch (widget ``w_mode``). Choosing a mode
+    sets every parameter to that mode's (:func:`mode_params`); the reset buttons go back to
+    the current mode's values.
+``face_choice`` : int or None
+    Which of the photo's candidate faces (``facegen.find_faces``, best first) is analysed:
+    None for the best, an index, or a box ``(x0, y0, x1, y1)`` drawn or typed on the Input
+    page. Part of every stage's cache key; forgotten with the image.
 ``points_override`` : facegen.FeaturePoints or None
     Points loaded from a file, taken from a synthetic face's truth, or edited by hand on the
     Points page; when set they replace the detected points for the deformation.
@@ -61,8 +69,13 @@ Session state keys (the one place they are documented; every page goes through h
     The parameter widgets; primed from ``params`` whenever a page draws them, so they survive
     switching pages (Streamlit forgets the state of widgets not drawn on a run).
 
-Other widget keys, by page: Input ``upload``, ``camera``, ``json_upload``, ``use_truth``,
-``more_faces``, ``pick_more``, ``pick.<face>``, ``crop.<i>``; every analysis page
+``face_drag_done`` : int
+    The time stamp of the last click or drag on the Input page's photo already applied.
+
+Other widget keys: the sidebar's ``w_mode``; by page: Input ``upload``, ``camera``,
+``json_upload``, ``use_truth``, ``more_faces``, ``pick_more``, ``pick.<face>``, ``reset_all``,
+``face_drag`` (click a candidate or drag a box), ``face.<i>`` (analyse candidate i),
+``face_best``, ``face_box.<x0|y0|x1|y1>``, ``face_box_use``; every analysis page
 ``reset.<stages>`` and Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
 Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``,
 ``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``; Triangles ``tri_zoom``; Expression
@@ -108,10 +121,28 @@ STAGE_TITLES = {"skin": "Skin", "cleanup": "Noise filtering", "face": "Face regi
                 "maps": "Feature maps", "eyes": "Eyes", "brows": "Brows", "mouth": "Mouth",
                 "nose": "Nose", "corrections": "Correction points"}
 _MAX_IMAGES = 12
-#: The parameters a session starts with: the paper's, with ``warp.clamp`` on so that a slider
-#: shortens a displacement that would fold a triangle (the page says which) instead of
-#: refusing it; untick it on the Expression page to see the refusals.
-DEFAULT_PARAMS = Params().replace(warp={"clamp": True})
+#: The modes of the sidebar's switch (``facegen.MODES``): the paper as printed and corrected,
+#: today's defaults, and the robust steps for the photos people bring.
+MODES = {"paper": "Paper", "default": "Default", "robust": "Robust"}
+#: The mode a session starts in (the one constant to change).
+DEFAULT_MODE = "default"
+
+
+def mode_params(mode: str) -> Params:
+    """The parameters of a mode as the workbench uses them: ``facegen.params_for_mode`` with
+    ``warp.clamp`` on, so that a slider shortens a displacement that would fold a triangle
+    (the page says which) instead of refusing it; untick it on the Expression page to see
+    the refusals."""
+    return _mode_params(mode)
+
+
+@functools.lru_cache(maxsize=8)
+def _mode_params(mode: str) -> Params:
+    return facegen.params_for_mode(mode).replace(warp={"clamp": True})
+
+
+#: The parameters a session starts with (those of ``DEFAULT_MODE``).
+DEFAULT_PARAMS = mode_params(DEFAULT_MODE)
 #: The preset the Expression page opens with (at intensity 0, i.e. the original photo).
 DEFAULT_EXPRESSION = "happy"
 
@@ -203,8 +234,29 @@ def set_image(rgb: np.ndarray, name: str, source: str, *,
     st.session_state["points_origin"] = origin
     st.session_state["manual_points"] = {}
     st.session_state["manual_undo"] = []
+    st.session_state["face_choice"] = None
     reset_deformation()
 
+
+def set_face(choice) -> None:
+    """Analyse another face of the photo (an index, a box, or None for the best). The points
+    placed by hand belong to the old face: they go (onto the undo stack)."""
+    ss = st.session_state
+    choice = None if choice is None else (
+        int(choice) if isinstance(choice, (int, np.integer)) else
+        tuple(float(v) for v in choice))
+    if ss.get("face_choice") == choice:
+        return
+    ss["face_choice"] = choice
+    if ss.get("manual_points"):
+        set_manual({})
+    reset_deformation()
+
+
+def set_mode(mode: str) -> None:
+    """Switch to a mode: every parameter becomes that mode's."""
+    st.session_state["mode"] = mode
+    set_params(mode_params(mode))
 
 def init() -> None:
     """Fill in the defaults of every session key (called at the top of each page)."""
@@ -213,7 +265,9 @@ def init() -> None:
         rgb, name, source = _default_image()
         ss["params"] = DEFAULT_PARAMS
         set_image(rgb, name, source)
-    ss.setdefault("params", DEFAULT_PARAMS)
+    ss.setdefault("mode", DEFAULT_MODE)
+    ss.setdefault("params", mode_params(ss["mode"]))
+    ss.setdefault("face_choice", None)
     ss.setdefault("points_override", None)
     ss.setdefault("points_origin", "")
     ss.setdefault("manual_points", {})
@@ -263,21 +317,31 @@ def _describe(exc: BaseException) -> str:
     return text[0].upper() + text[1:] if text else text
 
 
+@st.cache_resource(max_entries=24, show_spinner=False)
+def _start(image_key: str, face, deps: str) -> Outcome:
+    """The start of an analysis: the candidate faces and the working copy around the chosen
+    one (``facegen.analysis.start``), cached on the image, the face and what it reads."""
+    p = logic.params_from_deps_json(deps)
+    try:
+        return Outcome(start(image(image_key), p, face=face))
+    except FaceGenError as exc:  # e.g. a grayscale photo: nothing can run
+        rgb = image(image_key)
+        return Outcome(Analysis(image=rgb, params=p), {"skin": "failed"},
+                       {"skin": _describe(exc)})
+
+
 @st.cache_resource(max_entries=96, show_spinner=False)
-def _stage(image_key: str, stage: str, deps: str) -> Outcome:
+def _stage(image_key: str, stage: str, deps: str, face=None) -> Outcome:
     """Run ``stage`` on the cached result of the stage before it (cache key: the arguments)."""
     i = STAGES.index(stage)
     p = logic.params_from_deps_json(deps)
     if i == 0:
-        try:
-            prev = Outcome(start(image(image_key), p))
-        except FaceGenError as exc:  # e.g. a grayscale photo: nothing can run
-            rgb = image(image_key)
-            empty = Analysis(image=rgb, params=p)
-            return Outcome(empty, {stage: "failed"}, {stage: _describe(exc)})
+        prev = _start(image_key, face, logic.deps_json(p, "start"))
+        if prev.status:
+            return prev
     else:
         before = STAGES[i - 1]
-        prev = _stage(image_key, before, logic.deps_json(p, before))
+        prev = _stage(image_key, before, logic.deps_json(p, before), face)
     out = Outcome(prev.a, dict(prev.status), dict(prev.messages))
     if prev.blocked:
         first = next(s for s in BLOCKING if prev.status.get(s) not in (None, "ok"))
@@ -309,10 +373,30 @@ def _stage(image_key: str, stage: str, deps: str) -> Outcome:
     return out
 
 
-def outcome(stage: str = "corrections") -> Outcome:
-    """The analysis of the current image up to ``stage`` with the current parameters."""
-    p = params()  # initialises the session when a page is opened first
-    return _stage(st.session_state["image_key"], stage, logic.deps_json(p, stage))
+def outcome(stage: str = "corrections", p: Params | None = None) -> Outcome:
+    """The analysis of the current image and face up to ``stage`` with the current
+    parameters (or ``p``: e.g. the paper's, for a comparison)."""
+    cur = params()  # initialises the session when a page is opened first
+    p = cur if p is None else p
+    ss = st.session_state
+    face = ss.get("face_choice")
+    o = _stage(ss["image_key"], stage, logic.deps_json(p, stage), face)
+    if isinstance(face, int) and o.status.get("skin") == "failed" and \
+            "candidate face" in o.messages.get("skin", ""):
+        # the chosen face is gone (a threshold changed the candidates): the best one
+        ss["face_choice"] = None
+        ss["notice"] = ("info", f"Face {face + 1} is no longer among the candidates; "
+                                "analysing the best one.")
+        o = _stage(ss["image_key"], stage, logic.deps_json(p, stage), None)
+    return o
+
+
+def work(o: Outcome) -> Analysis:
+    """The working analysis of ``o``: its ``image`` is the working copy the maps align with
+    (``o.a.work_image``), and its face, points and info are in the maps' coordinates. Pages
+    draw maps over this; points in full-image coordinates go over the full photo."""
+    w = getattr(o.a, "work", None)
+    return o.a if w is None else w
 
 
 def base_points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
@@ -401,6 +485,19 @@ def _generate(image_key: str, points_json: str, expression: str, intensity: floa
                          expression=None if expression == "none" else expression,
                          intensity=float(intensity), displacements=dict(disp), params=p)
     return r, time.perf_counter() - t0
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _screen_copy(image_key: str, side: int) -> np.ndarray:
+    return logic.fit_width(image(image_key), side)
+
+
+def screen_copy(side: int = 900) -> tuple[np.ndarray, logic.View]:
+    """The whole current photo at screen size (longer side ``side``; made once per image:
+    area-averaging a 12 MP photo takes tens of ms) and the view it is of."""
+    small = _screen_copy(st.session_state["image_key"], int(side))
+    h, w = image().shape[:2]
+    return small, logic.View((0, 0, w, h), small.shape[1] / w)
 
 
 @st.cache_resource(max_entries=16, show_spinner=False)

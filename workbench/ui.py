@@ -61,13 +61,36 @@ def _thumb(key: str) -> bytes:
     return logic.encode_image(logic.fit_width(state.image(key), 240), "JPEG")
 
 
+def _on_mode() -> None:
+    mode = st.session_state.get("w_mode")
+    if not mode or mode == st.session_state["mode"]:  # a click on the chosen one: no change
+        return
+    state.set_mode(mode)
+    st.session_state["notice"] = (
+        "info", f"Mode **{state.MODES[mode]}**: every parameter is now this mode's "
+                "(your slider changes were replaced; the points placed by hand stay).")
+
+
 def _sidebar() -> None:
+    ss = st.session_state
     with st.sidebar:
+        ss["w_mode"] = ss["mode"]
+        st.segmented_control(
+            "Mode", list(state.MODES), key="w_mode", format_func=state.MODES.get,
+            on_change=_on_mode, width="stretch",
+            help="**Paper**: the method as the paper prints it (misprints corrected). "
+                 "**Default**: with this project's fixes for real photos (a measured face "
+                 "length, scaled structuring elements...). **Robust**: also a face detector "
+                 "(OpenCV's cascades), colour constancy, a skin model fitted to this photo, "
+                 "and consistent points. Choosing one sets every parameter to its values.")
         st.caption("Current face")
-        st.image(_thumb(st.session_state["image_key"]), width="stretch",
-                 caption=st.session_state.get("image_name", ""), output_format="JPEG")
+        st.image(_thumb(ss["image_key"]), width="stretch",
+                 caption=ss.get("image_name", ""), output_format="JPEG")
         h, w = state.image().shape[:2]
-        st.caption(f"{w} x {h} px")
+        face = ss.get("face_choice")
+        which = "" if face is None else (f", face {face + 1}" if isinstance(face, int)
+                                         else ", a face box of your own")
+        st.caption(f"{w} x {h} px{which}")
 
 
 def status(o: state.Outcome, stages: Iterable[str]) -> bool:
@@ -146,6 +169,20 @@ def _few_colors(arr: np.ndarray) -> bool:
     return arr.ndim == 3 and bool(np.all(arr[::16, ::16] % 255 == 0))
 
 
+def fit_mask(mask: np.ndarray, side: int = DISPLAY_SIDE) -> np.ndarray:
+    """A bool mask at the size :func:`logic.fit_width` gives its image (nearest neighbour)."""
+    m = np.asarray(mask)
+    h, w = m.shape[:2]
+    if max(h, w) <= side:
+        return m
+    f = side / max(h, w)
+    import cv2
+
+    small = cv2.resize(m.astype(np.uint8), (max(1, round(w * f)), max(1, round(h * f))),
+                       interpolation=cv2.INTER_NEAREST)
+    return small.astype(bool)
+
+
 def share(mask: np.ndarray) -> str:
     return f"{100 * float(np.count_nonzero(mask)) / mask.size:.1f} % of pixels"
 
@@ -164,6 +201,7 @@ def param(kind: str, label: str, stage: str, name: str, *args: Any, **kw: Any) -
     key = f"w.{stage}.{name}"
     if key not in st.session_state:
         st.session_state[key] = cur
+    args, kw = _within_spec(kind, stage, name, args, kw)
     if kind == "slider" and len(args) >= 2 and not isinstance(cur, tuple):
         args = (min(args[0], type(args[0])(cur)), max(args[1], type(args[1])(cur)), *args[2:])
     value = getattr(st, kind)(label, *args, key=key, **kw)
@@ -176,8 +214,39 @@ def param(kind: str, label: str, stage: str, name: str, *args: Any, **kw: Any) -
     elif isinstance(cur, float):
         value = float(value)
     if value != cur:
-        state.set_param(stage, name, value)
+        from facegen.errors import InvalidParamsError
+
+        try:
+            state.set_param(stage, name, value)
+        except InvalidParamsError as exc:   # e.g. a minimum moved above its maximum
+            st.warning(str(exc))
     return value
+
+
+def _within_spec(kind: str, stage: str, name: str, args: tuple, kw: dict) -> tuple[tuple, dict]:
+    """Slider and number-input bounds clipped to the field's declared range
+    (``facegen.params.field_spec``), so a widget never offers a value Params refuses."""
+    from facegen.errors import InvalidParamsError
+    from facegen.params import field_spec
+
+    try:
+        spec = field_spec(stage, name)
+    except InvalidParamsError:
+        return args, kw
+    if spec.kind not in ("float", "int", "range"):
+        return args, kw
+    lo, hi = spec.lo, spec.hi
+    if kind == "slider" and len(args) >= 2:
+        a0, a1 = args[0], args[1]
+        n0, n1 = max(a0, type(a0)(lo)), a1 if hi == float("inf") else min(a1, type(a1)(hi))
+        if n0 < n1:
+            args = (n0, n1, *args[2:])
+    elif kind == "number_input" and not args:
+        num = int if spec.kind == "int" else float
+        kw.setdefault("min_value", num(lo))
+        if hi != float("inf"):
+            kw.setdefault("max_value", num(hi))
+    return args, kw
 
 
 def other_params(stage: str, shown: Iterable[str], *,
@@ -206,10 +275,9 @@ def other_params(stage: str, shown: Iterable[str], *,
 
 def reset_stage_button(stages: Sequence[str], label: str = "Reset this page's parameters") -> None:
     """A button that puts the stages' parameters back to the paper's defaults."""
-    if st.button(label, key=f"reset.{'.'.join(stages)}"):
-        from facegen.params import Params
-
-        d = Params()
+    if st.button(label, key=f"reset.{'.'.join(stages)}",
+                 help="Back to the values of the current mode (the sidebar's switch)."):
+        d = state.mode_params(st.session_state["mode"])
         st.session_state["params"] = state.params().replace(
             **{s: getattr(d, s) for s in stages})
         for s in stages:
@@ -343,3 +411,51 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
         if xy is not None:
             state.place_point(name, xy)
             st.rerun()
+
+
+# --- modes side by side ----------------------------------------------------------------------
+def compare_modes(page: str, stage: str, render, *, what: str = "") -> None:
+    """A "compare with the paper" toggle (key ``compare.<page>``): when on, the page's main
+    picture with the current parameters beside the same picture with the paper's (with the
+    robust mode's when the paper's are the current mode). ``render(outcome)`` returns
+    ``(rgb, caption)`` or None when that analysis has nothing to show."""
+    ss = st.session_state
+    mode = ss["mode"]
+    other = "paper" if mode != "paper" else "robust"
+    label = "the paper" if other == "paper" else "the robust mode"
+    if not st.toggle(f"Compare with {label}", key=f"compare.{page}",
+                     help=f"The same {what or 'map'} computed with the parameters of "
+                          f"{label}, beside yours."):
+        return
+    theirs = state.mode_params(other)
+    cols = st.columns(2)
+    for col, p, title in ((cols[0], None, f"Yours ({state.MODES[mode]} mode, as set)"),
+                          (cols[1], theirs, f"{state.MODES[other]} mode")):
+        with col:
+            o = state.outcome(stage, p)
+            shown = None if o.blocked else render(o)
+            if shown is None:
+                first = next((s for s in state.STAGES if o.status.get(s) not in (None, "ok")),
+                             stage)
+                st.info(f"**{title}**: nothing to show; the "
+                        f"{state.STAGE_TITLES[first].lower()} stage did not finish "
+                        f"({o.messages.get(first, 'no result')}).")
+            else:
+                show(shown[0], f"{title}: {shown[1]}")
+
+
+def points_render(names: Iterable[str], *, margin: float = 0.12):
+    """A ``render`` for :func:`compare_modes`: these points of an analysis (full-image
+    coordinates) over the photo, zoomed to its face."""
+    names = set(names)
+
+    def render(o):
+        img = state.image()
+        found = {n: o.a.points[n] for n in o.a.points if n in names}
+        if not found or o.a.face is None:
+            return None
+        v = logic.face_view(o.a.face, img.shape, side=DISPLAY_SIDE, margin=margin,
+                            points_xy=np.array(list(found.values())))
+        return logic.draw_points_view(img, v, found), f"{len(found)} points found"
+
+    return render

@@ -39,7 +39,18 @@ with controls:
 
 o = state.outcome("cleanup")
 fo = state.outcome("face")
-img = state.image()
+img = state.work(o).image  # the working copy: the maps have its size
+
+
+def kept_view(oc):
+    if not oc.ok("cleanup"):
+        return None
+    wk = state.work(oc)
+    m = wk.maps["cleaned"]
+    return (logic.overlay_mask(logic.fit_width(wk.image, ui.DISPLAY_SIDE), ui.fit_mask(m),
+                               (40, 230, 90), 0.5, dim_outside=0.5), f"kept {ui.share(m)}")
+
+
 with view:
     ui.status(o, ["skin", "cleanup"])
     if o.ok("cleanup"):
@@ -62,14 +73,14 @@ with view:
                 ui.show(logic.labels_to_rgb(m["labels"], keep),
                         f"4. {n} components (8-connected); the kept one in green")
         with c2:
-            ui.show(logic.overlay_mask(img, m["cleaned"], (40, 230, 90), 0.5, dim_outside=0.5),
-                    "The kept region over the photo")
+            ui.show(kept_view(o)[0], "The kept region over the photo")
         if comps:
-            st.markdown("**Components, largest first**")
+            st.markdown("**Components, largest first** (boxes in pixels of the working copy)")
             df = pd.DataFrame([{"label": c.get("label"), "area (px)": c.get("area"),
                                 "bbox (x0, y0, x1, y1)": str(tuple(c.get("bbox", ()))),
                                 "kept": "yes" if c.get("label") == keep else ""}
                                for c in comps[:12]])
             st.dataframe(df, hide_index=True, width="stretch")
+    ui.compare_modes("cleanup", "cleanup", kept_view, what="kept region")
 
 ui.timings(o, ["cleanup"], t0)

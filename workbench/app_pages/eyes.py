@@ -56,12 +56,14 @@ with controls:
     ui.reset_stage_button(["eyes", "brows"])
 
 o = state.outcome("brows")
-img = state.image()
+w = state.work(o)
+img = w.image  # the working copy: the maps have its size
+full = state.image()
 names = [n for n, s in POINT_SPECS.items() if s.group in ("eyes", "brows")]
 with view:
     ui.status(o, ["face", "maps", "eyes", "brows"])
     m = o.a.maps
-    face = o.a.face
+    face = w.face  # in the maps' coordinates
     zoom = logic.face_view(face, img.shape, side=720, margin=0.12) if face is not None else None
 
     def z(a):
@@ -83,14 +85,15 @@ with view:
                 logic.draw_search_band(img, face, ep.search_fraction)
             ui.show(z(shown), f"Search band (the upper {ep.search_fraction:.0%} of the face)")
     with c4:
-        if face is not None:
+        if face is not None:  # the points in full-image coordinates, over the photo
             pts = logic.merge_manual(o.a.points, st.session_state["manual_points"])
             found = {n: pts[n] for n in pts if n in names}
-            ui.point_picker("eyes", img, found, [n for n in names
-                                                if not POINT_SPECS[n].correction],
-                            logic.face_view(face, img.shape, side=720, margin=0.12),
+            ui.point_picker("eyes", full, found, [n for n in names
+                                                 if not POINT_SPECS[n].correction],
+                            logic.face_view(o.a.face, full.shape, side=720, margin=0.12),
                             compact=True, caption=f"{len(found)} eye and brow points.")
     other = [k for k in m if (k.startswith("eye") or k.startswith("brow")) and k != "eyemap"]
     ui.other_maps(m, other, z)
+    ui.compare_modes("eyes", "brows", ui.points_render(names), what="points")
 
 ui.why_points(o, names, ["maps", "eyes", "brows"], t0)

@@ -55,32 +55,72 @@ with controls:
     ui.reset_stage_button(["face"])
 
 o = state.outcome("face")
-img = state.image()
+w = state.work(o)
+img = w.image  # the working copy: the maps have its size
+
+
+def region_view(oc, zoomed: bool = True):
+    wk = state.work(oc)
+    if not oc.ok("face") or wk.face is None:
+        return None
+    v = logic.face_view(wk.face, wk.image.shape, side=ui.DISPLAY_SIDE, margin=0.6) \
+        if zoomed else logic.face_view(None, wk.image.shape, side=ui.DISPLAY_SIDE)
+    f = wk.face
+    return (logic.draw_face_region(logic.render_view(wk.image, v), _in_view(f, v)),
+            f"w = {f.width:.0f}, L = {f.length:.0f} px (working copy)")
+
+
+def _in_view(f, v):
+    """The face region drawn in a view's pixels (the ellipse and lines stay crisp)."""
+    import dataclasses
+
+    x0, y0 = v.box[:2]
+    sc = v.scale
+
+    def x(a):
+        return (a - x0) * sc
+
+    def y(a):
+        return (a - y0) * sc
+
+    bx0, by0, bx1, by1 = f.bbox
+    return dataclasses.replace(
+        f, center=(x(f.center[0]), y(f.center[1])), axes=(f.axes[0] * sc, f.axes[1] * sc),
+        bbox=(round(x(bx0)), round(y(by0)), round(x(bx1)), round(y(by1))),
+        top=round(y(f.top)), bottom=round(y(f.bottom)))
+
+
 with view:
     ui.status(o, ["skin", "cleanup", "face"])
-    face = o.a.face
+    face = w.face
     if o.ok("face") and face is not None:
-        zoom = logic.face_view(face, img.shape, side=720, margin=0.6) \
-            if st.toggle("Zoom to the face", value=True, key="face_zoom") else None
+        zoom_on = st.toggle("Zoom to the face", value=True, key="face_zoom")
+        zoom = logic.face_view(face, img.shape, side=720, margin=0.6) if zoom_on else \
+            logic.face_view(None, img.shape, side=720)
 
         def z(a):
-            return logic.render_view(a, zoom) if zoom is not None else a
+            return logic.render_view(a, zoom)
 
         c1, c2 = st.columns(2)
         with c1:
-            ui.show(z(logic.draw_face_region(img, face)),
+            ui.show(region_view(o, zoom_on)[0],
                     "Ellipse (yellow), top row (green), neck cut (red), box (cyan)")
         with c2:
             if "face_mask" in o.a.maps:
                 ui.show(z(logic.overlay_mask(img, o.a.maps["face_mask"], (255, 220, 0), 0.35,
                                              dim_outside=0.7)), "The face region (face_mask)")
         k = st.columns(5)
-        k[0].metric("Face width w", f"{face.width:.0f} px")
+        k[0].metric("Face width w", f"{face.width:.0f} px",
+                    help="In pixels of the working copy (the paper's thresholds are meant "
+                         f"at that size); {o.a.face.width:.0f} px in the photo.")
         k[1].metric("Face length L", f"{face.length:.0f} px")
-        k[2].metric("Neck cut at row", f"{face.bottom}")
+        k[2].metric("Neck cut at row", f"{face.bottom}",
+                    help=f"Row {o.a.face.bottom} of the photo.")
         k[3].metric("Skin ratio", f"{face.skin_ratio:.2f}")
         k[4].metric("Component tried", f"#{face.rank + 1}",
                     help="1 = the largest; more when the fallback took a smaller one")
+        ui.compare_modes("face", "face", lambda oc: region_view(oc, zoom_on),
+                         what="face region")
         with st.expander("Everything the stage found"):
             st.json(face.to_dict())
             facts = {k: v for k, v in o.a.info.items() if k != "components"}

@@ -189,42 +189,102 @@ with right:
             st.session_state["points_override"] = None
             st.session_state["points_origin"] = ""
             st.rerun()
-    if st.button("Reset every parameter to the paper's defaults"):
-        state.set_params(state.DEFAULT_PARAMS)
-        st.session_state["notice"] = ("success", "Every parameter is back at the paper's value.")
+    mode = st.session_state["mode"]
+    if st.button(f"Reset every parameter to the {state.MODES[mode]} mode's values",
+                 key="reset_all"):
+        state.set_params(state.mode_params(mode))
+        st.session_state["notice"] = (
+            "success", f"Every parameter is back at the {state.MODES[mode]} mode's value.")
         st.rerun()
 
 st.divider()
 st.subheader("The photo, and the faces in it")
 img = state.image()
 o = state.outcome("cleanup")
+ss = st.session_state
+faces = list(getattr(o.a, "faces", []) or [])
+choice = ss.get("face_choice")
+chosen = getattr(o.a, "face_index", None)
+user_box = tuple(choice) if isinstance(choice, tuple) else None
 c1, c2 = st.columns([3, 2], gap="large")
 with c1:
-    ui.show(img, f"{st.session_state['image_name']} ({img.shape[1]} x {img.shape[0]} px)")
+    from streamlit_image_coordinates import streamlit_image_coordinates
+
+    small, whole = state.screen_copy(900)
+    shown = logic.draw_face_boxes(small, whole, [f.box for f in faces],
+                                  chosen=chosen if chosen is not None and chosen >= 0 else None,
+                                  extra=user_box)
+    drag = streamlit_image_coordinates(ui._Encoded(logic.encode_image(shown, quality=92)),
+                                       key="face_drag", width="stretch", click_and_drag=True,
+                                       image_format="JPEG", cursor="crosshair")
+    st.caption(f"{ss['image_name']} ({img.shape[1]} x {img.shape[0]} px). Numbered boxes: the "
+               "candidate faces, best first (yellow: the one analysed). **Click a box** to "
+               "analyse that face, or **drag a box** around a face the method missed.")
+    if drag and drag.get("unix_time") != ss.get("face_drag_done"):
+        ss["face_drag_done"] = drag.get("unix_time")
+        box = logic.drag_to_box(drag, whole)
+        if box is not None:
+            state.set_face(box)
+            ss["notice"] = ("success", "Analysing the face in the box you drew.")
+            st.rerun()
+        at = logic.click_to_image({"x": drag["x1"], "y": drag["y1"], "width": drag["width"],
+                                   "height": drag["height"]}, whole)
+        k = logic.face_at(faces, at) if at is not None else None
+        if k is not None and k != chosen:
+            state.set_face(k)
+            ss["notice"] = ("success", f"Analysing face {k + 1}.")
+            st.rerun()
 with c2:
-    if o.ok("cleanup"):
-        cands = logic.face_candidates(o.a.info.get("components", []), img.shape)
-        if len(cands) <= 1:
-            st.markdown("One skin region large enough to be a face: nothing to choose. "
-                        "(The **Face region** page shows the one the method keeps.)")
-        else:
-            st.markdown(f"**{len(cands)} skin regions** are large enough to be a face. The "
-                        "method takes the largest that passes the skin-ratio test; to analyse "
-                        "another one, crop the photo to it:")
-            cols = st.columns(min(3, len(cands)))
-            for i, c in enumerate(cands):
-                x0, y0, x1, y1 = logic.crop_box(c["bbox"], img.shape)
-                with cols[i % len(cols)]:
-                    ui.show(img[y0:y1, x0:x1], f"region {i + 1}: {int(c['area'])} px", side=200)
-                    if st.button("Analyse this one", key=f"crop.{i}"):
-                        crop = img[y0:y1, x0:x1].copy()
-                        state.set_image(crop, f"{st.session_state['image_name']} (face {i + 1})",
-                                        "crop")
-                        st.rerun()
-    else:
+    if not faces:
         ui.status(o, ["skin", "cleanup"])
-        st.caption("When the photo holds several faces, the skin regions to choose from appear "
-                   "here once skin segmentation and noise filtering run.")
+        st.markdown("No candidate face was found. Drag a box around the face on the photo, "
+                    "or type one below; the **Robust** mode (sidebar) also looks for faces "
+                    "with OpenCV's face detector.")
+    elif len(faces) == 1 and user_box is None:
+        st.markdown("**One candidate face**: nothing to choose. If it is not the face, drag a "
+                    "box around the right one on the photo, or type it below.")
+    else:
+        st.markdown(f"**{len(faces)} candidate faces**, best first. Every page analyses the "
+                    "one you pick:")
+    per_row = 3
+    shown_faces = faces[:9] if len(faces) > 1 or user_box is not None else []
+    for r0 in range(0, len(shown_faces), per_row):
+        cols = st.columns(per_row)
+        for col, f in zip(cols, shown_faces[r0:r0 + per_row], strict=False):
+            i = f.index
+            with col:
+                x0, y0, x1, y1 = logic.crop_box(f.box, img.shape, margin=0.15)
+                ui.show(img[y0:y1, x0:x1], f"{i + 1}: {f.source}, score {f.score:.2f}",
+                        side=200)
+                now = chosen == i and user_box is None
+                if st.button("Analysed" if now else "Analyse this face", key=f"face.{i}",
+                             disabled=now, width="stretch",
+                             type="primary" if now else "secondary"):
+                    state.set_face(i)
+                    ss["notice"] = ("success", f"Analysing face {i + 1}.")
+                    st.rerun()
+    if user_box is not None:
+        st.info("Analysing the box you gave: x {:.0f}-{:.0f}, y {:.0f}-{:.0f}.".format(
+            user_box[0], user_box[2], user_box[1], user_box[3]))
+        if st.button("Back to the best candidate", key="face_best"):
+            state.set_face(None)
+            st.rerun()
+    with st.expander("Type a face box (full-image pixels)", expanded=False):
+        h, w = img.shape[:2]
+        d = user_box or (faces[chosen].box if faces and chosen is not None and chosen >= 0
+                         else (0.25 * w, 0.2 * h, 0.75 * w, 0.8 * h))
+        b = st.columns(4)
+        vals = [b[k].number_input(lab, 0.0, float(w if k % 2 == 0 else h),
+                                  min(max(0.0, float(d[k])), float(w if k % 2 == 0 else h)),
+                                  step=1.0, key=f"face_box.{lab}")
+                for k, lab in enumerate(("x0", "y0", "x1", "y1"))]
+        if st.button("Analyse this box", key="face_box_use"):
+            if vals[2] - vals[0] < 8 or vals[3] - vals[1] < 8:
+                st.error("The box needs x1 > x0 and y1 > y0 (at least 8 px each way).")
+            else:
+                state.set_face(tuple(vals))
+                ss["notice"] = ("success", "Analysing the face in the box you typed.")
+                st.rerun()
     with st.expander("Current parameters (JSON)"):
         st.code(json.dumps(state.params().to_dict(), indent=1), language="json")
 

@@ -56,12 +56,14 @@ with controls:
     ui.reset_stage_button(["mouth", "nose"])
 
 o = state.outcome("nose")
-img = state.image()
+w = state.work(o)
+img = w.image  # the working copy: the maps have its size
+full = state.image()
 names = [n for n, s in POINT_SPECS.items() if s.group in ("mouth", "nose", "face")]
 with view:
     ui.status(o, ["face", "maps", "mouth", "nose"])
     m = o.a.maps
-    face = o.a.face
+    face = w.face  # in the maps' coordinates
     zoom = logic.face_view(face, img.shape, side=720, margin=0.12) if face is not None else None
 
     def z(a):
@@ -91,12 +93,12 @@ with view:
             ui.show(z(logic.colorize_map(np.abs(m["sobel"]))),
                     f"|vertical Sobel| (kernel {npar.sobel_ksize}): the nose bridge")
     with c5:
-        if face is not None:
+        if face is not None:  # the points in full-image coordinates, over the photo
             pts = logic.merge_manual(o.a.points, st.session_state["manual_points"])
             found = {n: pts[n] for n in pts if n in names}
-            ui.point_picker("mouth", img, found, [n for n in names
-                                                if not POINT_SPECS[n].correction],
-                            logic.face_view(face, img.shape, side=720, margin=0.12),
+            ui.point_picker("mouth", full, found, [n for n in names
+                                                 if not POINT_SPECS[n].correction],
+                            logic.face_view(o.a.face, full.shape, side=720, margin=0.12),
                             compact=True, caption=f"{len(found)} mouth and nose points.")
     eta = {k: v for k, v in o.a.info.items() if "eta" in str(k).lower()}
     if eta:
@@ -105,5 +107,6 @@ with view:
     other = [k for k in m if k.startswith(("mouth", "lip", "nose", "nostril"))
              and k not in ("mouthmap", "lip_color", "mouth_mask")]
     ui.other_maps(m, other, z)
+    ui.compare_modes("mouth", "nose", ui.points_render(names), what="points")
 
 ui.why_points(o, names, ["maps", "mouth", "nose"], t0)

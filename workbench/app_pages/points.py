@@ -73,6 +73,8 @@ with c2:
         st.dataframe(pd.DataFrame(logic.manual_trace(manual, state.base_points(o)[0])),
                      hide_index=True, width="stretch")
 
+ui.compare_modes("points", "corrections", ui.points_render(POINT_SPECS, margin=0.25),
+                 what="points")
 if len(pts):
     with st.expander("Every point with its name, MPEG-4 number and rule (hover)"):
         view = base

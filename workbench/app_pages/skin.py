@@ -71,16 +71,34 @@ with controls:
     ui.reset_stage_button(["skin"])
 
 o = state.outcome("skin")
-img = state.image()
+w = state.work(o)
+img = w.image  # the working copy: the maps have its size
+full = state.image()
+
+
+def skin_view(oc):
+    if not oc.ok("skin"):
+        return None
+    wk = state.work(oc)
+    return (logic.overlay_mask(logic.fit_width(wk.image, ui.DISPLAY_SIDE),
+                               ui.fit_mask(wk.maps["skin"]), (0, 255, 120), 0.55,
+                               dim_outside=0.6), f"skin {ui.share(wk.maps['skin'])}")
+
+
 with view:
     if ui.status(o, ["skin"]):
         m = o.a.maps
         c1, c2 = st.columns(2)
         with c1:
-            ui.show(img, "The photo")
+            what = "The photo" if img.shape == full.shape else (
+                f"The working copy ({img.shape[1]} x {img.shape[0]} px of the "
+                f"{full.shape[1]} x {full.shape[0]} photo, scaled to the face)")
+            if "balanced" in m:
+                ui.show(m["balanced"], what + ", colour-balanced (robust mode)")
+            else:
+                ui.show(img, what)
         with c2:
-            ui.show(logic.overlay_mask(img, m["skin"], (0, 255, 120), 0.55, dim_outside=0.6),
-                    f"Skin = Eq. 4 AND Eq. 6: {ui.share(m['skin'])}")
+            ui.show(skin_view(o)[0], f"Skin = Eq. 4 AND Eq. 6: {ui.share(m['skin'])}")
         cols = st.columns(4)
         parts = [("skin_locus", "Eq. 2: inside the locus"),
                  ("skin_white", "Eq. 3: not white"),
@@ -92,6 +110,16 @@ with view:
                     ui.show(m[name], f"{cap}: {ui.share(m[name])}", side=360)
                 else:
                     st.caption(f"{cap}: not produced by this build")
+        extra = [k for k in ("skin_paper", "skin_model", "skin_bound") if k in m]
+        if extra:
+            cols = st.columns(4)
+            caps = {"skin_paper": "the paper's rules alone",
+                    "skin_model": "the skin model fitted to this photo (robust)",
+                    "skin_bound": "inside the face detector's box (robust)"}
+            for col, name in zip(cols, extra, strict=False):
+                with col:
+                    ui.show(m[name], f"{caps[name]}: {ui.share(m[name])}", side=360)
+    ui.compare_modes("skin", "skin", skin_view, what="skin mask")
 
 st.subheader("The face's pixels in the r-g plane")
 st.markdown("Each dot is a pixel of the face region (a random sample), drawn in its own colour. "
@@ -99,12 +127,13 @@ st.markdown("Each dot is a pixel of the face region (a random sample), drawn in 
             "circle**; lips sit along the bottom of that band, in the **lip band** of Eq. 8.")
 face_o = state.outcome("face")
 region = None
-if face_o.ok("face") and "face_mask" in face_o.a.maps:
+if face_o.ok("face") and "face_mask" in face_o.a.maps and \
+        face_o.a.maps["face_mask"].shape == img.shape[:2]:
     region = face_o.a.maps["face_mask"]
     where = "inside the face ellipse"
 else:
     where = "of the whole photo (no face region yet)"
-r, g, colors = logic.rg_sample(img, region, n=5000)
+r, g, colors = logic.rg_sample(o.a.maps.get("balanced", img), region, n=5000)
 sp = state.params().skin
 mp = state.params().mouth
 rr = np.linspace(0.2, 0.75, 200)
