@@ -186,21 +186,24 @@ def _check_value(name: str, value: Any, cur: Any) -> None:
 
 
 def _declared_range(name: str) -> tuple[float | None, float | None]:
-    """The parameter's declared range (facegen.params.param_range, when this build has it)."""
+    """The parameter's declared bounds (facegen.params.field_spec, when this build has it):
+    a number's, or one bound's of a range parameter; (None, None) otherwise."""
     from . import params as params_mod
 
-    fn = getattr(params_mod, "param_range", None)
+    fn = getattr(params_mod, "field_spec", None)
     if fn is None:
         return None, None
-    stage, fld, _ = parse_name(name)
+    stage, fld, idx = parse_name(name)
     try:
-        r = fn(stage, fld)
-    except (FaceGenError, KeyError, ValueError, TypeError):
+        spec = fn(stage, fld)
+    except FaceGenError:
         return None, None
-    if r is None:
-        return None, None
-    lo, hi = r[0], r[1]
-    return (None if lo is None else float(lo)), (None if hi is None else float(hi))
+    kind = getattr(spec, "kind", None)
+    if kind in ("float", "int") or (kind == "range" and idx is not None):
+        lo, hi = spec.lo, spec.hi
+        if isinstance(lo, (int, float)) and isinstance(hi, (int, float)):
+            return float(lo), float(hi)
+    return None, None
 
 
 def sweep_values(name: str, lo: float, hi: float, count: int,
@@ -620,6 +623,20 @@ class TuneResult:
         vals = tuple(ax.current(self.params) for ax in self._axes)
         return vals[0] if len(vals) == 1 else vals
 
+    def with_criterion(self, criterion: str | Callable[[Mapping[str, Any]], Any]
+                       ) -> TuneResult:
+        """The same sweep judged by another criterion (nothing reruns): a new TuneResult whose
+        ``best`` and ``score`` follow ``criterion``."""
+        key = _criterion_key(criterion)
+        rows = self.table.to_dict("records")
+        keys = [tuple(float(x) for x in np.atleast_1d(key(r))) for r in rows]
+        table = self.table.copy()
+        table["score"] = [k[0] if math.isfinite(k[0]) else math.nan for k in keys]
+        best = min(builtins.range(len(rows)), key=lambda i: (keys[i], i))
+        name = criterion if isinstance(criterion, str) else getattr(criterion, "__name__",
+                                                                    "custom")
+        return dataclasses.replace(self, table=table, criterion=name, _best_index=best)
+
     def params_at(self, row: int) -> Params:
         """:attr:`params` with the value(s) of row ``row`` of :attr:`table`."""
         p = self.params
@@ -783,12 +800,23 @@ def _aggregate(faces: list[_Face], per_face_results: list[list[tuple]], plan: _P
         point_tables.append(t)
         found_flags += [bool(r[1]) for r in res if r[0]]
     table = pd.DataFrame(rows)
-    key = CRITERIA[criterion] if isinstance(criterion, str) else criterion
+    key = _criterion_key(criterion)
     keys = [tuple(float(x) for x in np.atleast_1d(key(r))) for r in rows]
     table["score"] = [k[0] if math.isfinite(k[0]) else math.nan for k in keys]
     best = min(builtins.range(len(rows)), key=lambda i: (keys[i], i))
     points = pd.concat(point_tables, ignore_index=True)
     return table, _per_face(points, names, found_flags), points, best
+
+
+def _criterion_key(criterion: str | Callable) -> Callable[[Mapping[str, Any]], Any]:
+    if isinstance(criterion, str):
+        if criterion not in CRITERIA:
+            raise InvalidParamsError(f"unknown criterion {criterion!r}; choose from "
+                                     + ", ".join(CRITERIA))
+        return CRITERIA[criterion]
+    if not callable(criterion):
+        raise InvalidParamsError("criterion must be a name or a callable")
+    return criterion
 
 
 def _iter_engine(faces: Sequence[_Face], plan: _Plan, workers: int, scheduler: str | None):

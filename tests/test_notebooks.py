@@ -15,7 +15,7 @@ nbformat = pytest.importorskip("nbformat")
 NB_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NAMES = ["00_overview", "01_skin_colour", "02_noise_filtering", "03_face_region",
          "04_eyes_and_brows", "05_mouth_and_nose", "06_triangles_and_warp", "07_expressions",
-         "08_where_it_fails"]
+         "08_where_it_fails", "09_tuning"]
 CELL_TIMEOUT = 120  # seconds per cell
 
 

@@ -352,3 +352,15 @@ def test_a_zip_of_faces_unpacks_flat_and_tunes(faces_dir, tmp_path):
     assert r.skipped and r.skipped[0][0] == "escape"
     with pytest.raises(InvalidParamsError, match="not a zip"):
         extract_zip(b"PK no zip", tmp_path / "y")
+
+
+def test_another_criterion_on_the_same_sweep(faces_dir):
+    values = [0.005, 0.02, 0.04, 0.08]
+    a = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="mean_nme")
+    b = a.with_criterion("failure_first")
+    c = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="failure_first")
+    assert b.best_index == c.best_index and b.criterion == "failure_first"
+    assert list(b.table["score"]) == list(c.table["score"])
+    assert a.best_index == a.with_criterion("mean_nme").best_index
+    with pytest.raises(InvalidParamsError, match="criterion"):
+        a.with_criterion("lowest")
