@@ -324,10 +324,15 @@ class FaceGenPipeline:
     points_dir : str, optional
         Read each image's points instead of analysing it: for ``IN_DIR/a/b.png`` the first of
         ``points_dir/a/b.json``, ``b.pts``, ``b.csv`` that exists.
+    faces : {"best", "largest", "all"}, optional
+        Which faces of a photo get the expression: the best candidate of
+        :func:`facegen.find_faces` (the default), the largest one, or every one that is a
+        face (:func:`facegen.faces.faces_to_use`), one after the other in the same output.
     """
 
     params: Any = None
     points_dir: str | None = None
+    faces: str = "best"
 
     def check(self, expressions: Sequence[str]) -> None:
         import facegen
@@ -344,27 +349,45 @@ class FaceGenPipeline:
 
     def fingerprint(self) -> str:
         params = self.params.to_dict() if self.params is not None else None
-        return json.dumps({"params": params, "points_dir": self.points_dir}, sort_keys=True)
+        return json.dumps({"params": params, "points_dir": self.points_dir,
+                           "faces": self.faces}, sort_keys=True)
 
     def prepare(self, image, job: Job):
         from .analysis import analyze
+        from .faces import faces_to_use, find_faces
         from .points import read_points
 
         if self.points_dir is None:
-            return analyze(image, self.params).points
+            if self.faces == "best":
+                return [analyze(image, self.params).points]
+            chosen = faces_to_use(find_faces(image, self.params), self.faces)
+            if not chosen:
+                return [analyze(image, self.params).points]   # raises why there is none
+            sets, first_error = [], None
+            for c in chosen:
+                try:
+                    sets.append(analyze(image, self.params, face=c.box).points)
+                except FaceGenError as exc:
+                    first_error = first_error or exc
+            if not sets:
+                raise first_error
+            return sets
         base = Path(self.points_dir) / job.rel
         tried = [base.with_suffix(s) for s in (".json", ".pts", ".csv")]
         for p in tried:
             if p.is_file():
-                return read_points(p)
+                return [read_points(p)]
         raise FaceGenError(f"no points file for {job.rel} (looked for "
                            f"{', '.join(p.name for p in tried)} in {base.parent})")
 
     def render(self, image, state, expression: str, intensity: float):
         from .generate import generate
 
-        return generate(image, state, expression=expression, intensity=intensity,
-                        params=self.params).image
+        out = image
+        for points in state:        # one face after the other, each warp is local
+            out = generate(out, points, expression=expression, intensity=intensity,
+                           params=self.params).image
+        return out
 
 
 def _worker_id() -> str:
@@ -787,7 +810,7 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
               workers: int = 1, scheduler: str | None = None,
               pipeline: Pipeline | None = None, params: Any = None,
               points_dir: str | os.PathLike | None = None, exclude: Sequence[str] = (),
-              progress: bool = True,
+              progress: bool = True, faces: str = "best",
               on_result: Callable[[Job, list[dict[str, Any]]], None] | None = None,
               ) -> BatchSummary:
     """Every image of ``in_dir`` times every expression, into ``out_dir``, resumably.
@@ -844,9 +867,11 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
             raise InvalidParamsError(f"workers must be a whole number >= 0, got {workers!r}")
         workers = workers or os.cpu_count() or 1
     if pipeline is None:
+        if faces not in ("best", "largest", "all"):
+            raise InvalidParamsError(f"faces must be best, largest or all, got {faces!r}")
         pipeline = FaceGenPipeline(params=params,
                                    points_dir=str(Path(points_dir).resolve()) if points_dir
-                                   else None)
+                                   else None, faces=faces)
     pipeline.check(exprs)
     settings = hashlib.sha1(f"{pipeline.fingerprint()}|{float(intensity)!r}".encode()
                             ).hexdigest()[:12]

@@ -49,9 +49,11 @@ __all__ = [
     "FaceCandidate",
     "WorkGeometry",
     "box_iou",
+    "faces_to_use",
     "find_faces",
     "haar_faces",
     "select_face",
+    "shrink",
     "skin_candidates",
     "working_geometry",
 ]
@@ -142,8 +144,11 @@ def _cascade(name: str) -> cv2.CascadeClassifier:
     return c
 
 
+Box = tuple[float, float, float, float]
+
+
 def _detect(cascade: cv2.CascadeClassifier, gray: np.ndarray, min_size: int,
-            neighbours: int = 3, scale_factor: float = 1.15) -> list[tuple[tuple[float, float, float, float], float]]:
+            neighbours: int = 3, scale_factor: float = 1.15) -> list[tuple[Box, float]]:
     rects, _, weights = cascade.detectMultiScale3(
         gray, scaleFactor=scale_factor, minNeighbors=neighbours, minSize=(min_size, min_size),
         outputRejectLevels=True)
@@ -364,12 +369,54 @@ def find_faces(image: Any, params: Params | None = None) -> list[FaceCandidate]:
     return out
 
 
+def faces_to_use(faces: Sequence[FaceCandidate], how: str = "best") -> list[FaceCandidate]:
+    """The candidates that ``facegen batch --faces`` works on.
+
+    ``"best"``: the first; ``"largest"``: the one with the largest box among those that are
+    faces; ``"all"``: every one that is a face. A candidate is a face when a cascade saw it
+    (score >= 1) or, when no cascade ran or saw any, when it passed the paper's face-region
+    test (``detail["accepted"]``); boxes that overlap a better one (IoU > 0.3) are the same
+    face.
+    """
+    if not faces:
+        return []
+    if how == "best":
+        return [faces[0]]
+    seen = [c for c in faces if c.score >= 1.0]
+    real = seen or [c for c in faces if c.detail.get("accepted")] or [faces[0]]
+    kept: list[FaceCandidate] = []
+    for c in real:
+        if all(box_iou(c.box, k.box) <= 0.3 for k in kept):
+            kept.append(c)
+    if how == "largest":
+        return [max(kept, key=lambda c: c.width * c.height)]
+    if how == "all":
+        return kept
+    raise InvalidParamsError(f"faces must be best, largest or all, got {how!r}")
+
+
 def _resize(rgb: np.ndarray, s: float) -> np.ndarray:
     if s == 1.0:
         return rgb
     h, w = rgb.shape[:2]
-    size = (max(1, int(round(w * s))), max(1, int(round(h * s))))
-    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+    return shrink(rgb, (max(1, int(round(w * s))), max(1, int(round(h * s)))))
+
+
+def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``image`` resized to ``size`` = (width, height): area averaging when it shrinks,
+    bilinear when it grows.
+
+    A large reduction first takes every k-th pixel so that about twice the target size is
+    left, then averages (cv2.INTER_AREA) the rest of the way: the same picture for the
+    analysis at a small part of the cost (area averaging of a 12 MP photo down to 480 px takes
+    longer than the whole analysis of the result)."""
+    h, w = image.shape[:2]
+    if size[0] >= w and size[1] >= h:
+        return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_LINEAR)
+    k = int(min(w / size[0], h / size[1]) // 2)
+    if k >= 2:
+        image = image[k // 2::k, k // 2::k]
+    return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_AREA)
 
 
 def select_face(faces: Sequence[FaceCandidate], face: Any,
@@ -463,9 +510,7 @@ class WorkGeometry:
         crop = rgb[y0:y1, x0:x1]
         if self.size == (x1 - x0, y1 - y0):
             return crop if self.crop[:2] != (0, 0) or crop.shape[:2] != rgb.shape[:2] else rgb
-        down = self.size[0] < x1 - x0
-        return cv2.resize(np.ascontiguousarray(crop), self.size,
-                          interpolation=cv2.INTER_AREA if down else cv2.INTER_LINEAR)
+        return shrink(crop, self.size)
 
 
 def working_geometry(shape: Sequence[int], face: FaceCandidate | None,

@@ -448,12 +448,13 @@ def color_constancy(rgb: np.ndarray, *, method: str = "shades_of_grey",
     if method == "none" or strength == 0:
         return rgb, (1.0, 1.0, 1.0)
     f = rgb.reshape(-1, 3)
-    step = max(1, f.shape[0] // 200_000)          # a subsample is as good an estimate
-    f = f[::step].astype(np.float64)
-    ok = (f.max(axis=1) < 255) & (f.sum(axis=1) > 30)
+    step = max(1, f.shape[0] // 50_000)           # a subsample is as good an estimate
+    f = f[::step].astype(np.float32)
+    ok = (np.maximum(np.maximum(f[:, 0], f[:, 1]), f[:, 2]) < 255) & \
+        (f[:, 0] + f[:, 1] + f[:, 2] > 30)
     if ok.sum() < 16:
         return rgb, (1.0, 1.0, 1.0)
-    f = f[ok] / 255.0
+    f = f[ok].astype(np.float64) / 255.0
     if method == "grey_world":
         e = f.mean(axis=0)
     elif method == "shades_of_grey":
@@ -595,7 +596,9 @@ def adaptive_skin_mask(rgb: np.ndarray, model: dict[str, Any], *,
     r2 = float(radius) ** 2
     m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"]) < r2
     m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"]) < r2
-    m &= (rgb.max(axis=2) > 0) & (rgb.max(axis=2) < 250)   # neither black nor clipped
+    big, gch, bch = cv2.split(np.ascontiguousarray(rgb))
+    top = cv2.max(cv2.max(big, gch), bch)
+    m &= (top > 0) & (top < 250)                      # neither black nor clipped
     m &= white_filter_mask(r, g, center=p.white_center, radius=p.white_radius)   # Eq. 3
     return m
 

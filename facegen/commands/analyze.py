@@ -10,11 +10,15 @@ examples:
   facegen analyze photo.jpg
   facegen analyze photo.jpg --json photo.points.json --maps-dir maps/
   facegen analyze photo.jpg --params tuned.json --partial --maps-dir maps/
+  facegen analyze group.jpg --list-faces
+  facegen analyze group.jpg --face 1 --mode paper
+  facegen analyze group.jpg --face 120,80,300,290
 
 --json writes the points (readable by 'facegen generate --points'), the face region, the
 timings and the small facts of every stage. --maps-dir writes every intermediate map as a
 PNG: masks as 0/255, float maps scaled from their minimum to their maximum, label maps in
-colours (0 black)."""
+colours (0 black); they are at the working size (a crop around the face on photos larger
+than work.max_size), the points and face box in the photo's own pixels."""
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -25,7 +29,14 @@ def register(sub) -> argparse.ArgumentParser:
                     "a summary: face box, points found, timings.",
         epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("image", metavar="IMG", help="a colour photo of a frontal face")
-    p.add_argument("--params", metavar="P.json", help="parameters (exported by the workbench)")
+    from . import add_mode_arguments
+
+    add_mode_arguments(p)
+    p.add_argument("--face", metavar="K|x0,y0,x1,y1", default=None,
+                   help="which face: an index into the candidates (0 = the best, the "
+                        "default) or a box in pixels")
+    p.add_argument("--list-faces", action="store_true",
+                   help="print the candidate faces (index, box, score, how found) and stop")
     p.add_argument("--json", metavar="OUT", help="write points, face region and timings here")
     p.add_argument("--maps-dir", metavar="DIR", help="write every map as DIR/<name>.png")
     p.add_argument("--partial", action="store_true",
@@ -38,18 +49,24 @@ def run(args) -> int:
     from pathlib import Path
 
     from ..analysis import analyze
-    from ..errors import FaceGenError, InvalidParamsError
+    from ..errors import FaceGenError
+    from ..faces import find_faces
     from ..io import load_image
-    from ..params import Params
+    from . import params_from_args
 
-    params = None
-    if args.params:
-        if not Path(args.params).is_file():
-            raise InvalidParamsError(f"no such parameter file: {args.params}")
-        params = Params.from_json(Path(args.params))
+    params = params_from_args(args)
+    face = parse_face(args.face)
     image = load_image(args.image)
+    if args.list_faces:
+        faces = find_faces(image, params)
+        print(f"{Path(args.image).name}: {len(faces)} candidate face(s)")
+        for c in faces:
+            x0, y0, x1, y1 = c.box
+            print(f"  {c.index}: x {x0:.0f}-{x1:.0f}, y {y0:.0f}-{y1:.0f}, score "
+                  f"{c.score:.2f}, {c.source}")
+        return 0
     try:
-        a = analyze(image, params, partial=args.partial)
+        a = analyze(image, params, face=face, partial=args.partial)
     except FaceGenError as exc:
         partial = getattr(exc, "partial", None)
         if args.maps_dir and partial is not None:   # the maps so far help to see why
@@ -69,12 +86,39 @@ def run(args) -> int:
     return 1 if a.errors else 0
 
 
+def parse_face(text: str | None):
+    """``--face``: None, an index, or four comma-separated numbers (a box)."""
+    from ..errors import InvalidParamsError
+
+    if text is None:
+        return None
+    parts = [t.strip() for t in str(text).split(",")]
+    try:
+        if len(parts) == 1:
+            return int(parts[0])
+        if len(parts) == 4:
+            return tuple(float(t) for t in parts)
+    except ValueError:
+        pass
+    raise InvalidParamsError(f"--face must be an index (0, 1, ...) or a box x0,y0,x1,y1, "
+                             f"got {text!r}")
+
+
 def summary_lines(a, name: str) -> list[str]:
     """A few lines a person reads: size, face box, points, timings."""
     from ..points import CORRECTION_POINTS, LOCATED_POINTS
 
     h, w = a.image.shape[:2]
     lines = [f"{name}: {w}x{h}"]
+    faces = getattr(a, "faces", [])
+    if faces:
+        k = a.face_index
+        which = "a box given" if k == -1 else f"candidate {k}"
+        lines.append(f"faces: {len(faces)} candidate(s), analysed {which}"
+                     + (f" ({faces[k].source})" if k is not None and k >= 0 else ""))
+    if a.scale != 1.0 or a.origin != (0, 0):
+        ww, wh = a.work_image.shape[1], a.work_image.shape[0]
+        lines.append(f"working copy: {ww}x{wh} at scale {a.scale:.3f}, origin {a.origin}")
     if a.face is not None:
         x0, y0, x1, y1 = a.face.bbox
         lines.append(f"face box: x {x0}-{x1}, y {y0}-{y1} ({x1 - x0}x{y1 - y0} px), "
@@ -134,6 +178,12 @@ def analysis_dict(a, *, source: str | None = None) -> dict:
     data["timings"] = {k: round(float(v), 6) for k, v in a.timings.items()}
     data["info"] = _jsonable(a.info)
     data["errors"] = [str(e) for e in a.errors]
+    data["faces"] = [c.to_dict() for c in getattr(a, "faces", [])]
+    data["face_index"] = getattr(a, "face_index", None)
+    data["working"] = {"scale": list(a.scale_xy), "origin": list(a.origin),
+                       "size": [a.work_image.shape[1], a.work_image.shape[0]]}
+    data["trace"] = [{"point": t.point, "rule": t.rule, "action": t.action,
+                      "xy": t.xy, "before": t.before, "note": t.note} for t in a.trace]
     data["params"] = a.params.to_dict()
     return _jsonable(data)
 

@@ -36,7 +36,12 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster, e.g. tcp://host:8786 (needs facegen[dask]; "
                         "workers must see IN_DIR and OUT_DIR at the same paths)")
-    p.add_argument("--params", metavar="P.json", help="parameters (exported by the workbench)")
+    from . import add_mode_arguments
+
+    add_mode_arguments(p)
+    p.add_argument("--faces", choices=("best", "largest", "all"), default="best",
+                   help="which faces of each photo get the expression: the best candidate "
+                        "(default), the largest, or all of them (in the same output)")
     p.add_argument("--clamp", action="store_true",
                    help="limit displacements that would fold a triangle instead of failing")
     p.add_argument("--points-dir", metavar="DIR",
@@ -55,19 +60,15 @@ def run(args) -> int:
 
     if args.scheduler is not None and args.workers is not None:
         raise InvalidParamsError("give --workers or --scheduler, not both")
-    params = None
-    if args.params:
-        from ..params import Params
+    from . import params_from_args
 
-        params = Params.from_json(_as_path(args.params))
+    params = params_from_args(args)
     if args.clamp:
-        from ..params import Params
-
-        params = (params or Params()).replace(warp={"clamp": True})
+        params = params.replace(warp={"clamp": True})
     s = run_batch(args.in_dir, args.out_dir, args.expressions, intensity=args.intensity,
                   workers=1 if args.workers is None else args.workers,
                   scheduler=args.scheduler, params=params, points_dir=args.points_dir,
-                  exclude=args.exclude, progress=not args.no_progress)
+                  exclude=args.exclude, progress=not args.no_progress, faces=args.faces)
     done = s.ok + s.resumed
     print(f"{done}/{s.total} outputs ok ({s.ok} made now, {s.resumed} done before), "
           f"{s.failed} failed, {s.skipped} non-image file(s) skipped; "

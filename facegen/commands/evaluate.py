@@ -29,7 +29,9 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--pred-dir", help="folder of predicted point files")
     p.add_argument("--images", help="folder of images to analyse first (facegen.analyze)")
     p.add_argument("--refs", help="folder of reference point files")
-    p.add_argument("--params", metavar="P.json", help="analysis parameters (with --images)")
+    from . import add_mode_arguments
+
+    add_mode_arguments(p)
     p.add_argument("--csv", metavar="FILE", help="write the per-image, per-point table here")
     p.add_argument("--plot", metavar="FILE", help="write a PNG chart of the per-group errors")
     p.add_argument("--corrections", action="store_true",
@@ -58,11 +60,9 @@ def run(args) -> int:
     elif many:
         if args.refs is None:
             raise InvalidParamsError("--pred-dir/--images need --refs DIR")
-        params = None
-        if args.params:
-            from ..params import Params
+        from . import params_from_args
 
-            params = Params.from_json(Path(args.params))
+        params = params_from_args(args) if args.images else None
         table = ev.evaluate_dirs(refs=args.refs, pred_dir=args.pred_dir, images=args.images,
                                  params=params, progress=not args.quiet, **kwargs)
         if table.empty:

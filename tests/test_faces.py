@@ -1,0 +1,208 @@
+"""facegen.faces (candidates, working resolution), the modes and the robust steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import facegen
+from facegen import FaceNotFoundError, InvalidParamsError
+from facegen.consistency import MEAN_SHAPE, consistent_points, fit_shape
+from facegen.faces import FaceCandidate, WorkGeometry, faces_to_use, working_geometry
+from facegen.params import Params, WorkParams
+from facegen.skin import color_constancy
+from facegen.synthetic import render_face
+
+
+@pytest.fixture(scope="module")
+def two_faces():
+    """Two synthetic people side by side (the right one a bit smaller), with their truth."""
+    a = render_face(3, width=480, height=600)
+    b = render_face(8, width=480, height=600, face_width_frac=0.36)
+    img = np.hstack([a.image, b.image])
+    pts_b = b.points.translated({n: (480.0, 0.0) for n in b.points})
+    return img, a.points, pts_b
+
+
+@pytest.fixture(scope="module")
+def big_face():
+    """One synthetic face at 2400x3000 px (above work.max_size): cropped and scaled."""
+    return render_face(5, width=2400, height=3000)
+
+
+def _inside(box, points):
+    p = np.asarray([points[n] for n in ("eye_r_outer", "eye_l_outer", "mouth_top")])
+    x0, y0, x1, y1 = box
+    return bool(((p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)).all())
+
+
+# --- modes -------------------------------------------------------------------------------------
+
+def test_paper_mode_turns_every_departure_off():
+    p = Params.paper()
+    assert p.cleanup.reference_size == 0
+    assert (p.face.length_mode, p.face.neck_mode, p.face.margin) == ("ratio", "ellipse", 0.0)
+    assert not p.face.reject_frame and not p.face.prior_check
+    assert p.eyes.search_fraction == 0.4 and p.eyes.max_width_to_height == 2.5
+    assert abs(p.eyes.max_height_to_width - 2 / 3) < 1e-12
+    assert p.detect.prior == "none" and p.skin.constancy == "none" and not p.skin.adaptive
+    assert not p.points.consistency
+    r = Params.robust()
+    assert r.detect.prior == "haar" and r.points.consistency and r.skin.adaptive
+    # the robust mode is today's defaults plus its own steps only
+    assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False},
+                     points={"consistency": False}, face={"prior_check": False}) == Params()
+    assert facegen.params_for_mode("paper") == p
+    with pytest.raises(InvalidParamsError, match="unknown mode 'fast'"):
+        facegen.params_for_mode("fast")
+    for mode in facegen.MODES:
+        q = facegen.params_for_mode(mode)
+        assert Params.from_json(q.to_json()) == q
+
+
+# --- candidates --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("mode", ["default", "robust"])
+def test_find_faces_sees_both_people(two_faces, mode):
+    img, pa, pb = two_faces
+    faces = facegen.find_faces(img, facegen.params_for_mode(mode))
+    assert [c.index for c in faces] == list(range(len(faces)))
+    assert all(faces[i].score >= faces[i + 1].score for i in range(len(faces) - 1))
+    use = faces_to_use(faces, "all")
+    assert len(use) == 2, [c.to_dict() for c in faces]
+    assert any(_inside(c.box, pa) for c in use) and any(_inside(c.box, pb) for c in use)
+    if mode == "robust":
+        assert all("haar" in c.source for c in use)
+        assert all(c.detail["cascade"] == "frontal" for c in use)
+
+
+def test_analyze_one_face_of_several(two_faces):
+    img, pa, pb = two_faces
+    p = Params.robust()
+    faces = facegen.find_faces(img, p)
+    k = next(c.index for c in faces if _inside(c.box, pb))
+    a = facegen.analyze(img, p, face=k)
+    assert a.face_index == k and a.faces == faces
+    d = np.linalg.norm(np.subtract(pb["eye_l_outer"], pb["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], pb[n])) for n in MEAN_SHAPE])
+    assert err < 0.08 * d, err / d               # the right person's points, not the left's
+    # a box given by hand: the same person, "user" source
+    x0 = 480 + 0.2 * 480
+    u = facegen.analyze(img, p, face=(x0, 100, 900, 560))
+    assert u.face_index == -1
+    assert np.linalg.norm(np.subtract(u.points["nose_center"], pb["nose_center"])) < 0.1 * d
+
+
+def test_bad_face_choices_are_typed_errors(two_faces):
+    img = two_faces[0]
+    with pytest.raises(FaceNotFoundError, match="face 40 asked for") as exc:
+        facegen.analyze(img, face=40)
+    assert exc.value.reason == "no_such_face"
+    for bad in [(10, 10, 5, 50), (0, 0, 1), "left", (np.nan, 0, 10, 10), (5000, 0, 6000, 9)]:
+        with pytest.raises(InvalidParamsError, match="face"):
+            facegen.analyze(img, face=bad)
+
+
+# --- the working resolution --------------------------------------------------------------------
+
+def test_small_photos_are_analysed_as_they_are():
+    f = render_face(2)                                     # 512x640: the paper's sizes
+    a = facegen.analyze(f.image)
+    assert a.scale == 1.0 and a.origin == (0, 0) and a.work_image is f.image
+    b = facegen.analyze(f.image, Params().replace(work={"enabled": False}))
+    assert dict(a.points) == dict(b.points)
+    assert all(np.array_equal(a.maps[k], b.maps[k]) for k in ("skin", "cleaned", "eyemap"))
+
+
+def test_large_photo_runs_at_working_size(big_face):
+    f = big_face
+    a = facegen.analyze(f.image)
+    wh, ww = a.work_image.shape[:2]
+    assert a.scale < 0.5 and max(ww, wh) < 1000
+    assert a.maps["skin"].shape == (wh, ww) and a.maps["eyemap"].shape == (wh, ww)
+    # points, face region and trace in the photo's own pixels
+    d = np.linalg.norm(np.subtract(f.points["eye_l_outer"], f.points["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], f.points[n])) for n in MEAN_SHAPE])
+    assert err < 0.04 * d, err / d
+    assert a.face.contains(f.points.array()).mean() > 0.95
+    assert a.points.image["width"] == 2400
+    moved = [t for t in a.trace if t.xy is not None]
+    assert moved and all(0 <= t.xy[0] < 2400 and 0 <= t.xy[1] < 3000 for t in moved)
+    # the working face is about work.face_width wide
+    face_w = a.face.width * a.scale
+    assert 0.6 * WorkParams.face_width < face_w < 1.5 * WorkParams.face_width
+    # coordinates round-trip
+    p = np.array([[10.0, 20.0], [1234.5, 2100.25]])
+    assert np.allclose(a.to_full(a.to_work(p)), p)
+    # a mask of the photo lines up with the maps
+    assert a.at_work_size(f.mask).shape == (wh, ww)
+
+
+def test_working_geometry_rules():
+    g = working_geometry((480, 640), FaceCandidate((100, 100, 300, 300), 1.0, "skin"))
+    assert g.identity and g.size == (640, 480)
+    c = FaceCandidate((1000, 800, 1600, 1400), 1.0, "haar")
+    g = working_geometry((3000, 4000), c)
+    assert g.crop[0] == int(1000 - 0.7 * 600) and g.crop[2] == int(np.ceil(1600 + 0.7 * 600))
+    assert abs(g.sx - 240 / 600) < 0.01
+    whole = working_geometry((3000, 4000), None)
+    assert whole.crop == (0, 0, 4000, 3000) and max(whole.size) == WorkParams.max_size
+    off = working_geometry((3000, 4000), c, WorkParams(enabled=False))
+    assert off.identity
+    # pixel centres: the full image's pixel centre maps to the working pixel's centre
+    g = WorkGeometry((10, 20, 110, 220), (50, 100))
+    assert np.allclose(g.to_work([[11.5, 21.5]]), [[0.5, 0.5]])
+
+
+# --- robust steps ------------------------------------------------------------------------------
+
+def test_colour_constancy_removes_a_cast():
+    f = render_face(4)
+    cast = np.clip(f.image * np.array([0.75, 0.95, 1.3]), 0, 255).astype(np.uint8)
+    out, gains = color_constancy(cast, method="shades_of_grey")
+    assert gains[2] < 1.0 < gains[0]                      # blue down, red up
+    before = np.abs(cast.reshape(-1, 3).mean(0) - f.image.reshape(-1, 3).mean(0)).sum()
+    after = np.abs(out.reshape(-1, 3).mean(0) - f.image.reshape(-1, 3).mean(0)).sum()
+    assert after < 0.5 * before
+    same, g1 = color_constancy(cast, method="none")
+    assert same is cast and g1 == (1.0, 1.0, 1.0)
+
+
+def test_robust_finds_a_face_under_a_cold_cast():
+    f = render_face(6)
+    cold = np.clip(f.image * np.array([0.6, 0.9, 1.45]), 0, 255).astype(np.uint8)
+    with pytest.raises(FaceNotFoundError):
+        facegen.analyze(cold, Params.paper())
+    a = facegen.analyze(cold, Params.robust())
+    d = np.linalg.norm(np.subtract(f.points["eye_l_outer"], f.points["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], f.points[n])) for n in MEAN_SHAPE])
+    assert not a.points.missing() and err < 0.15 * d, err / d
+    assert "balanced" in a.maps and "skin_bound" in a.maps
+
+
+def test_consistency_puts_a_stray_point_back():
+    f = render_face(1)
+    truth = f.points
+    d = np.linalg.norm(np.subtract(truth["eye_l_outer"], truth["eye_r_outer"]))
+    fixed, steps = consistent_points(truth)
+    assert steps == [] and dict(fixed) == dict(truth)     # a consistent face is left alone
+    x, y = truth["mouth_l_corner"]
+    broken = truth.with_points({"mouth_l_corner": (x, y - 1.2 * d)}, source="rule")
+    fixed, steps = consistent_points(broken)
+    assert [s["point"] for s in steps] == ["mouth_l_corner"]
+    assert np.linalg.norm(np.subtract(fixed["mouth_l_corner"], (x, y))) < 0.2 * d
+    assert fixed.meta["mouth_l_corner"].source == "consistency"
+    # a missing point is estimated
+    filled, steps = consistent_points(truth.without(["nose_center"]))
+    assert "nose_center" in filled and steps[0]["before"] is None
+    # too few points: nothing to fit
+    assert fit_shape(truth.group("mouth")) is None
+
+
+def test_robust_analysis_traces_its_corrections():
+    f = render_face(7)
+    a = facegen.analyze(f.image, Params.robust())
+    assert a.faces and a.faces[0].source in ("skin+haar", "haar")
+    assert "face_prior" in a.info and a.info["face_region_from"] in ("skin", "prior")
+    for s in a.info.get("consistency", []):
+        assert any(t.rule == "consistency" and t.point == s["point"] for t in a.trace)
