@@ -383,7 +383,8 @@ class PixelExplanation:
         ``"exact"`` (facegen's 16-tap sum: numba or numpy, the same bytes) or ``"opencv"``
         (``cv2.remap``, which ``generate`` uses for ``a = -0.75`` and for bilinear: the same
         sum in its own order, with fused multiply-adds, so ``value`` can differ from
-        ``output`` by one level, measured on about 1 pixel in 50 000).
+        ``output`` by one level: at 200 000 random positions on a random image 3 (bilinear)
+        and 4 (a = -0.75) did; none of 2 400 warped pixels per kernel on six faces).
     """
 
     x: int
