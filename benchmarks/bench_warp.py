@@ -16,7 +16,9 @@ On one thread (cv2.setNumThreads(1)), for the same image, triangles and displace
 
 and the ratios; then ``warp_mesh`` a = -1 with the numpy/scipy exact sampler (the fallback
 without numba) beside the numba one, and the first call's time (numba's import and compile)
-in a fresh process, without and with numba's disk cache. The face is
+in a fresh process, without and with numba's disk cache; last, ``WarpParams.mode="smooth"``
+(the C1 deformation) beside ``"triangles"`` in the same run (generate and the warp alone,
+"happy" and "sad", with the ratio) and the crease of each (:func:`facegen.mesh.crease`). The face is
 ``../shared/dev_faces/df_img13.jpg`` with its 68 points when present, else the synthetic face
 ``facegen.synthetic.render_face(0)``.
 """
@@ -120,6 +122,36 @@ def first_call_times() -> tuple[float, float, float] | None:
     return times[0][1], times[1][1], min(times[0][0], times[1][0])
 
 
+def smooth_rows(img0, pts0, repeat) -> None:
+    """WarpParams.mode = "smooth" (C1 Clough-Tocher deformation) beside "triangles" (the
+    paper's piecewise-affine map), same run: generate and the warp alone, with the ratio;
+    and the crease (largest Jacobian jump across an interior edge) of each."""
+    from facegen.mesh import SmoothTransform, crease
+    from facegen.warp import warp_smooth
+
+    smooth = facegen.Params().replace(warp={"mode": "smooth"})
+    facegen.generate(img0, pts0, expression="happy", params=smooth)   # compile / load
+    print(f"{'smooth':>10} {'generate':>9} {'smooth':>8} {'ratio':>6} | {'warp':>7} "
+          f"{'smooth':>7} {'ratio':>6} | crease: {'triangles':>9} {'smooth':>9}")
+    for w, h in ((640, 800), (1280, 1600)):
+        img, pts = scaled(img0, pts0, w, h)
+        for e in ("happy", "sad"):
+            r = facegen.generate(img, pts, expression=e, clamp=True)
+            tr = r.transforms["face"]
+            st = SmoothTransform(tr)
+            t_gen = best(lambda img=img, pts=pts, e=e: facegen.generate(
+                img, pts, expression=e, clamp=True), repeat)
+            t_sm = best(lambda img=img, pts=pts, e=e: facegen.generate(
+                img, pts, expression=e, clamp=True, params=smooth), repeat)
+            t_w = best(lambda img=img, tr=tr: warp_mesh(img, tr, a=-1.0), repeat)
+            t_ws = best(lambda img=img, st=st: warp_smooth(img, st, a=-1.0), repeat)
+            print(f"{w}x{h:<5} {e:>5} {t_gen * 1e3:>8.2f}m {t_sm * 1e3:>7.2f}m "
+                  f"{t_sm / t_gen:>6.2f} | {t_w * 1e3:>6.2f}m {t_ws * 1e3:>6.2f}m "
+                  f"{t_ws / t_w:>6.2f} | {crease(tr):>17.3f} {crease(tr, smooth=True):>9.1e}")
+    print("ratio: smooth time / triangles time (the target: within 2x); crease in pixels "
+          "per pixel (the smooth one must stay below 1 % of the triangles one)")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
@@ -181,6 +213,7 @@ def main(argv=None):
               f"{t_w1 / t_floor:>10.2f}")
     for line in extra:
         print(line)
+    smooth_rows(img0, pts0, args.repeat)
     if first is None:
         print("numba is not installed: the exact sampler is the numpy/scipy one")
     else:

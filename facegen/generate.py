@@ -19,10 +19,10 @@ import numpy as np
 from .errors import InvalidParamsError, MeshError
 from .expressions import Expression, get_expression
 from .io import load_image
-from .mesh import MeshTransform, OrganMesh, build_meshes, signed_areas
+from .mesh import MeshTransform, OrganMesh, SmoothTransform, build_meshes, signed_areas
 from .params import Params, WarpParams
 from .points import CORRECTION_POINTS, FeaturePoints, read_points
-from .warp import warp_mesh
+from .warp import warp_mesh, warp_smooth
 
 __all__ = ["GenerateResult", "applied_share", "generate", "resolve_points", "safe_targets"]
 
@@ -55,6 +55,9 @@ class GenerateResult:
         Per point of ``table``: the share of its table displacement actually applied (the
         applied vector projected on the table's, over the table's length) after the safety
         limits and ``clamp``; 1 where nothing was shortened.
+    smooth : dict organ -> SmoothTransform
+        With ``WarpParams.mode = "smooth"``: the C1 deformation each organ was warped by
+        (its ``support`` are the triangles whose pixels can change); empty otherwise.
     """
 
     image: np.ndarray
@@ -68,6 +71,7 @@ class GenerateResult:
     timings: dict[str, float] = field(default_factory=dict)
     table: dict[str, tuple[float, float]] = field(default_factory=dict)
     applied: dict[str, float] = field(default_factory=dict)
+    smooth: dict[str, SmoothTransform] = field(default_factory=dict)
 
     @property
     def share(self) -> float:
@@ -222,6 +226,36 @@ def safe_targets(mesh: OrganMesh, disp: np.ndarray, shape: Sequence[int], *,
     return dst, k
 
 
+def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, clamp: bool
+                 ) -> tuple[MeshTransform, SmoothTransform, float]:
+    """The smooth deformation to ``dst``, or (``clamp``) to the largest fraction of it whose
+    C1 map does not fold (its Jacobian determinant stays above ``min_area_fraction``
+    everywhere it is sampled); MeshError without ``clamp``."""
+    def build(f):
+        tr = MeshTransform.from_mesh(mesh, mesh.xy + f * (dst - mesh.xy),
+                                     min_area_fraction=min_area_fraction)
+        st = SmoothTransform(tr)
+        return tr, st, st.min_jacobian_det() > min_area_fraction
+
+    tr, st, ok = build(1.0)
+    if ok:
+        return tr, st, 1.0
+    if not clamp:
+        moved = np.hypot(*(dst - mesh.xy).T)
+        n = mesh.names[int(np.argmax(moved))]
+        raise MeshError(f"the smooth deformation folds (moving {n!r} most); use a smaller "
+                        "intensity, clamp=True, or mode='triangles'", point=n)
+    lo, hi = 0.0, 1.0
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        if build(mid)[2]:
+            lo = mid
+        else:
+            hi = mid
+    tr, st, _ = build(lo)
+    return tr, st, lo
+
+
 @functools.lru_cache(maxsize=32)
 def _meshes(points: tuple, shape: tuple, wp: WarpParams) -> dict[str, OrganMesh]:
     """The organ meshes of a point set, cached: moving a slider of intensity or expression
@@ -323,6 +357,7 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
         old = table.get(n, (0.0, 0.0))
         table[n] = (old[0] + dx, old[1] + dy)
     transforms: dict[str, MeshTransform] = {}
+    smooth_cache: dict[str, SmoothTransform] = {}
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
     for organ, mesh in meshes.items():
@@ -334,6 +369,11 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
                                  min_area_fraction=wp.min_area_fraction)
         transforms[organ] = MeshTransform.from_mesh(mesh, dst,
                                                     min_area_fraction=wp.min_area_fraction)
+        if getattr(wp, "mode", "triangles") == "smooth" and transforms[organ].moved.any():
+            transforms[organ], smooth_tr, f = _smooth_safe(
+                mesh, dst, wp.min_area_fraction, clamp)
+            smooth_cache[organ] = smooth_tr
+            keep = keep * f
         for i, n in enumerate(mesh.names):
             if d[i].any():
                 applied[n] = (float(d[i, 0] * keep[i]), float(d[i, 1] * keep[i]))
@@ -342,13 +382,23 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     t1 = time.perf_counter()
     timings["mesh"] = t1 - t0
     out = img.copy()
-    for tr in transforms.values():
-        if tr.moved.any():
+    smooth: dict[str, SmoothTransform] = {}
+    mode = getattr(wp, "mode", "triangles")
+    if mode not in ("triangles", "smooth"):
+        raise InvalidParamsError(f"unknown warp mode {mode!r}; choose triangles or smooth")
+    for organ, tr in transforms.items():
+        if not tr.moved.any():
+            continue
+        if mode == "smooth":
+            smooth[organ] = smooth_cache.get(organ) or SmoothTransform(tr)
+            warp_smooth(img, smooth[organ], kernel=wp.kernel, a=wp.cubic_a, out=out,
+                        timings=timings)
+        else:
             warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
     timings["total"] = time.perf_counter() - t_start
     src_tris = np.concatenate([m.xy[m.triangles] for m in meshes.values()])
     dst_tris = np.concatenate([tr.dst[tr.triangles] for tr in transforms.values()])
     per_point, _ = applied_share(table, applied)
     return GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
-                          timings, table, per_point)
+                          timings, table, per_point, smooth)
 

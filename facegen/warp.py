@@ -14,13 +14,15 @@ import cv2
 import numpy as np
 
 from .errors import InvalidParamsError
-from .mesh import MeshTransform
+from .mesh import MeshTransform, SmoothTransform, clough_tocher_eval
 from .params import WarpParams
 
-__all__ = ["bilinear_kernel", "cubic_kernel", "kernel_weights", "sample", "triangle_ids",
-           "warp_mesh"]
+__all__ = ["MODES", "bilinear_kernel", "cubic_kernel", "kernel_weights", "sample",
+           "triangle_ids", "warp_mesh", "warp_smooth"]
 
 KERNELS = ("bicubic", "bilinear")
+#: WarpParams.mode: "triangles" (the paper's piecewise-affine map) or "smooth" (C1).
+MODES = ("triangles", "smooth")
 
 
 def cubic_kernel(x: np.ndarray, *, a: float = WarpParams.cubic_a) -> np.ndarray:
@@ -399,13 +401,68 @@ def _span_positions(sy, sxl, sxr, aff, w, x, y, flat):  # pragma: no cover (numb
     return lo_x, hi_x, lo_y, hi_y, finite
 
 
-_NUMBA = None        # the compiled (_sample_kernel, _span_positions), or False without numba
+def _span_positions_smooth(sy, sxl, sxr, sk, bary, coef, w, x, y,
+                           flat):  # pragma: no cover (numba)
+    """Each pixel of each span: its source position, the pixel plus the Clough-Tocher
+    displacement of its triangle ``sk[s]`` (:func:`facegen.mesh.clough_tocher_eval`, in
+    float64, stored as float32), into ``x``, ``y``, and its flat index into ``flat``.
+
+    Returns (min x, max x, min y, max y, all finite) of the positions."""
+    lo_x = lo_y = np.inf
+    hi_x = hi_y = -np.inf
+    finite = True
+    p = 0
+    for s in range(sy.shape[0]):
+        k = sk[s]
+        yf = float(sy[s])
+        row = sy[s] * w
+        c = coef[k]
+        for col in range(sxl[s], sxr[s] + 1):
+            xf = float(col)
+            l0 = bary[k, 0, 0] * xf + bary[k, 0, 1] * yf + bary[k, 0, 2]
+            l1 = bary[k, 1, 0] * xf + bary[k, 1, 1] * yf + bary[k, 1, 2]
+            l2 = bary[k, 2, 0] * xf + bary[k, 2, 1] * yf + bary[k, 2, 2]
+            m = min(l0, min(l1, l2))
+            b1 = l0 - m
+            b2 = l1 - m
+            b3 = l2 - m
+            b4 = 3.0 * m
+            # the basis in the order of facegen.mesh.CT_ORDINATES
+            t = (b1 * b1 * b1, b2 * b2 * b2, b3 * b3 * b3,
+                 3 * b1 * b1 * b2, 3 * b1 * b1 * b3, 3 * b1 * b2 * b2,
+                 3 * b2 * b2 * b3, 3 * b1 * b3 * b3, 3 * b2 * b3 * b3,
+                 3 * b1 * b1 * b4, 3 * b2 * b2 * b4, 3 * b3 * b3 * b4,
+                 6 * b1 * b2 * b4, 6 * b1 * b3 * b4, 6 * b2 * b3 * b4,
+                 3 * b1 * b4 * b4, 3 * b2 * b4 * b4, 3 * b3 * b4 * b4, b4 * b4 * b4)
+            dx = 0.0
+            dy = 0.0
+            for i in range(19):
+                dx += t[i] * c[i, 0]
+                dy += t[i] * c[i, 1]
+            vx = np.float32(xf + dx)
+            vy = np.float32(yf + dy)
+            x[p] = vx
+            y[p] = vy
+            flat[p] = row + col
+            p += 1
+            if not (abs(vx) < np.inf and abs(vy) < np.inf):
+                finite = False
+            lo_x = min(lo_x, vx)
+            hi_x = max(hi_x, vx)
+            lo_y = min(lo_y, vy)
+            hi_y = max(hi_y, vy)
+    return lo_x, hi_x, lo_y, hi_y, finite
+
+
+_NUMBA = None        # the compiled (_sample_kernel, _span_positions, _span_positions_smooth),
+#                      or False without numba
 
 
 def _numba_sampler():
     """The numba-compiled exact sampler, built on first use (None without numba).
 
-    Returns the compiled (:func:`_sample_kernel`, :func:`_span_positions`).
+    Returns the compiled (:func:`_sample_kernel`, :func:`_span_positions`,
+    :func:`_span_positions_smooth`).
 
     Compiled with ``cache=True`` (kept on disk beside this module, or in numba's user cache
     directory), falling back to an in-memory compile when no cache directory is writable
@@ -418,7 +475,7 @@ def _numba_sampler():
         except ImportError:
             _NUMBA = False
             return None
-        fns = (_sample_kernel, _span_positions)
+        fns = (_sample_kernel, _span_positions, _span_positions_smooth)
         try:
             _NUMBA = tuple(numba.njit(cache=True, nogil=True)(f) for f in fns)
         except RuntimeError:          # "cannot cache function ...: no locator available"
@@ -705,4 +762,70 @@ def warp_mesh(image: np.ndarray, transform: MeshTransform, *,
     if timings is not None:
         for k, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
             timings[k] = timings.get(k, 0.0) + v
+    return out
+
+
+def warp_smooth(image: np.ndarray, smooth: SmoothTransform, *,
+                kernel: str = WarpParams.kernel, a: float = WarpParams.cubic_a,
+                backend: str = "auto", out: np.ndarray | None = None,
+                timings: dict | None = None) -> np.ndarray:
+    """Warp an image by the C1 deformation of a :class:`facegen.mesh.SmoothTransform`.
+
+    The same backward warp as :func:`warp_mesh`, sampled with the same Eq. 12-13 kernel,
+    but each pixel's source position is the pixel plus the Clough-Tocher interpolated
+    displacement of its target triangle instead of the triangle's affine map (not in the
+    paper: ``WarpParams.mode = "smooth"``).
+
+    Parameters
+    ----------
+    image : uint8 ndarray (H, W, C)
+    smooth : SmoothTransform
+    kernel, a, backend, out, timings
+        As in :func:`warp_mesh`.
+
+    Returns
+    -------
+    uint8 ndarray (H, W, C)
+        Pixels outside ``smooth.support``'s target triangles are the input's, bit for bit;
+        with no displacement the support is empty and the image is the input.
+    """
+    img = np.asarray(image)
+    if out is None:
+        out = img.copy()
+    if kernel not in KERNELS:
+        raise InvalidParamsError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
+    t0 = time.perf_counter()
+    which = np.flatnonzero(smooth.support)
+    sy, sxl, sxr, sk = _spans(img.shape[:2], smooth.dst, smooth.triangles, which)
+    t1 = time.perf_counter()
+    h, w = img.shape[:2]
+    if sy.size and out.flags.c_contiguous and out.dtype == np.uint8 \
+            and out.shape == img.shape and img.dtype == np.uint8 \
+            and _backend(backend, kernel, a) == "numba":
+        n = int((sxr - sxl + 1).sum())
+        sx, sy_, flat = np.empty(n, np.float32), np.empty(n, np.float32), np.empty(n, np.int64)
+        box = _numba_sampler()[2](sy, sxl, sxr, sk, np.ascontiguousarray(smooth.bary),
+                                  np.ascontiguousarray(smooth.coef), w, sx, sy_, flat)
+        t2 = time.perf_counter()
+        src = img if img.ndim == 3 else img[..., None]
+        _sample_numba_into(src, sx, sy_, box, out.reshape(h * w, -1), flat, kernel=kernel, a=a)
+    elif sy.size:
+        span, cols = _span_pixels(sy, sxl, sxr)
+        rows, k = sy[span], sk[span]
+        xy = np.stack([cols, rows], axis=1).astype(np.float64)
+        b = np.einsum("pvj,pj->pv", smooth.bary[k],
+                      np.concatenate([xy, np.ones((len(xy), 1))], axis=1))
+        d = np.empty_like(xy)
+        for i in range(0, len(xy), 65536):        # in chunks: the basis is (P, 19)
+            d[i:i + 65536] = clough_tocher_eval(smooth.coef[k[i:i + 65536]], b[i:i + 65536])
+        src_xy = (xy + d).astype(np.float32)
+        t2 = time.perf_counter()
+        vals = sample(img, src_xy[:, 0], src_xy[:, 1], kernel=kernel, a=a, backend=backend)
+        out[rows, cols] = vals
+    else:
+        t2 = t1
+    t3 = time.perf_counter()
+    if timings is not None:
+        for key, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
+            timings[key] = timings.get(key, 0.0) + v
     return out

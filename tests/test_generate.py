@@ -285,10 +285,16 @@ def _check_case(case, expressions, intensities, *, clamp=True, params=None):
                 pytest.fail(f"{case.name} {e} {k}: {exc}")
             assert r.image.shape == img.shape
             changed = np.zeros(img.shape[:2], bool)
-            for tr in r.transforms.values():
+            for organ, tr in r.transforms.items():
                 assert (signed_areas(tr.dst, tr.triangles) > 0).all(), (case.name, e, k)
+                which = tr.moved
+                if organ in r.smooth:
+                    st = r.smooth[organ]
+                    assert np.array_equal(st.support, tr.moved)
+                    assert st.min_jacobian_det() > 0, (case.name, e, k)
+                    which = st.support
                 rows, cols, _, _ = triangle_ids(img.shape[:2], tr.dst, tr.triangles,
-                                                np.flatnonzero(tr.moved))
+                                                np.flatnonzero(which))
                 changed[rows, cols] = True
             assert np.array_equal(r.image[~changed], img[~changed]), (case.name, e, k)
             shares[(e, k)] = r.share
@@ -302,6 +308,9 @@ def _quick_synthetic_cases():
     return cases_for(name, pts, quick=True)
 
 
+_SMOOTH = facegen.Params().replace(warp={"mode": "smooth"})
+
+
 @pytest.mark.parametrize("case", _quick_synthetic_cases(), ids=lambda c: c.name)
 def test_every_expression_on_hard_faces_from_committed_points(case):
     """Rolled 45 degrees, turned 1:4, scaled 0.25x/4x, cropped 2 px from the jaw/brows,
@@ -312,6 +321,9 @@ def test_every_expression_on_hard_faces_from_committed_points(case):
     strict = _check_case(case, ("happy", "sad", "angry", "tired"), (1.0,), clamp=False)
     assert min(strict.values()) > 0.5, strict
     assert min(shares.values()) > 0.3, shares
+    # the smooth mode on the same case: same checks, no fold of the C1 map either
+    _check_case(case, ("happy", "sad", "angry", "tired", "brow_raise"), (1.5,),
+                params=_SMOOTH)
 
 
 @pytest.mark.slow
@@ -324,6 +336,7 @@ def test_every_expression_on_hard_dev_faces(dev_faces):
         for case in cases_for(name, p68):
             shares = _check_case(case, facegen.EXPRESSIONS, (0.5, 1.0, 1.5))
             low += [(case.name, e, k, round(s, 2)) for (e, k), s in shares.items() if s < 0.3]
+            _check_case(case, ("happy", "sad", "angry", "tired"), (1.0, 1.5), params=_SMOOTH)
     assert not low, low
 
 

@@ -377,3 +377,90 @@ def test_numba_disk_cache_and_read_only_install(tmp_path):
         r = _run(tmp_path, env)
         assert r.returncode == 0, r.stderr
     assert [p.name for p in cache.rglob("*.nbi")] and list(cache.rglob("*.nbc"))
+
+
+# --- WarpParams.mode = "smooth" (issue 13) --------------------------------------------------
+
+def test_clough_tocher_is_scipys_with_the_same_gradients():
+    """The element of facegen.mesh is scipy's CloughTocher2DInterpolator's, given the same
+    triangulation and vertex gradients (ours come from the mesh, scipy's from a global fit)."""
+    from scipy.interpolate import CloughTocher2DInterpolator
+    from scipy.spatial import Delaunay
+
+    from facegen.mesh import clough_tocher_coefficients, clough_tocher_eval
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0, 50, (40, 2))
+    vals = rng.normal(size=(40, 2))
+    d = Delaunay(pts)
+    ref = CloughTocher2DInterpolator(d, vals)
+    coef = clough_tocher_coefficients(pts, d.simplices, vals, ref.grad)
+    q = rng.uniform(15, 35, (500, 2))
+    s = d.find_simplex(q)
+    t = d.transform[s]
+    b = np.einsum("pij,pj->pi", t[:, :2], q - t[:, 2])
+    got = clough_tocher_eval(coef[s], np.c_[b, 1 - b.sum(1)])
+    np.testing.assert_allclose(got, ref(q), atol=1e-12)
+
+
+def _face_transform(expression="sad"):
+    from test_generate import face_image
+    from test_mesh import face_points
+
+    from facegen.generate import generate
+
+    img = face_image()
+    r = generate(img, face_points(), expression=expression, clamp=True)
+    return img, r.transforms["face"]
+
+
+@pytest.mark.parametrize("expression", ["sad", "happy", "angry"])
+def test_smooth_has_no_crease_and_keeps_the_control_points(expression):
+    from facegen.mesh import SmoothTransform, crease
+
+    _, tr = _face_transform(expression)
+    tri = crease(tr)
+    smooth = crease(tr, smooth=True)
+    assert tri > 0.05                   # the paper's warp: a Jacobian jump on the edges
+    assert smooth < 0.01 * tri, (tri, smooth)
+    st = SmoothTransform(tr)
+    # every mesh point maps back exactly where the piecewise-affine map takes it
+    np.testing.assert_allclose(st.inverse(tr.dst), tr.src, atol=1e-9)
+    assert np.array_equal(st.support, tr.moved) and st.min_jacobian_det() > 0
+    # inside a triangle the two differ (the smooth one is not affine there)
+    c = tr.dst[tr.triangles[tr.moved]].mean(axis=1)
+    assert np.abs(st.inverse(c) - tr.inverse(c)).max() > 0.05
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_smooth_warp_exact_outside_and_identity(backend):
+    from facegen.mesh import MeshTransform, SmoothTransform
+    from facegen.warp import warp_smooth
+
+    if backend == "numba":
+        pytest.importorskip("numba")
+    img, tr = _face_transform("sad")
+    st = SmoothTransform(tr)
+    out = warp_smooth(img, st, backend=backend)
+    rows, cols, _, _ = triangle_ids(img.shape[:2], tr.dst, tr.triangles,
+                                    np.flatnonzero(tr.moved))
+    inside = np.zeros(img.shape[:2], bool)
+    inside[rows, cols] = True
+    assert np.array_equal(out[~inside], img[~inside])
+    assert (out[inside] != img[inside]).any()
+    still = SmoothTransform(MeshTransform(tr.src, tr.src, tr.triangles))
+    assert not still.support.any()
+    assert np.array_equal(warp_smooth(img, still, backend=backend), img)
+
+
+def test_smooth_numba_and_numpy_agree():
+    pytest.importorskip("numba")
+    from facegen.mesh import SmoothTransform
+    from facegen.warp import warp_smooth
+
+    img, tr = _face_transform("happy")
+    st = SmoothTransform(tr)
+    a = warp_smooth(img, st, backend="numba").astype(int)
+    b = warp_smooth(img, st, backend="numpy").astype(int)
+    # the same float64 positions up to summation order, rounded to float32
+    assert np.abs(a - b).max() <= 1 and (a != b).any(axis=2).mean() < 1e-3
