@@ -84,8 +84,9 @@ def scaled_kernel_size(shape: tuple[int, ...], *,
     -------
     int
         ``kernel_size`` when ``reference_size`` is 0; otherwise ``kernel_size * min(H, W) /
-        reference_size`` rounded to the nearest odd integer, never below ``kernel_size``: the
-        same element relative to the face at any resolution (7 at 512 px, 13 at 1080 px).
+        reference_size`` rounded to the nearest odd integer, at most a quarter of ``min(H, W)``
+        and never below ``kernel_size``: the same element relative to the face at any
+        resolution (7 at 512 px, 13 at 1080 px).
 
     Notes
     -----
@@ -100,9 +101,10 @@ def scaled_kernel_size(shape: tuple[int, ...], *,
     k = int(kernel_size)
     if reference_size and reference_size > 0:
         scaled = k * min(shape[:2]) / float(reference_size)
-        # never (much) larger than the image: a bigger element gives the same result and
-        # would only cost memory and time (kernel_size 51 at reference_size 1: 10 GB)
-        cap = 2 * (max(shape[:2]) // 2) + 1
+        # scaled, at most a quarter of the short side: a larger element removes any face
+        # region anyway and costs time linear in its side (and its k x k array: 51 at
+        # reference_size 1 on a 2000 px mask asked for 10 GB)
+        cap = 2 * (min(shape[:2]) // 8) + 1
         k = max(k, min(2 * int(round((scaled - 1) / 2)) + 1, cap))
     return k
 

@@ -14,9 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
+
+import numpy as np
 
 from ._jsonio import dump_json, load_json
 from .errors import InvalidParamsError
@@ -27,6 +30,7 @@ __all__ = [
     "CleanupParams",
     "DetectParams",
     "EyeParams",
+    "FieldSpec",
     "FaceRegionParams",
     "MouthParams",
     "NoseParams",
@@ -35,12 +39,197 @@ __all__ = [
     "SkinParams",
     "WarpParams",
     "WorkParams",
+    "field_spec",
+    "field_specs",
     "params_for_mode",
 ]
 
 
+# ------------------------------------------------------------------------------------------
+# Valid ranges. Every field of every stage declares its range (or its choices) next to its
+# default with one of the helpers below; Params construction (direct, replace, from_dict,
+# from_json, and so the CLI's --params and the workbench's loading) checks every value
+# against it, and :func:`field_spec` gives the range to the workbench's sliders. The ranges
+# are generous (extreme values are allowed) but each value inside one runs: no crash, no
+# hang, no allocation beyond what the image size calls for (tests/test_params_ranges.py).
+
+
 @dataclass(frozen=True)
-class SkinParams:
+class FieldSpec:
+    """The valid values of one parameter.
+
+    Attributes
+    ----------
+    kind : {"float", "int", "bool", "choice", "range", "vector"}
+        ``"range"`` is an ordered pair ``(low, high)`` with ``lo <= low < high <= hi``;
+        ``"vector"`` a fixed-shape tuple of numbers (nested for a matrix), each in [lo, hi].
+    lo, hi : float or tuple of float or None
+        Inclusive bounds (numbers, ranges, vectors; per element when tuples). ``hi = inf``
+        means infinity itself is allowed; NaN never is.
+    choices : tuple or None
+        The allowed values of a ``"choice"`` (strings, or whole numbers).
+    default : object
+        The field's default.
+    """
+
+    kind: str
+    lo: Any = None
+    hi: Any = None
+    choices: tuple | None = None
+    default: Any = None
+
+    def describe(self) -> str:
+        """The range in words, for messages: ``"a number in [0, 0.5]"``."""
+        if self.kind == "bool":
+            return "true or false"
+        if self.kind == "choice":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        rng = f"[{_fmt(self.lo)}, {_fmt(self.hi)}]"
+        if self.kind == "int":
+            return f"a whole number in {rng}"
+        if self.kind == "float":
+            return f"a number in {rng}"
+        if self.kind == "range":
+            return f"a pair (low, high) with {_fmt(self.lo)} <= low < high <= {_fmt(self.hi)}"
+        return f"a list of {_shape_text(self.default)} numbers, each in {rng}"
+
+    def check(self, value: Any, where: str) -> Any:
+        """``value`` converted to the field's type (lists to tuples, 3.0 to 3 for whole
+        numbers), or InvalidParamsError naming ``where``, the value and the range."""
+        if self.kind == "bool":
+            if isinstance(value, (bool, np.bool_)):
+                return bool(value)
+            raise InvalidParamsError(f"{where} must be true or false, got {value!r}")
+        if self.kind == "choice":
+            for c in self.choices:
+                if isinstance(c, str) == isinstance(value, str) and not isinstance(
+                        value, (bool, np.bool_)) and value == c:
+                    return c
+            raise InvalidParamsError(f"{where} = {value!r} is not allowed; use "
+                                     f"{self.describe()}")
+        if self.kind in ("float", "int"):
+            return self._number(value, where, self.lo, self.hi, self.kind == "int")
+        value = _tupleize(value)
+        if self.kind == "range":
+            if not isinstance(value, tuple) or len(value) != 2:
+                raise InvalidParamsError(f"{where} must be a list of 2 numbers (low, high), "
+                                         f"got {value!r}")
+            low, high = (self._number(v, where, self.lo, self.hi, False, whole=value)
+                         for v in value)
+            if not low < high:
+                raise InvalidParamsError(f"{where} = {_fmt(value)} is reversed or empty; "
+                                         f"use {self.describe()}")
+            return (low, high)
+        return self._vector(value, self.default, self.lo, self.hi, where, value)
+
+    def _number(self, v, where, lo, hi, whole_number, whole=None):
+        shown = _fmt(v if whole is None else whole)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                 np.floating)):
+            got = shown if whole is not None else repr(v)
+            raise InvalidParamsError(f"{where} must be {self.describe()}, got {got}")
+        f = float(v)
+        if math.isnan(f) or (math.isinf(f) and not (f > 0 and hi == math.inf)):
+            raise InvalidParamsError(f"{where} = {shown} is not allowed; use {self.describe()}")
+        if whole_number:
+            if f != math.floor(f):
+                raise InvalidParamsError(f"{where} must be {self.describe()}, got {shown}")
+        if not lo <= f <= hi:
+            raise InvalidParamsError(f"{where} = {shown} is out of range; use {self.describe()}")
+        return int(f) if whole_number else f
+
+    def _vector(self, value, default, lo, hi, where, whole):
+        if not isinstance(value, tuple) or len(value) != len(default):
+            raise InvalidParamsError(f"{where} must be a list of {_shape_text(self.default)} "
+                                     f"numbers, got {whole!r}")
+        out = []
+        for i, (v, d) in enumerate(zip(value, default, strict=True)):
+            lo_i = lo[i] if isinstance(lo, tuple) else lo
+            hi_i = hi[i] if isinstance(hi, tuple) else hi
+            if isinstance(d, tuple):
+                out.append(self._vector(_tupleize(v), d, lo_i, hi_i, where, whole))
+            else:
+                out.append(self._number(v, where, lo_i, hi_i, False, whole=whole))
+        return tuple(out)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, tuple):
+        return "(" + ", ".join(_fmt(x) for x in v) + ")"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return repr(v) if isinstance(v, str) else str(v)
+
+
+def _shape_text(default: tuple) -> str:
+    if default and isinstance(default[0], tuple):
+        return f"{len(default)}x{len(default[0])}"
+    return str(len(default))
+
+
+def _spec_field(default: Any, spec: FieldSpec):
+    return field(default=default, metadata={"spec": dataclasses.replace(spec, default=default)})
+
+
+def _num(default: float, lo: float, hi: float):
+    """A float field: ``lo <= value <= hi`` (``hi = math.inf``: infinity allowed)."""
+    return _spec_field(float(default), FieldSpec("float", float(lo), float(hi)))
+
+
+def _int(default: int, lo: int, hi: int):
+    """A whole-number field: ``lo <= value <= hi``."""
+    return _spec_field(int(default), FieldSpec("int", lo, hi))
+
+
+def _flag(default: bool):
+    """A true/false field."""
+    return _spec_field(bool(default), FieldSpec("bool"))
+
+
+def _one_of(default: Any, *choices: Any):
+    """A field whose value is one of ``choices`` (strings or whole numbers)."""
+    assert default in choices
+    return _spec_field(default, FieldSpec("choice", choices=tuple(choices)))
+
+
+def _span(default: tuple[float, float], lo: float, hi: float):
+    """An ordered pair ``(low, high)``: ``lo <= low < high <= hi``; reversed is refused."""
+    return _spec_field(tuple(float(v) for v in default), FieldSpec("range", float(lo), float(hi)))
+
+
+def _vec(default: tuple, lo: Any, hi: Any):
+    """A fixed-shape tuple of numbers (nested: a matrix), each in [lo, hi] (per element when
+    ``lo``/``hi`` are tuples)."""
+    return _spec_field(default, FieldSpec("vector", lo, hi))
+
+
+class _Checked:
+    """Base of the stage dataclasses: every value is checked against its FieldSpec when the
+    object is made (however it is made), and pairs named in ``_ordered`` must not be
+    reversed."""
+
+    _ordered: ClassVar[tuple[tuple[str, str], ...]] = ()
+
+    def __post_init__(self) -> None:
+        stage = _STAGE_NAMES.get(type(self), type(self).__name__)
+        for f in dataclasses.fields(self):
+            spec = f.metadata.get("spec")
+            if spec is None:
+                continue
+            value = getattr(self, f.name)
+            checked = spec.check(value, f"{stage}.{f.name}")
+            if checked is not value:
+                object.__setattr__(self, f.name, checked)
+        for a, b in self._ordered:
+            va, vb = getattr(self, a), getattr(self, b)
+            if va > vb:
+                raise InvalidParamsError(
+                    f"{stage}.{a} = {_fmt(va)} is above {stage}.{b} = {_fmt(vb)}; "
+                    f"{a} must not exceed {b}")
+
+
+@dataclass(frozen=True)
+class SkinParams(_Checked):
     """Skin colour segmentation (paper section 2.1, Eq. 1-6).
 
     ``locus_upper``/``locus_lower`` are the (a, b, c) of ``g = a r^2 + b r + c`` (Eq. 2).
@@ -48,32 +237,35 @@ class SkinParams:
     (2000) give (-1.3767, 1.0743, 0.1452), the default here.
     """
 
-    locus_upper: tuple[float, float, float] = (-1.3767, 1.0743, 0.1452)
-    locus_lower: tuple[float, float, float] = (-0.776, 0.5601, 0.1766)
-    white_center: tuple[float, float] = (0.33, 0.33)   # Eq. 3
-    white_radius: float = 0.02                        # Eq. 3: W >= radius^2 = 0.0004
-    min_r_minus_g: float = 15.0                        # Eq. 4: R - G > 15
-    require_r_gt_g_gt_b: bool = True                   # Eq. 4: R > G > B
-    cb_range: tuple[float, float] = (90.0, 120.0)      # Eq. 6, open interval
-    cr_range: tuple[float, float] = (120.0, 173.0)     # Eq. 6, open interval
-    use_cbcr: bool = True                              # skin = Eq. 4 AND Eq. 6
+    locus_upper: tuple[float, float, float] = _vec((-1.3767, 1.0743, 0.1452), -10, 10)
+    locus_lower: tuple[float, float, float] = _vec((-0.776, 0.5601, 0.1766), -10, 10)
+    white_center: tuple[float, float] = _vec((0.33, 0.33), 0, 1)  # Eq. 3
+    white_radius: float = _num(0.02, 0, 1)            # Eq. 3: W >= radius^2 = 0.0004
+    min_r_minus_g: float = _num(15.0, -255, 255)       # Eq. 4: R - G > 15
+    require_r_gt_g_gt_b: bool = _flag(True)            # Eq. 4: R > G > B
+    cb_range: tuple[float, float] = _span((90.0, 120.0), 0, 255)  # Eq. 6, open interval
+    cr_range: tuple[float, float] = _span((120.0, 173.0), 0, 255)  # Eq. 6, open interval
+    use_cbcr: bool = _flag(True)                       # skin = Eq. 4 AND Eq. 6
     # Eq. 5: BT.601 studio swing. The paper prints no offsets and +0.071 in the Cr row.
-    ycbcr_matrix: tuple[tuple[float, float, float], ...] = (
-        (0.257, 0.504, 0.098), (-0.148, -0.291, 0.439), (0.439, -0.368, -0.071))
-    ycbcr_offset: tuple[float, float, float] = (16.0, 128.0, 128.0)
+    ycbcr_matrix: tuple[tuple[float, float, float], ...] = _vec((
+        (0.257, 0.504, 0.098), (-0.148, -0.291, 0.439), (0.439, -0.368, -0.071)), -2, 2)
+    ycbcr_offset: tuple[float, float, float] = _vec((16.0, 128.0, 128.0), -255, 255)
     # robust (not the paper): colour constancy before the rules (facegen.skin.color_constancy)
-    constancy: str = "none"      # "none" (paper), "grey_world", "shades_of_grey", "max_rgb"
-    constancy_power: float = 6.0   # Minkowski p of shades-of-grey (1: grey world, inf: max-RGB)
-    constancy_strength: float = 1.0  # 0..1: how far to the neutral (1: full correction)
+    # "none" (paper), "grey_world", "shades_of_grey", "max_rgb"
+    constancy: str = _one_of("none", "none", "grey_world", "shades_of_grey", "max_rgb")
+    # Minkowski p of shades-of-grey (1: grey world, inf: max-RGB)
+    constancy_power: float = _num(6.0, 1, 32)
+    constancy_strength: float = _num(1.0, 0, 1)  # 0..1: how far to the neutral (1: full correction)
     # robust: a per-image skin model seeded from the centre of the face prior, fitted in r-g
     # and CbCr (facegen.skin.adaptive_skin_mask); the skin mask is the paper's OR the model's
-    adaptive: bool = False
-    adaptive_radius: float = 3.0   # Mahalanobis radius of the fitted Gaussians
-    adaptive_seed: float = 0.35    # the seed: the prior box's centre, this share of its size
+    adaptive: bool = _flag(False)
+    adaptive_radius: float = _num(3.0, 0.1, 20)  # Mahalanobis radius of the fitted Gaussians
+    # the seed: the prior box's centre, this share of its size
+    adaptive_seed: float = _num(0.35, 0.01, 1)
 
 
 @dataclass(frozen=True)
-class WorkParams:
+class WorkParams(_Checked):
     """The working resolution (ours: the paper's images were a few hundred pixels wide).
 
     The analysis runs on a copy of the photo scaled so that the face has ``face_width``
@@ -85,205 +277,247 @@ class WorkParams:
     full image, as before.
     """
 
-    enabled: bool = True
-    max_size: int = 800          # long side up to which the photo is analysed as it is
-    detect_size: int = 480       # long side of the copy the face candidates are found on
-    face_width: float = 240.0    # the face's width at the working size, pixels
-    context: float = 0.7         # the crop: face box + this many face widths on every side
-    max_upscale: float = 1.0     # never enlarge (1) or at most this factor for small faces
+    enabled: bool = _flag(True)
+    max_size: int = _int(800, 64, 100_000)  # long side up to which the photo is analysed as it is
+    detect_size: int = _int(480, 32, 8000)  # long side of the copy the face candidates are found on
+    face_width: float = _num(240.0, 16, 2000)  # the face's width at the working size, pixels
+    context: float = _num(0.7, 0, 5)  # the crop: face box + this many face widths on every side
+    max_upscale: float = _num(1.0, 1, 4)  # never enlarge (1) or at most this factor for small faces
 
 
 @dataclass(frozen=True)
-class DetectParams:
+class DetectParams(_Checked):
     """Face candidates (facegen.faces.find_faces): the skin components of section 2.2/2.3
     and, in the robust mode, a face prior from OpenCV's bundled Haar cascades."""
 
-    prior: str = "none"          # "none" (the paper: skin components only) or "haar"
-    prior_size: int = 480        # long side of the small copy the cascades run on
-    min_face: float = 0.06       # smallest face the cascades look for, share of the short side
-    profile: bool = True         # also the profile cascade (both directions) for turned heads
-    eyes: bool = True            # confirm a candidate by the eye (and eyeglasses) cascades
-    max_faces: int = 12          # candidates kept
-    bound_search: bool = True    # with a prior: skin outside the prior's box (+ margin) is not face
-    bound_margin: float = 0.35   # ... margin, in prior box widths
+    # "none" (the paper: skin components only) or "haar"
+    prior: str = _one_of("none", "none", "haar")
+    prior_size: int = _int(320, 32, 4000)  # long side of the small copy the cascades run on
+    # smallest face the cascades look for, share of the short side
+    min_face: float = _num(0.06, 0.01, 1)
+    profile: bool = _flag(True)  # no frontal face: the profile cascade (both ways), turned heads
+    eyes: bool = _flag(True)     # confirm a candidate by the eye (and eyeglasses) cascades
+    max_faces: int = _int(12, 1, 100)  # candidates kept
+    # with a prior: skin outside the prior's box (+ margins) is not face
+    bound_search: bool = _flag(True)
+    # ... left and right, in prior box widths (the ears, the jaw)
+    bound_margin: float = _num(0.15, 0, 5)
+    bound_top: float = _num(0.6, 0, 5)  # ... above, in box heights (the forehead up to the hair)
+    bound_bottom: float = _num(0.3, 0, 5)  # ... below (the chin; the neck and hands below stay out)
 
 
 @dataclass(frozen=True)
-class PointsParams:
+class PointsParams(_Checked):
     """Geometric consistency of the located points (robust mode; facegen.consistency)."""
 
-    consistency: bool = False    # replace points that break face proportions by estimates
-    tolerance: float = 1.0       # how far a point may be from its estimate, x the usual spread
+    consistency: bool = _flag(False)  # replace points that break face proportions by estimates
+    # how far a point may be from its estimate, x the usual spread
+    tolerance: float = _num(1.0, 0, 100)
 
 
 @dataclass(frozen=True)
-class CleanupParams:
+class CleanupParams(_Checked):
     """Noise filtering (paper section 2.2): opening, closing, 8-connected labelling, area
     removal and hole filling."""
 
-    kernel_size: int = 3            # the paper's 3x3 square structuring element
-    connectivity: int = 8           # 8-adjacent labelling
-    min_area_fraction: float = 0.001  # components smaller than this share of the image go
-    fill_holes: bool = True
+    kernel_size: int = _int(3, 1, 51)  # the paper's 3x3 square structuring element
+    connectivity: int = _one_of(8, 4, 8)  # 8-adjacent labelling
+    # components smaller than this share of the image go
+    min_area_fraction: float = _num(0.001, 0, 1)
+    fill_holes: bool = _flag(True)
     # ours: scale the kernel with the image: kernel_size at min(H, W) = reference_size
     # (QVGA, the paper's era), larger above; 0 = always kernel_size (the paper)
-    reference_size: int = 240
+    reference_size: int = _int(240, 0, 10_000)
 
 
 @dataclass(frozen=True)
-class FaceRegionParams:
+class FaceRegionParams(_Checked):
     """Face region (paper sections 2.3 and 3.1): widest row, 1.1 ellipse, neck cut and the
     skin-ratio fallback of the Conclusions."""
 
-    aspect_ratio: float = 1.1       # face length / face width (1.3 with hair, 1.05 covered)
-    min_skin_ratio: float = 0.55    # skin share inside the ellipse below which we try the next
-    max_candidates: int = 5         # components tried in order of size
-    min_face_fraction: float = 0.002  # a face smaller than this share of the image is noise
-    min_face_width: int = 12        # pixels; narrower "faces" are noise (ours, not the paper's)
+    _ordered: ClassVar[tuple[tuple[str, str], ...]] = (("min_aspect_ratio", "max_aspect_ratio"),)
+
+    # face length / face width (1.3 with hair, 1.05 covered)
+    aspect_ratio: float = _num(1.1, 0.5, 3)
+    # skin share inside the ellipse below which we try the next
+    min_skin_ratio: float = _num(0.55, 0, 1)
+    max_candidates: int = _int(5, 1, 100)  # components tried in order of size
+    # a face smaller than this share of the image is noise
+    min_face_fraction: float = _num(0.002, 0, 1)
+    # pixels; narrower "faces" are noise (ours, not the paper's)
+    min_face_width: int = _int(12, 1, 10_000)
     # ours, where the paper's construction fails (see facegen.face_region's Notes):
-    length_mode: str = "measured"   # top edge to chin, clamped; "ratio": aspect x width (paper)
-    min_aspect_ratio: float = 1.05  # "measured": length clamped to [min, max] x width,
-    max_aspect_ratio: float = 1.3   # the paper's range (covered forehead .. with hair)
-    neck_mode: str = "junction"     # cut where the jaw meets the neck; "ellipse" (paper)
-    neck_width_fraction: float = 0.65  # the junction is where the row is this narrow at most
-    chin_allowance: float = 0.1     # chin below the junction, x width
-    margin: float = 0.1             # enlarge the semi-axes by this share (paper: 0)
-    reject_frame: bool = True       # a region touching top, left and right is a backdrop
+    # top edge to chin, clamped; "ratio": aspect x width (paper)
+    length_mode: str = _one_of("measured", "measured", "ratio")
+    # "measured": length clamped to [min, max] x width,
+    min_aspect_ratio: float = _num(1.05, 0.5, 3)
+    max_aspect_ratio: float = _num(1.3, 0.5, 3)  # the paper's range (covered forehead .. with hair)
+    # cut where the jaw meets the neck; "ellipse" (paper)
+    neck_mode: str = _one_of("junction", "junction", "ellipse")
+    # the junction is where the row is this narrow at most
+    neck_width_fraction: float = _num(0.65, 0, 1)
+    chin_allowance: float = _num(0.1, 0, 2)  # chin below the junction, x width
+    margin: float = _num(0.1, 0, 1)  # enlarge the semi-axes by this share (paper: 0)
+    reject_frame: bool = _flag(True)  # a region touching top, left and right is a backdrop
+    # robust: with a face prior, a region that does not fit its box is built from the box
+    prior_check: bool = _flag(False)
 
 
 @dataclass(frozen=True)
-class EyeParams:
+class EyeParams(_Checked):
     """Eye location (section 3.1): EyeMap (Eq. 7), Canny, non-skin, rules 1-3."""
 
-    search_fraction: float = 0.55        # paper: 0.4 (eyes and brows in the upper two fifths);
-    band_top: float = 0.15               # ours: eye lines measured at 0.30-0.52 of the length
-    max_fraction: float = 0.85           # ours: the search goes on down to here ...
-    outside_weight: float = 0.5          # ... where a pair counts this much (face cut wrong)
-    max_height_to_width: float = 0.5     # rule 1 (paper: 2/3; true eyes are 0.18-0.39)
-    max_width_to_height: float = 4.0     # rule 3 (paper: 2.5, which cuts normal eyes)
-    canny_low: float = 50.0
-    canny_high: float = 150.0
-    eyemap_threshold: float = 0.6        # share of the EyeMap maximum in the search band
+    _ordered: ClassVar[tuple[tuple[str, str], ...]] = (("min_center_offset", "max_center_offset"),)
+
+    # paper: 0.4 (eyes and brows in the upper two fifths);
+    search_fraction: float = _num(0.55, 0, 1)
+    band_top: float = _num(0.15, 0, 1)  # ours: eye lines measured at 0.30-0.52 of the length
+    max_fraction: float = _num(0.85, 0, 1)  # ours: the search goes on down to here ...
+    outside_weight: float = _num(0.5, 0, 1)  # ... where a pair counts this much (face cut wrong)
+    max_height_to_width: float = _num(0.5, 0.01, 10)  # rule 1 (paper: 2/3; true eyes are 0.18-0.39)
+    max_width_to_height: float = _num(4.0, 0.1, 100)  # rule 3 (paper: 2.5, which cuts normal eyes)
+    canny_low: float = _num(50.0, 0, 1000)
+    canny_high: float = _num(150.0, 0, 1000)
+    eyemap_threshold: float = _num(0.6, 0, 1)  # share of the EyeMap maximum in the search band
     # ours (the paper gives no number): the scale of the search, in face widths
-    peak_window: float = 0.08            # box filter over EyeMap x non-skin, finds the eyes
-    min_center_offset: float = 0.08      # eye centre this far from the face axis, at least
-    max_center_offset: float = 0.42      # ... and at most
-    max_pair_tilt: float = 0.12          # the two eyes' heights differ by at most this
-    max_pair_asymmetry: float = 0.2      # the pair's midpoint is this close to the face axis
-    window_width: float = 0.34           # the window scanned around each eye centre
-    window_height: float = 0.16
-    max_seed_distance: float = 0.06      # nearest non-skin component to the EyeMap peak
-    ellipse_scale: float = 0.95          # search inside the face ellipse shrunk by this
-    sclera_delta: float = 25.0           # grey above the window's skin median: sclera (eye)
-    search_width: float = 160.0          # ours: eye pair searched at this face width (px)
-    holes_only: bool = True              # ours: only non-skin holes of the face component
-    outline_weight: float = 0.6          # ... non-skin off the holes (beard, hair) counts this
-    use_chroma: bool = True              # ours, after Hsu: weight by the chroma EyeMap
-    chroma_power: float = 2.0
-    skin_weight: float = 0.3             # ours: EyeMap on skin pixels counts this much
-    iris_size: float = 0.08              # ours: iris diameter, face widths (iris_map)
-    iris_floor: float = -1.0             # ours: response x (floor + iris map); < 0: off
-                                         # (helps behind glasses, fails on light irises)
-    separation: tuple[float, float] = (0.40, 0.0)  # ours: eye distance prior (mean, sd) in
-                                         # face widths; sd 0 = off (it broke as many as it fixed)
+    peak_window: float = _num(0.08, 0.005, 1)  # box filter over EyeMap x non-skin, finds the eyes
+    min_center_offset: float = _num(0.08, 0, 1)  # eye centre this far from the face axis, at least
+    max_center_offset: float = _num(0.42, 0, 1)  # ... and at most
+    max_pair_tilt: float = _num(0.12, 0, 1)  # the two eyes' heights differ by at most this
+    # the pair's midpoint is this close to the face axis
+    max_pair_asymmetry: float = _num(0.2, 0, 1)
+    window_width: float = _num(0.34, 0.01, 2)  # the window scanned around each eye centre
+    window_height: float = _num(0.16, 0.01, 2)
+    max_seed_distance: float = _num(0.06, 0, 1)  # nearest non-skin component to the EyeMap peak
+    ellipse_scale: float = _num(0.95, 0.05, 2)  # search inside the face ellipse shrunk by this
+    sclera_delta: float = _num(25.0, -255, 255)  # grey above the window's skin median: sclera (eye)
+    search_width: float = _num(160.0, 16, 2000)  # ours: eye pair searched at this face width (px)
+    holes_only: bool = _flag(True)       # ours: only non-skin holes of the face component
+    outline_weight: float = _num(0.6, 0, 1)  # ... non-skin off the holes (beard, hair) counts this
+    use_chroma: bool = _flag(True)       # ours, after Hsu: weight by the chroma EyeMap
+    chroma_power: float = _num(2.0, 0, 10)
+    skin_weight: float = _num(0.3, 0, 1)  # ours: EyeMap on skin pixels counts this much
+    iris_size: float = _num(0.08, 0.01, 0.5)  # ours: iris diameter, face widths (iris_map)
+    iris_floor: float = _num(-1.0, -1, 10)  # ours: response x (floor + iris map); < 0: off
+                                            # (helps behind glasses, fails on light irises)
+    # ours: eye distance prior (mean, sd) in
+    # face widths; sd 0 = off (it broke as many as it fixed)
+    separation: tuple[float, float] = _vec((0.40, 0.0), (0.05, 0), (2, 2))
 
 
 @dataclass(frozen=True)
-class BrowParams:
+class BrowParams(_Checked):
     """Brow location (section 3.1): rules 1-5."""
 
-    max_gap_eye_heights: float = 3.0     # rule 4: brow top to eye top <= 3 eye heights
-    min_width_to_eye: float = 1.2        # rule 2: brow width >= this x eye width (paper: 1)
-    threshold: float = 1.0               # dark cut between the box's min (0) and Otsu (1)
+    max_gap_eye_heights: float = _num(3.0, 0, 20)  # rule 4: brow top to eye top <= 3 eye heights
+    min_width_to_eye: float = _num(1.2, 0, 10)  # rule 2: brow width >= this x eye width (paper: 1)
+    threshold: float = _num(1.0, 0, 2)  # dark cut between the box's min (0) and Otsu (1)
     # ours (the paper gives no number): the search box above each eye, in eye distances
-    search_height: float = 0.5
-    search_gap: float = 0.08
-    extend_outer: float = 0.25
-    extend_inner: float = 0.12
-    end_y: str = "middle"                # start/end y: "lowest" (paper), "middle", "highest"
-    top_tie: str = "middle"              # upper point of ties: "ear" (paper) or "middle"
-    top_span: float = 0.7                # ours: upper point in the middle 70% (paper: 1)
-    require_nonskin: bool = False        # a brow pixel must also be non-skin
-    first_run: bool = True               # ours: per column only the lowest dark run
-    contrast: float = 0.2                # ours: or this much darker than the box's skin
-    skin_percentile: float = 90.0        # ... the skin's grey: this percentile of the box
-    max_thickness: float = 0.2           # ours: a taller dark run (eye distances) is hair
-    lowness: float = 4.0                 # ours: preference for the dark part nearest the eye
+    search_height: float = _num(0.5, 0.01, 3)
+    search_gap: float = _num(0.08, 0, 2)
+    extend_outer: float = _num(0.25, 0, 2)
+    extend_inner: float = _num(0.12, 0, 2)
+    # start/end y: "lowest" (paper), "middle", "highest"
+    end_y: str = _one_of("middle", "lowest", "middle", "highest")
+    # upper point of ties: "ear" (paper) or "middle"
+    top_tie: str = _one_of("middle", "ear", "middle")
+    top_span: float = _num(0.7, 0.01, 1)  # ours: upper point in the middle 70% (paper: 1)
+    require_nonskin: bool = _flag(False)  # a brow pixel must also be non-skin
+    first_run: bool = _flag(True)        # ours: per column only the lowest dark run
+    contrast: float = _num(0.2, 0, 1)    # ours: or this much darker than the box's skin
+    skin_percentile: float = _num(90.0, 0, 100)  # ... the skin's grey: this percentile of the box
+    max_thickness: float = _num(0.2, 0.01, 10)  # ours: a taller dark run (eye distances) is hair
+    lowness: float = _num(4.0, 0, 100)  # ours: preference for the dark part nearest the eye
 
 
 @dataclass(frozen=True)
-class MouthParams:
+class MouthParams(_Checked):
     """Mouth location: lip colour (Eq. 8-9) and MouthMap (Eq. 10)."""
 
-    lip_locus_upper: tuple[float, float, float] = (-0.776, 0.5601, 0.2123)  # Eq. 8
-    lip_locus_lower: tuple[float, float, float] = (-0.776, 0.5601, 0.1766)  # Eq. 8
-    min_r_minus_g: float = 30.0       # Eq. 9
-    min_r_minus_b: float = 30.0       # Eq. 9
-    min_g: float = 20.0               # Eq. 9
-    min_b: float = 20.0               # Eq. 9
-    eta_factor: float = 0.95          # Eq. 10, Hsu et al. 2002
-    mouthmap_threshold: float = 0.5   # binarisation, share of the MouthMap maximum
-    mouthmap_low_threshold: float = 0.25  # ours: hysteresis, connected to the above
-    mouthmap_reference: float = 100.0  # the "maximum": this percentile of the box (100: paper)
-    lip_gap: float = 0.06             # ours: the other lip within this (face widths) joins
-    corner_reach: float = 0.12        # ours: corners follow Canny/dark along the lip line
-                                      # up to this many face widths beyond the mask (0: off)
-    corner_contrast: float = 0.25     # ... "dark": this much below the box's skin median
-    teeth: bool = True                # ours: bright colourless pixels near the MouthMap join
-    teeth_min_value: float = 150.0    # ... HSV value >= this
-    teeth_max_saturation: float = 0.25  # ... and saturation <= this
+    _ordered: ClassVar[tuple[tuple[str, str], ...]] = (("box_top", "box_bottom"),)
+
+    lip_locus_upper: tuple[float, float, float] = _vec((-0.776, 0.5601, 0.2123), -10, 10)  # Eq. 8
+    lip_locus_lower: tuple[float, float, float] = _vec((-0.776, 0.5601, 0.1766), -10, 10)  # Eq. 8
+    min_r_minus_g: float = _num(30.0, -255, 255)  # Eq. 9
+    min_r_minus_b: float = _num(30.0, -255, 255)  # Eq. 9
+    min_g: float = _num(20.0, 0, 255)  # Eq. 9
+    min_b: float = _num(20.0, 0, 255)  # Eq. 9
+    eta_factor: float = _num(0.95, 0, 10)  # Eq. 10, Hsu et al. 2002
+    mouthmap_threshold: float = _num(0.5, 0, 1)  # binarisation, share of the MouthMap maximum
+    mouthmap_low_threshold: float = _num(0.25, 0, 1)  # ours: hysteresis, connected to the above
+    # the "maximum": this percentile of the box (100: paper)
+    mouthmap_reference: float = _num(100.0, 0, 100)
+    lip_gap: float = _num(0.06, 0, 1)  # ours: the other lip within this (face widths) joins
+    corner_reach: float = _num(0.12, 0, 1)  # ours: corners follow Canny/dark along the lip line
+                                            # up to this many face widths beyond the mask (0: off)
+    corner_contrast: float = _num(0.25, 0, 1)  # ... "dark": this much below the box's skin median
+    teeth: bool = _flag(True)         # ours: bright colourless pixels near the MouthMap join
+    teeth_min_value: float = _num(150.0, 0, 255)  # ... HSV value >= this
+    teeth_max_saturation: float = _num(0.25, 0, 1)  # ... and saturation <= this
     # ours: the search box (lower half of the face), in face widths / lengths
-    box_half_width: float = 0.3       # |x - face axis| <= this * width
-    box_top: float = 0.5              # rows from top + box_top * length ...
-    box_bottom: float = 1.0           # ... to top + box_bottom * length
-    use_lip_color: bool = True        # mouth = binarised MouthMap OR lip colour (Eq. 8-9)
-    lip_reach: float = 0.03           # ... lip colour only this near the MouthMap (face widths)
-    box_from_eyes: bool = True        # ours: rows below the found eyes instead of the half
-    rows_from_eyes: tuple[float, float] = (0.6, 1.6)  # ... in eye-centre distances
-    maps_below: float = 0.35          # ours: the maps reach this share of the length below
-    chin: str = "edge"                # face_bottom: "edge" (chin contour) or "region"
-    chin_search: tuple[float, float] = (0.25, 0.95)  # rows below the lower lip, eye distances
-    chin_expected: float = 0.5        # ... the prior's centre
+    box_half_width: float = _num(0.3, 0.01, 2)  # |x - face axis| <= this * width
+    box_top: float = _num(0.5, 0, 2)  # rows from top + box_top * length ...
+    box_bottom: float = _num(1.0, 0, 3)  # ... to top + box_bottom * length
+    use_lip_color: bool = _flag(True)  # mouth = binarised MouthMap OR lip colour (Eq. 8-9)
+    lip_reach: float = _num(0.03, 0, 1)  # ... lip colour only this near the MouthMap (face widths)
+    box_from_eyes: bool = _flag(True)  # ours: rows below the found eyes instead of the half
+    rows_from_eyes: tuple[float, float] = _span((0.6, 1.6), 0, 5)  # ... in eye-centre distances
+    maps_below: float = _num(0.35, 0, 2)  # ours: the maps reach this share of the length below
+    chin: str = _one_of("edge", "edge", "region")  # face_bottom: "edge" (chin contour) or "region"
+    # rows below the lower lip, eye distances
+    chin_search: tuple[float, float] = _span((0.25, 0.95), 0, 5)
+    chin_expected: float = _num(0.5, 0, 5)  # ... the prior's centre
 
 
 @dataclass(frozen=True)
-class NoseParams:
+class NoseParams(_Checked):
     """Nose location: nostrils (EyeMap/grey), wings (Canny), bridge (vertical Sobel)."""
 
-    sobel_ksize: int = 3
-    dark_percentile: float = 5.0
+    sobel_ksize: int = _one_of(3, 1, 3, 5, 7)
+    dark_percentile: float = _num(5.0, 0, 100)
     # ours: the nose box and wing/bridge search, in eye-centre distances
-    box_half_width: float = 0.35      # |x - eyes' mid x| <= this * eye distance
-    wing_half_width: float = 0.33     # wings searched within this of the nose centre
-    wing_rows: float = 0.15           # ... and this far above the nose centre
-    bridge_threshold: float = 0.5     # |Sobel| share of the row maximum for a bridge edge
-    mouth_clearance: float = 0.08     # ours: nostrils at least this far from the mouth mask
-    nostril_rows: tuple[float, float] = (0.45, 0.92)  # ours: rows below the eye line, eye dists
+    box_half_width: float = _num(0.35, 0.01, 2)  # |x - eyes' mid x| <= this * eye distance
+    wing_half_width: float = _num(0.33, 0.01, 2)  # wings searched within this of the nose centre
+    wing_rows: float = _num(0.15, 0, 2)  # ... and this far above the nose centre
+    bridge_threshold: float = _num(0.5, 0, 1)  # |Sobel| share of the row maximum for a bridge edge
+    # ours: nostrils at least this far from the mouth mask
+    mouth_clearance: float = _num(0.08, 0, 1)
+    # ours: rows below the eye line, eye dists
+    nostril_rows: tuple[float, float] = _span((0.45, 0.92), 0, 3)
 
 
 @dataclass(frozen=True)
-class WarpParams:
+class WarpParams(_Checked):
     """The warp of section 2.4 (Eq. 11-13)."""
 
-    kernel: str = "bicubic"      # "bicubic" (Eq. 13 with cubic_a) or "bilinear"
-    cubic_a: float = -1.0        # Eq. 13 is cubic convolution with a = -1; Keys: -0.5; OpenCV -0.75
-    clamp: bool = False          # limit unsafe displacements instead of raising MeshError
+    # "bicubic" (Eq. 13 with cubic_a) or "bilinear"
+    kernel: str = _one_of("bicubic", "bicubic", "bilinear")
+    # Eq. 13 is cubic convolution with a = -1; Keys: -0.5; OpenCV -0.75
+    cubic_a: float = _num(-1.0, -2, 0)
+    clamp: bool = _flag(False)  # limit unsafe displacements instead of raising MeshError
     # Not in the paper (see facegen/mesh.py): a ring of fixed anchor points around each organ
     # mesh, so that points on the paper's outer boundary (brow top, mouth corners) can move
     # without folding a triangle and the displacement fades to zero with no seam.
-    ring_scale: float = 1.35     # ring = ellipse this many times the organ's extent
-    ring_pad: float = 0.15       # plus this fraction of the eye distance
-    ring_points: int = 24        # anchors on the ring
-    brow_headroom: float = 0.3   # upper brow correction points at least this x brow length above
-    cheek_reach: float = 1.0     # fixed cheek points beside the mouth corners (facegen/mesh.py)
-    chin_headroom: float = 1.0   # points below the mouth at least this x lip length below corners
+    ring_scale: float = _num(1.35, 1, 5)  # ring = ellipse this many times the organ's extent
+    ring_pad: float = _num(0.15, 0, 2)  # plus this fraction of the eye distance
+    ring_points: int = _int(24, 6, 256)  # anchors on the ring
+    # upper brow correction points at least this x brow length above
+    brow_headroom: float = _num(0.3, 0, 5)
+    # fixed cheek points beside the mouth corners (facegen/mesh.py)
+    cheek_reach: float = _num(1.0, 0, 5)
+    # points below the mouth at least this x lip length below corners
+    chin_headroom: float = _num(1.0, 0, 5)
     # beside and below the mouth the ring stays inside this x the face contour estimated from
     # the points (facegen.mesh.face_contour), the cheek points and the points below the mouth
     # inside (contour_scale - contour_band): the jaw line and the background do not move
     # (inf: off, the ring of ring_scale/ring_pad alone)
-    contour_scale: float = 0.97
-    contour_band: float = 0.03
-    min_area_fraction: float = 0.01  # a target triangle smaller than this x its source "folds"
+    contour_scale: float = _num(0.97, 0.5, math.inf)
+    contour_band: float = _num(0.03, 0, 0.4)
+    # a target triangle smaller than this x its source "folds"
+    min_area_fraction: float = _num(0.01, 0, 1)
+    # "triangles": the paper's piecewise-affine map (a crease along every edge); "smooth"
+    # (ours): a C1 Clough-Tocher deformation over the same points (facegen.mesh.SmoothTransform)
+    mode: str = _one_of("triangles", "triangles", "smooth")
 
 
 _STAGES: dict[str, type] = {
@@ -299,6 +533,9 @@ _STAGES: dict[str, type] = {
     "points": PointsParams,
     "warp": WarpParams,
 }
+
+
+_STAGE_NAMES: dict[type, str] = {cls: name for name, cls in _STAGES.items()}
 
 
 def _tupleize(value: Any) -> Any:
@@ -318,24 +555,45 @@ def _build(cls: type, values: dict[str, Any], where: str):
     kwargs = {}
     for key, value in values.items():
         value = _tupleize(value)
-        default = getattr(cls, key, None)
-        if isinstance(default, tuple) and (not isinstance(value, tuple)
-                                           or len(value) != len(default)):
-            raise InvalidParamsError(
-                f"{where}.{key} must be a list of {len(default)} numbers, got {value!r}")
-        if isinstance(default, bool) and not isinstance(value, bool):
-            raise InvalidParamsError(f"{where}.{key} must be true or false, got {value!r}")
-        if isinstance(default, (int, float)) and not isinstance(default, bool):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InvalidParamsError(f"{where}.{key} must be a number, got {value!r}")
-            if isinstance(default, int) and not isinstance(default, bool) and \
-                    float(value) != int(value):
-                raise InvalidParamsError(f"{where}.{key} must be a whole number, got {value!r}")
-            value = type(default)(value)
-        if isinstance(default, str) and not isinstance(value, str):
-            raise InvalidParamsError(f"{where}.{key} must be a string, got {value!r}")
-        kwargs[key] = value
+        if "spec" not in names[key].metadata:   # a field without a declared range: its type
+            default = getattr(cls, key, None)
+            if isinstance(default, bool) and not isinstance(value, bool):
+                raise InvalidParamsError(f"{where}.{key} must be true or false, got {value!r}")
+            if isinstance(default, str) and not isinstance(value, str):
+                raise InvalidParamsError(f"{where}.{key} must be a string, got {value!r}")
+        kwargs[key] = value        # the FieldSpec checks and converts it (_Checked)
     return cls(**kwargs)
+
+
+def field_spec(stage: str, name: str) -> FieldSpec:
+    """The declared range (or choices) of one parameter: ``field_spec("skin", "white_radius")``.
+
+    Returns
+    -------
+    FieldSpec
+        ``kind`` ("float", "int", "bool", "choice", "range", "vector"), ``lo``, ``hi``,
+        ``choices``, ``default``; ``describe()`` in words.
+
+    Raises
+    ------
+    InvalidParamsError
+        An unknown stage or field, or a field that declares no range.
+    """
+    if stage not in _STAGES:
+        raise InvalidParamsError(f"unknown stage {stage!r}; known: {', '.join(_STAGES)}")
+    for f in dataclasses.fields(_STAGES[stage]):
+        if f.name == name:
+            if "spec" not in f.metadata:
+                raise InvalidParamsError(f"{stage}.{name} declares no range (facegen/params.py)")
+            return f.metadata["spec"]
+    raise InvalidParamsError(f"unknown parameter {name!r} in {stage}; known: "
+                             f"{', '.join(f.name for f in dataclasses.fields(_STAGES[stage]))}")
+
+
+def field_specs() -> dict[str, dict[str, FieldSpec | None]]:
+    """Every stage -> field -> its FieldSpec (None for a field that declares no range)."""
+    return {stage: {f.name: f.metadata.get("spec") for f in dataclasses.fields(cls)}
+            for stage, cls in _STAGES.items()}
 
 
 @dataclass(frozen=True)
@@ -388,6 +646,7 @@ class Params:
         consistency of the points (``points.consistency``)."""
         return cls().replace(
             detect={"prior": "haar"},
+            face={"prior_check": True},
             skin={"constancy": "shades_of_grey", "adaptive": True},
             points={"consistency": True})
 
