@@ -82,7 +82,8 @@ Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click
 ``w.expression``, ``w.intensity``, ``w.organ``, ``w.organ_corr``, ``w.d.<point>.x``/``y``,
 ``expr_zoom``, ``expr_reset``, ``make_gif`` and its Transfer section (``transfer_ui.py``)
 ``tr_on``, ``tr_organ``, ``tr_place``, ``tr_scale``, ``tr_over``, ``tr_click``,
-``tr_click_seen``, ``tr_xy``, ``tr_download``; Triangles also ``tri_paper``, ``px_x``,
+``tr_click_seen``, ``tr_xy``, ``tr_download``, and its triangles-beside-smooth section
+(``ui_smooth.py``) ``w.smooth_cmp``; Triangles also ``tri_paper``, ``px_x``,
 ``px_y``, ``px_click``, ``px_click_seen`` (one pixel step by step); Export ``export_zip``.
 
 Caching

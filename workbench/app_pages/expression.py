@@ -6,6 +6,7 @@ import state
 import streamlit as st
 import transfer_ui
 import ui
+import ui_smooth
 
 from facegen.errors import FaceGenError, MeshError
 from facegen.points import POINT_SPECS
@@ -88,6 +89,8 @@ with controls:
                  horizontal=True)
         ui.param("slider", "Bicubic a (Eq. 13: -1)", "warp", "cubic_a", -1.0, -0.25, step=0.05)
         ui.param("checkbox", "Limit displacements that would fold a triangle", "warp", "clamp")
+        ui.param("radio", "Deformation (smooth: C1, not in the paper)", "warp", "mode",
+                 ["triangles", "smooth"], horizontal=True)
 
     st.markdown("**Move single points** (pixels, on top of the preset)")
     rng = logic.displacement_range(pts)
@@ -192,4 +195,5 @@ with view:
                                    mime="image/gif", on_click="ignore")
 
 transfer_ui.section(img, pts, result)  # the Conclusions' region transfer (transfer_ui.py)
+ui_smooth.section(img, pts, result, expr, intensity, disp, zoom)  # triangles beside smooth
 ui.timings(o, ["corrections"], t0, extra={"warp (generate)": seconds} if result else None)
