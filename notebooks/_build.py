@@ -1035,12 +1035,52 @@ try:
     facegen.transfer(img, pts, organ="eye_r", to="eye_r")
 except facegen.MeshError as exc:
     print("MeshError:", exc)'''),
+    md(r"""## Beyond the paper: a smooth deformation (`WarpParams.mode = "smooth"`)
+
+Each triangle's map is affine, so the deformation's **derivative jumps on every edge**
+between two differently moved triangles: a crease, which shows on real faces as lines across
+the cheeks and between the brows and a kinked chin in *sad*. `mode="smooth"` keeps the same
+points, the same displacements and the same fixed anchors, but interpolates the displacement
+over the same triangles with **Clough–Tocher** patches (each triangle split at its centroid
+into three cubic Bézier pieces; value and gradient given at every corner): continuous in its
+first derivatives, zero slope at every fixed point and at the anchor ring, so exactly the same
+triangles move and every other pixel is still the input's. It is sampled with the same
+Eq. 12–13 kernel. `facegen.mesh.crease` measures the largest jump of the Jacobian across an
+edge."""),
+    code('''\
+from facegen.mesh import SmoothTransform, crease
+
+smooth_p = facegen.Params().replace(warp={"mode": "smooth"})
+r_tri = facegen.generate(img, pts, "sad")
+r_smo = facegen.generate(img, pts, "sad", params=smooth_p)
+tr = r_tri.transforms["face"]
+print(f"crease (largest Jacobian jump across an edge): triangles {crease(tr):.3f}, "
+      f"smooth {crease(tr, smooth=True):.1e}")
+print("pixels outside the moved triangles, both modes identical to the input:",
+      np.array_equal(r_tri.image[~(r_tri.image != img).any(2) & ~(r_smo.image != img).any(2)],
+                     img[~(r_tri.image != img).any(2) & ~(r_smo.image != img).any(2)]))
+show(crop(r_tri.image, fbox), crop(r_smo.image, fbox), titles=("sad: triangles (paper)", "sad: smooth"),
+     height=380, save="06_smooth")
+# the vertical displacement along a line across the face, below the mouth corners
+y = float(pts["mouth_bottom"][1])
+xs = np.linspace(fbox[0] + 12, fbox[2] - 12, 400)
+line = np.c_[xs, np.full_like(xs, y)]
+st_ = SmoothTransform(tr)
+prof = pd.DataFrame({"x": xs, "triangles": (tr.inverse(line) - line)[:, 1],
+                     "smooth": (st_.inverse(line) - line)[:, 1]})
+fig = px.line(prof, x="x", y=["triangles", "smooth"], width=640, height=300,
+              labels={"value": "source - target, y (px)", "variable": "mode"},
+              title="the displacement along a row below the mouth: kinks vs smooth")
+fig.update_layout(margin={"t": 50, "b": 40})
+fig.show()'''),
     md(r"""## Exercises
 
 1. Zoom on the lips with `KERNEL = "bilinear"` and with `"bicubic"`, `CUBIC_A = -1` and
    `-0.5`. Which one is sharpest? Which one overshoots (a light halo along a dark edge)?
 2. Move `brow_r_top` up by 15 px. Which triangles move (draw `r.source_mesh[moved]`)? Does
-   any pixel of the mouth change?"""),
+   any pixel of the mouth change?
+3. Draw the `smooth` profile above for `"happy"` and a row through the cheeks: where are the
+   triangles' kinks, and which mesh edges are they on?"""),
 ]
 
 # ---------------------------------------------------------------------------------------------
