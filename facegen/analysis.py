@@ -321,15 +321,19 @@ def _wrap(outer: Analysis, work: Analysis) -> Analysis:
         errors=list(work.errors), done=work.done, work=work)
     out.face = None if work.face is None else _face_to_full(work.face, g)
     out.points = _points_to_full(work.points, g, outer.image.shape)
-    out.trace = [_step_to_full(t, g) for t in work.trace]
+    # stages only append to the trace: the steps converted for ``outer`` are reused
+    prev, done = outer.work.trace if outer.work is not None else [], outer.trace
+    n = len(done) if (len(done) == len(prev) <= len(work.trace)
+                      and all(a is b for a, b in zip(prev, work.trace, strict=False))) else 0
+    out.trace = list(done[:n]) + [_step_to_full(t, g) for t in work.trace[n:]]
     return out
 
 
 def _xy_full(g, xy):
     if xy is None:
         return None
-    q = g.to_full(np.asarray(xy, np.float64))
-    return (float(q[0]), float(q[1]))
+    ox, oy = g.origin
+    return ((float(xy[0]) + 0.5) / g.sx - 0.5 + ox, (float(xy[1]) + 0.5) / g.sy - 0.5 + oy)
 
 
 def _face_to_full(f: FaceRegion, g) -> FaceRegion:

@@ -399,23 +399,31 @@ def _resize(rgb: np.ndarray, s: float) -> np.ndarray:
     if s == 1.0:
         return rgb
     h, w = rgb.shape[:2]
-    return shrink(rgb, (max(1, int(round(w * s))), max(1, int(round(h * s)))))
+    return shrink(rgb, (max(1, int(round(w * s))), max(1, int(round(h * s)))), exact=False)
 
 
-def shrink(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def shrink(image: np.ndarray, size: tuple[int, int], *, exact: bool = True) -> np.ndarray:
     """``image`` resized to ``size`` = (width, height): area averaging when it shrinks,
     bilinear when it grows.
 
-    A large reduction first takes every k-th pixel so that about twice the target size is
-    left, then averages (cv2.INTER_AREA) the rest of the way: the same picture for the
-    analysis at a small part of the cost (area averaging of a 12 MP photo down to 480 px takes
-    longer than the whole analysis of the result)."""
+    A large reduction halves the image (OpenCV's fast integer path of area averaging) while
+    it is at least twice the target, then averages the rest of the way: the pixel-centre
+    mapping stays exactly ``(x + 0.5) * W' / W - 0.5``. With ``exact=False`` (finding face
+    candidates) it takes every k-th pixel first instead, which reads a fraction of a 12 MP
+    photo's bytes and shifts the picture by less than one target pixel.
+    """
     h, w = image.shape[:2]
     if size[0] >= w and size[1] >= h:
         return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_LINEAR)
-    k = int(min(w / size[0], h / size[1]) // 2)
-    if k >= 2:
-        image = image[k // 2::k, k // 2::k]
+    if not exact:
+        k = int(min(w / size[0], h / size[1]) // 2)
+        if k >= 2:
+            image = image[k // 2::k, k // 2::k]
+    else:
+        image = np.ascontiguousarray(image)
+        while image.shape[1] >= 2 * size[0] and image.shape[0] >= 2 * size[1]:
+            image = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
+                               interpolation=cv2.INTER_AREA)
     return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_AREA)
 
 

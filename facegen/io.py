@@ -66,6 +66,11 @@ def is_grayscale(rgb: np.ndarray) -> bool:
     """True when the three channels of an RGB image are identical (no colour information)."""
     if rgb.ndim != 3 or rgb.shape[2] != 3:
         return True
+    # a sparse sample first: any colour in it settles it for a colour photo at once
+    sample = rgb[::7, ::7]
+    if not (np.array_equal(sample[..., 0], sample[..., 1])
+            and np.array_equal(sample[..., 1], sample[..., 2])):
+        return False
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     return bool(np.array_equal(r, g) and np.array_equal(g, b))
 
