@@ -52,7 +52,8 @@ __all__ = [
     "tune",
 ]
 
-#: Named criteria: the best value has the smallest key. ``mean_nme``: the NME over every
+#: Named criteria: the best value has the smallest key (ties: the start value if it ties, else
+#: the first). ``mean_nme``: the NME over every
 #: scored point of every face (NaN, nothing found, counts as worst); ``failure_first``: the
 #: lowest failure rate, ties broken by that NME.
 CRITERIA: dict[str, Callable[[Mapping[str, Any]], tuple[float, ...]]] = {
@@ -598,7 +599,8 @@ class TuneResult:
 
     @property
     def best_index(self) -> int:
-        """Row of :attr:`table` with the lowest criterion (the first such row on ties)."""
+        """Row of :attr:`table` with the lowest criterion; on ties the start value's row when
+        it is among them (no move without evidence), else the first."""
         return self._best_index
 
     @property
@@ -632,7 +634,7 @@ class TuneResult:
         keys = [tuple(float(x) for x in np.atleast_1d(key(r))) for r in rows]
         table = self.table.copy()
         table["score"] = [k[0] if math.isfinite(k[0]) else math.nan for k in keys]
-        best = min(builtins.range(len(rows)), key=lambda i: (keys[i], i))
+        best = _pick_best(keys, self._current_rows())
         name = criterion if isinstance(criterion, str) else getattr(criterion, "__name__",
                                                                     "custom")
         return dataclasses.replace(self, table=table, criterion=name, _best_index=best)
@@ -803,9 +805,19 @@ def _aggregate(faces: list[_Face], per_face_results: list[list[tuple]], plan: _P
     key = _criterion_key(criterion)
     keys = [tuple(float(x) for x in np.atleast_1d(key(r))) for r in rows]
     table["score"] = [k[0] if math.isfinite(k[0]) else math.nan for k in keys]
-    best = min(builtins.range(len(rows)), key=lambda i: (keys[i], i))
+    start = tuple(ax.current(plan.params) for ax in plan.axes)
+    best = _pick_best(keys, [i for i, v in enumerate(combos) if tuple(v) == start])
     points = pd.concat(point_tables, ignore_index=True)
     return table, _per_face(points, names, found_flags), points, best
+
+
+def _pick_best(keys: Sequence[tuple[float, ...]], start_rows: Sequence[int]) -> int:
+    """The row of the smallest key; on ties the start value's row if it ties, else the first."""
+    low = min(keys)
+    for i in start_rows:
+        if keys[i] == low:
+            return i
+    return keys.index(low)
 
 
 def _criterion_key(criterion: str | Callable) -> Callable[[Mapping[str, Any]], Any]:
@@ -861,8 +873,9 @@ def tune(images: Any, refs: Any = None, param: str | Mapping[str, Sequence[Any]]
         Where the sweep starts (every other parameter keeps its value); ``"paper"``,
         ``"default"`` or ``"robust"`` pick :func:`facegen.params_for_mode`. Default ``Params()``.
     criterion : {"mean_nme", "failure_first"} or callable
-        How :attr:`TuneResult.best` is chosen: the row with the smallest key (the first on
-        ties); a callable gets a table row and returns a number or tuple.
+        How :attr:`TuneResult.best` is chosen: the row with the smallest key (on ties the
+        start value when it ties, else the first); a callable gets a table row and returns a
+        number or tuple.
     workers : int, optional
         1: in this process; N > 1: N local worker processes (0: one per CPU), one face per job.
     scheduler : str, optional
@@ -1273,9 +1286,11 @@ def plotly_figure(result: TuneResult):
     cur = result.current
     cx = x[cur_rows[0]] if cur_rows else (float(cur) if numeric and isinstance(
         cur, (int, float)) and not isinstance(cur, bool) else None)
-    if cx is not None:
-        fig.add_vline(x=cx, line_dash="dash", line_color="grey",
-                      annotation_text=f"start {_fmt_value(cur)}", annotation_position="top")
+    if cx is not None:   # the start value: a dashed line through both panels, in the legend
+        fig.add_vline(x=cx, line_dash="dash", line_color="grey")
+        fig.add_trace(go.Scatter(x=[None], y=[None], mode="lines", name=f"start "
+                                 f"{_fmt_value(cur)}", line={"color": "grey", "dash": "dash"}),
+                      1, 1)
     fig.update_xaxes(title_text=name, row=2, col=1)
     if not numeric:
         fig.update_xaxes(type="category")

@@ -39,14 +39,18 @@ def _evaluate(folder: Path, params: Params):
     return ev.summarize(table), ev.by_image(table)
 
 
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN (a group with no point found has no NME, in both)."""
+    return (math.isnan(a) and math.isnan(b)) if isinstance(a, float) and math.isnan(a) else a == b
+
+
 def _assert_row_is_evaluate(row, summary, wide, per_face):
     for g in TUNE_GROUPS:
         if g in summary.index:
-            assert row[f"nme_{g}"] == pytest.approx(summary.loc[g, "nme"], rel=0, abs=0,
-                                                    nan_ok=True)
+            assert _same(row[f"nme_{g}"], summary.loc[g, "nme"]), g
             assert row[f"fail_{g}"] == summary.loc[g, "failure_rate"]
-    assert row["nme"] == summary.loc["all", "nme"]
-    assert row["median"] == summary.loc["all", "median"]
+    assert _same(row["nme"], summary.loc["all", "nme"])
+    assert _same(row["median"], summary.loc["all", "median"])
     assert row["failure_rate"] == summary.loc["all", "failure_rate"]
     assert row["points_found"] == summary.loc["all", "n_found"]
     pf = per_face.set_index("image").loc[wide.index]
@@ -129,7 +133,7 @@ def test_the_stages_before_the_parameter_run_once_per_face(faces_dir, monkeypatc
 
 @pytest.mark.parametrize("criterion", list(CRITERIA))
 def test_the_best_value_has_the_lowest_criterion(faces_dir, criterion):
-    values = [0.005, 0.02, 0.04, 0.08]
+    values = [0.005, 0.01, 0.02, 0.04, 0.08]
     r = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion=criterion)
     t = r.table
 
@@ -140,7 +144,9 @@ def test_the_best_value_has_the_lowest_criterion(faces_dir, criterion):
 
     keys = [key(i) for i in range(len(t))]
     assert keys[r.best_index] == min(keys)
-    assert r.best_index == keys.index(min(keys))          # the first of ties
+    ties = [i for i, k in enumerate(keys) if k == min(keys)]
+    start = values.index(Params().skin.white_radius)
+    assert r.best_index == (start if start in ties else ties[0])   # no move without evidence
     assert r.best == values[r.best_index]
     assert r.best_params == Params().replace(skin={"white_radius": r.best})
     assert r.best_params.to_dict()["eyes"] == Params().to_dict()["eyes"]
@@ -364,3 +370,12 @@ def test_another_criterion_on_the_same_sweep(faces_dir):
     assert a.best_index == a.with_criterion("mean_nme").best_index
     with pytest.raises(InvalidParamsError, match="criterion"):
         a.with_criterion("lowest")
+
+
+def test_ties_keep_the_start_value():
+    from facegen.tune import _pick_best
+
+    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [2]) == 2
+    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [0]) == 1
+    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], []) == 1
+    assert _pick_best([(1.0, 5.0), (1.0, 4.0)], [0]) == 1

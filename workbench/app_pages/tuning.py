@@ -24,7 +24,6 @@ import facegen
 from facegen.data import SYNTHETIC_DIR
 from facegen.errors import FaceGenError
 from facegen.evaluate import match_files
-from facegen.points import FeaturePoints
 from facegen.tune import (
     CRITERIA,
     MAX_ZIP_BYTES,
@@ -60,6 +59,9 @@ PAGES_DIR = Path(__file__).resolve().parent
 STAGE_PAGE = {"work": "input", "detect": "input", "skin": "skin", "cleanup": "cleanup",
               "face": "face", "eyes": "eyes", "brows": "eyes", "mouth": "mouth", "nose": "mouth",
               "points": "points"}
+PAGE_TITLE = {"input": "Input", "skin": "Skin", "cleanup": "Noise filtering",
+              "face": "Face region", "eyes": "Eyes and brows", "mouth": "Mouth and nose",
+              "points": "Points"}
 STAGE_LABEL = {"work": "Working resolution", "detect": "Face candidates", "skin": "Skin",
                "cleanup": "Noise filtering", "face": "Face region", "eyes": "Eyes",
                "brows": "Brows", "mouth": "Mouth", "nose": "Nose", "points": "Points"}
@@ -315,19 +317,25 @@ with view:
         now = _Axis(name, stage_r, fld_r, idx_r, ()).current(state.params())
         fig = r.figure()
         if now != r.current and isinstance(now, (int, float)) and not isinstance(now, bool):
-            fig.add_vline(x=now, line_dash="dot", line_color="green",
-                          annotation_text=f"session {now:g}", annotation_position="bottom")
+            import plotly.graph_objects as go
+
+            fig.add_vline(x=now, line_dash="dot", line_color="green")
+            fig.add_trace(go.Scatter(x=[None], y=[None], mode="lines", name=f"session {now:g}",
+                                     line={"color": "green", "dash": "dot"}), 1, 1)
         st.plotly_chart(fig, key="tune.chart", width="stretch")
         b = r.best_row
         cur_rows = r._current_rows()
         c = r.table.iloc[cur_rows[0]] if cur_rows else None
         m1, m2, m3, m4 = st.columns(4)
         m1.metric(f"best {name}", f"{r.best:g}" if isinstance(r.best, float) else str(r.best))
-        m2.metric("NME (every point)", f"{b['nme']:.2f} %",
-                  None if c is None else f"{b['nme'] - c['nme']:+.2f} vs start",
+        def delta(col: str, fmt: str):
+            if c is None or not math.isfinite(b[col] - c[col]) or abs(b[col] - c[col]) < 5e-3:
+                return None
+            return f"{b[col] - c[col]:{fmt}} vs start"
+
+        m2.metric("NME (every point)", f"{b['nme']:.2f} %", delta("nme", "+.2f"),
                   delta_color="inverse")
-        m3.metric("failure rate", f"{b['failure_rate']:.1f} %",
-                  None if c is None else f"{b['failure_rate'] - c['failure_rate']:+.1f} vs start",
+        m3.metric("failure rate", f"{b['failure_rate']:.1f} %", delta("failure_rate", "+.1f"),
                   delta_color="inverse")
         m4.metric("faces found", f"{int(b['faces_found'])} / {int(b['faces'])}")
         st.caption(f"{len(r.table)} values x {int(b['faces'])} faces ({res['label']}) in "
@@ -358,30 +366,35 @@ with view:
             tab.insert(0, "NME % at start", at_cur["nme_all"])
             tab.insert(1, "fail % at start", at_cur["fail_all"])
         tab = tab.sort_values(["fail % at best", "NME % at best"], ascending=False)
-        tab = tab.reset_index()
-        event = st.dataframe(tab, hide_index=True, width="stretch", key="tune.faces",
-                             on_select="rerun", selection_mode="single-row")
-        rows = getattr(getattr(event, "selection", None), "rows", []) if event else []
-        ids = list(tab["image"])
-        picked = ids[rows[0]] if rows else ids[0]
-        c1, c2 = st.columns([3, 1], vertical_alignment="bottom")
-        face_id = c1.selectbox("Face to open (click a row, or choose here; the worst first)",
-                               ids, index=ids.index(picked), key="tune.face")
+        tab = tab.reset_index().round(2)
         page = STAGE_PAGE.get(stage_r, "input")
-        if c2.button(f"Open on the {page} page", key="tune.open", width="stretch"):
+
+        def open_face(face_id: str) -> None:
             img_path, ref_path = res["faces"][face_id]
             try:
                 img = facegen.load_image(img_path)
-                truth = FeaturePoints.from_json(ref_path) if str(ref_path).endswith(".json") \
-                    else facegen.read_points(ref_path)
+                truth = facegen.read_points(ref_path)
             except FaceGenError as exc:
                 st.error(f"{face_id} cannot be opened: {exc}")
-            else:
-                label = f"{res['set']}/{face_id}" if res["set"] in ("easy", "hard") else face_id
-                state.set_image(img, label, "gallery" if res["set"] != "upload" else "upload")
-                st.session_state["truth_points"] = truth
-                st.session_state["notice"] = ("success", f"Now analysing {label} (from the "
-                                              "Tuning page).")
-                st.switch_page(f"app_pages/{page}.py")
+                return
+            label = f"{res['set']}/{face_id}" if res["set"] in ("easy", "hard") else face_id
+            state.set_image(img, label, "gallery" if res["set"] != "upload" else "upload")
+            st.session_state["truth_points"] = truth
+            st.session_state["notice"] = ("success", f"Now analysing {label} (from the Tuning "
+                                          "page).")
+            st.switch_page(f"app_pages/{page}.py")
+
+        st.caption(f"Click a face to open it on the {PAGE_TITLE.get(page, page)} page.")
+        event = st.dataframe(tab, hide_index=True, width="stretch", key="tune.faces",
+                             on_select="rerun", selection_mode="single-row")
+        rows = list(getattr(getattr(event, "selection", None), "rows", []) or [])
+        ids = list(tab["image"])
+        if rows:
+            open_face(ids[rows[0]])
+        c1, c2 = st.columns([3, 1], vertical_alignment="bottom")
+        face_id = c1.selectbox("Or choose a face (the worst first)", ids, key="tune.face")
+        if c2.button(f"Open on the {PAGE_TITLE.get(page, page)} page", key="tune.open",
+                     width="stretch"):
+            open_face(face_id)
 
 ui.timings(None, [], t0)
