@@ -379,3 +379,15 @@ def test_ties_keep_the_start_value():
     assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [0]) == 1
     assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], []) == 1
     assert _pick_best([(1.0, 5.0), (1.0, 4.0)], [0]) == 1
+
+
+def test_the_same_table_on_a_dask_cluster(faces_dir):
+    distributed = pytest.importorskip("distributed")
+    a = tune(faces_dir, faces_dir, "brows.threshold", values=[0.7, 1.0])
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp://", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        b = tune(faces_dir, faces_dir, "brows.threshold", values=[0.7, 1.0],
+                 scheduler=cluster.scheduler_address)
+    cols = [c for c in a.table.columns if c != "seconds"]
+    assert a.table[cols].equals(b.table[cols])
