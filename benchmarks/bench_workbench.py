@@ -123,7 +123,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--moves", type=int, default=5, help="timed moves per slider (default 5)")
     ap.add_argument("--browser", action="store_true",
                     help="also time the moves in chromium (workbench/browser.py)")
+    ap.add_argument("--pages", default="",
+                    help="only these pages, comma-separated (default: "
+                         f"{','.join(s[0] for s in SLIDERS)})")
     args = ap.parse_args(argv)
+    if args.pages:
+        keep = set(args.pages.split(","))
+        SLIDERS[:] = [s for s in SLIDERS if s[0] in keep]
     from streamlit import config
 
     config.set_option("browser.gatherUsageStats", False)  # as .streamlit/config.toml serves

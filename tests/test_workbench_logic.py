@@ -392,3 +392,17 @@ def test_draw_points_marks_manual_and_selected_points():
     sel = logic.draw_points(img, pts, selected="mouth_r_corner")
     ys, xs = np.nonzero(np.any(sel != plain, axis=2))
     assert xs.min() < 30 < xs.max()                # the crosshair around the selected one
+
+
+def test_palette_stands_for_the_colours_and_maps_them_to_stops():
+    rng = np.random.default_rng(3)
+    base = rng.integers(0, 256, (6, 3))
+    colors = np.clip(base[rng.integers(0, 6, 500)] + rng.integers(-3, 4, (500, 3)), 0, 255)
+    index, cols = logic.palette(colors.astype(np.uint8), k=6)
+    assert len(cols) == 6 and index.shape == (500,) and index.max() == 5
+    rgb = np.array([[int(v) for v in c[4:-1].split(",")] for c in cols])
+    assert np.abs(rgb[index] - colors).max() <= 6          # every dot near its own colour
+    scale = logic.palette_colorscale(cols)
+    assert scale[0] == [0.0, cols[0]] and scale[-1] == [1.0, cols[-1]]
+    again, cols2 = logic.palette(colors.astype(np.uint8), k=6)
+    assert cols2 == cols and np.array_equal(again, index)    # the same picture every rerun

@@ -58,6 +58,8 @@ __all__ = [
     "mask_to_rgb",
     "nonzero_displacements",
     "overlay_mask",
+    "palette",
+    "palette_colorscale",
     "params_from_deps_json",
     "point_edits",
     "parse_json_upload",
@@ -218,13 +220,18 @@ def mask_to_rgb(mask: np.ndarray) -> np.ndarray:
 
 def overlay_mask(rgb: np.ndarray, mask: np.ndarray, color=(0, 200, 255), alpha: float = 0.45,
                  *, dim_outside: float = 0.0) -> np.ndarray:
-    """The photo with ``mask`` tinted in ``color``; ``dim_outside`` darkens the rest."""
-    out = rgb.astype(np.float32)
+    """The photo with ``mask`` tinted in ``color``; ``dim_outside`` darkens the rest.
+
+    OpenCV's saturating arithmetic on the whole picture, then one masked copy (a few ms on a
+    screen-sized picture where float numpy took tens)."""
+    src = np.ascontiguousarray(rgb, dtype=np.uint8)
     m = np.asarray(mask, dtype=bool)
-    if dim_outside:
-        out[~m] *= 1.0 - dim_outside
-    out[m] = (1 - alpha) * out[m] + alpha * np.asarray(color, np.float32)
-    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    out = cv2.convertScaleAbs(src, alpha=1.0 - dim_outside) if dim_outside else src.copy()
+    solid = np.empty_like(src)
+    solid[:] = np.asarray(color, np.uint8)
+    tinted = cv2.addWeighted(src, 1.0 - alpha, solid, alpha, 0.0)
+    cv2.copyTo(tinted, np.ascontiguousarray(m).view(np.uint8), out)
+    return out
 
 
 def colorize_map(m: np.ndarray, *, colormap: int = cv2.COLORMAP_INFERNO,
@@ -449,7 +456,8 @@ def encode_image(arr: np.ndarray, fmt: str = "JPEG", *, quality: int = 100) -> b
     Streamlit encode it again on every rerun.
 
     JPEG goes through OpenCV (the same libjpeg settings as Pillow's quality 100: the same
-    bytes, a little faster), PNG through Pillow as Streamlit does.
+    bytes, a little faster), PNG through OpenCV at zlib level 1 (the same pixels; a mask of
+    a screen-sized picture in about a millisecond, where Pillow's default level takes ten).
     """
     a = np.ascontiguousarray(arr, dtype=np.uint8)
     if fmt.upper() in ("JPEG", "JPG"):
@@ -457,6 +465,12 @@ def encode_image(arr: np.ndarray, fmt: str = "JPEG", *, quality: int = 100) -> b
                                [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
         if not ok:  # pragma: no cover - cv2 encodes any uint8 image
             raise InvalidImageError("could not encode a JPEG")
+        return enc.tobytes()
+    if fmt.upper() == "PNG":  # OpenCV's zlib at level 1: lossless, several times faster
+        ok, enc = cv2.imencode(".png", a if a.ndim == 2 else cv2.cvtColor(a, cv2.COLOR_RGB2BGR),
+                               [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        if not ok:  # pragma: no cover - cv2 encodes any uint8 image
+            raise InvalidImageError("could not encode a PNG")
         return enc.tobytes()
     from PIL import Image
 
@@ -493,6 +507,33 @@ def rg_sample(rgb: np.ndarray, region: np.ndarray | None = None, *, n: int = 400
     px = flat[idx]
     tot = px.astype(np.float32).sum(axis=1)
     return px[:, 0] / tot, px[:, 1] / tot, px
+
+
+def palette(colors: np.ndarray, k: int = 32, *, seed: int = 0) -> tuple[np.ndarray, list]:
+    """``k`` colours that stand for ``colors`` (uint8 (n, 3)), and each colour's index.
+
+    For the r-g scatter: plotly checks a list of colour strings one by one (about a second for
+    5000 dots), but takes numbers at once; the dots get their palette index as a number and
+    the palette as a colour scale with one stop per colour (``palette_colorscale``).
+    k-means in RGB (OpenCV, fixed seed: the same picture on every rerun).
+    """
+    c = np.asarray(colors, np.float32).reshape(-1, 3)
+    if len(c) == 0:
+        return np.zeros(0, np.int32), []
+    k = int(min(k, len(np.unique(c, axis=0))))
+    cv2.setRNGSeed(seed)
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 1.0)
+    _, labels, centres = cv2.kmeans(c, k, None, crit, 1, cv2.KMEANS_PP_CENTERS)
+    cols = [f"rgb({int(r + 0.5)},{int(g + 0.5)},{int(b + 0.5)})" for r, g, b in centres]
+    return labels.reshape(-1).astype(np.int32), cols
+
+
+def palette_colorscale(cols: list) -> list:
+    """A plotly colour scale with colour ``i`` at stop ``i / (k - 1)`` (use cmin=0,
+    cmax=k-1 and the palette index as the marker colour)."""
+    if len(cols) == 1:
+        return [[0.0, cols[0]], [1.0, cols[0]]]
+    return [[i / (len(cols) - 1), c] for i, c in enumerate(cols)]
 
 
 def polyline_quadratic(coeffs: tuple[float, float, float], r: np.ndarray) -> np.ndarray:

@@ -482,9 +482,12 @@ def _generate(image_key: str, points_json: str, expression: str, intensity: floa
     p = Params.from_json(warp_json)
     pts = FeaturePoints.from_json(points_json)
     t0 = time.perf_counter()
-    r = facegen.generate(image(image_key), pts,
-                         expression=None if expression == "none" else expression,
-                         intensity=float(intensity), displacements=dict(disp), params=p)
+    try:
+        r = facegen.generate(image(image_key), pts,
+                             expression=None if expression == "none" else expression,
+                             intensity=float(intensity), displacements=dict(disp), params=p)
+    except FaceGenError as exc:  # a refusal is cached too: the same move is not tried again
+        return exc, time.perf_counter() - t0
     return r, time.perf_counter() - t0
 
 
@@ -527,8 +530,11 @@ def generate(pts: FeaturePoints, expression: str, intensity: float,
     """``facegen.generate`` on the current image, cached. Returns (result, seconds)."""
     disp = tuple(sorted(logic.nonzero_displacements(displacements).items()))
     warp_json = _warp_json(params().warp)
-    return _generate(st.session_state["image_key"], points_json(pts), expression,
-                     round(float(intensity), 4), disp, warp_json)
+    r, seconds = _generate(st.session_state["image_key"], points_json(pts), expression,
+                           round(float(intensity), 4), disp, warp_json)
+    if isinstance(r, BaseException):
+        raise r.with_traceback(None)
+    return r, seconds
 
 
 _POINTS_JSON: OrderedDict = OrderedDict()

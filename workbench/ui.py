@@ -153,8 +153,8 @@ def encode(img: np.ndarray, *, side: int = DISPLAY_SIDE) -> tuple[bytes, str]:
     JPEG for photos, PNG for masks and flat pictures, at the quality ``st.image`` gives an
     array (100). A page can cache the bytes of a picture that does not change."""
     arr = np.asarray(img)
-    if arr.dtype == bool:
-        arr = logic.mask_to_rgb(arr)
+    if arr.dtype == bool:  # one grey channel: a third of the bytes of an RGB mask
+        arr = arr.view(np.uint8) * np.uint8(255)
     fmt = "PNG" if arr.ndim == 2 or _few_colors(arr) else "JPEG"
     return logic.encode_image(logic.fit_width(arr, side), fmt), fmt
 

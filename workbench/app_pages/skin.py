@@ -138,9 +138,11 @@ sp = state.params().skin
 mp = state.params().mouth
 rr = np.linspace(0.2, 0.75, 200)
 fig = go.Figure()
+index, cols = logic.palette(colors)  # numbers, not 5000 colour strings: plotly is quick
 fig.add_trace(go.Scattergl(
     x=r, y=g, mode="markers", name=f"pixels {where}",
-    marker={"size": 4, "color": [f"rgb({a},{b},{c})" for a, b, c in colors]},
+    marker={"size": 4, "color": index, "colorscale": logic.palette_colorscale(cols),
+            "cmin": 0, "cmax": max(1, len(cols) - 1), "showscale": False},
     hovertemplate="r=%{x:.3f}<br>g=%{y:.3f}<extra></extra>"))
 fig.add_trace(go.Scatter(x=rr, y=logic.polyline_quadratic(sp.locus_upper, rr), name="locus upper",
                          line={"color": "#1f77b4", "width": 2}))
