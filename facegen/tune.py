@@ -1182,6 +1182,8 @@ def _plot_grid(result: TuneResult) -> np.ndarray:
         fin = vals[np.isfinite(vals)]
         lo, hi = (float(fin.min()), float(fin.max())) if fin.size else (0.0, 1.0)
         cv2.putText(img, title, (ox, top - 40), font, 0.55, black, 1, cv2.LINE_AA)
+        cv2.putText(img, "(yellow: lowest, dark: highest)", (ox, top - 22), font, 0.38, black, 1,
+                    cv2.LINE_AA)
         for r in builtins.range(len(t)):
             i, j = v1.index(t[n1].iloc[r]), v2.index(t[n2].iloc[r])
             x, y = ox + j * cell, top + i * cell
@@ -1211,7 +1213,7 @@ def _plot_grid(result: TuneResult) -> np.ndarray:
             for i, v in enumerate(v1):
                 cv2.putText(img, _fmt_value(v)[:8], (ox - 70, top + i * cell + cell // 2 + 4),
                             font, 0.38, black, 1, cv2.LINE_AA)
-            cv2.putText(img, n1, (8, top - 12), font, 0.45, black, 1, cv2.LINE_AA)
+            cv2.putText(img, n1, (8, top - 6), font, 0.45, black, 1, cv2.LINE_AA)
     cv2.putText(img, f"best (red): {_fmt_values(result.names, result.best)}; start: white",
                 (left, H - 14), font, 0.45, black, 1, cv2.LINE_AA)
     return img

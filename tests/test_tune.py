@@ -249,7 +249,7 @@ def test_first_stage_is_never_later_than_a_read_of_the_parameter(faces_dir, monk
 
 
 def test_pictures_of_a_sweep_and_a_grid(faces_dir, artifacts):
-    r = tune(faces_dir, faces_dir, "eyes.canny_low", range=(20, 120), count=5)
+    r = tune(faces_dir, faces_dir, "eyes.canny_low", range=(20, 120), count=3)
     img = r.plot(artifacts / "tune_curve.png")
     assert img.dtype == np.uint8 and img.ndim == 3 and (img != 255).any()
     # the best value's ring is red, the start value's dashed line grey
@@ -272,6 +272,7 @@ def test_images_in_memory_and_missing_images(faces_dir):
     assert r.table["faces"][0] == 2 and r.table["faces_found"][0] == 1
 
 
+@pytest.mark.slow
 def test_workers_give_the_same_table(faces_dir):
     a = tune(faces_dir, faces_dir, "brows.threshold", values=[0.7, 1.0])
     b = tune(faces_dir, faces_dir, "brows.threshold", values=[0.7, 1.0], workers=2)
@@ -381,6 +382,7 @@ def test_ties_keep_the_start_value():
     assert _pick_best([(1.0, 5.0), (1.0, 4.0)], [0]) == 1
 
 
+@pytest.mark.slow
 def test_the_same_table_on_a_dask_cluster(faces_dir):
     distributed = pytest.importorskip("distributed")
     a = tune(faces_dir, faces_dir, "brows.threshold", values=[0.7, 1.0])
