@@ -52,7 +52,7 @@ def test_the_page_opens_and_explains_itself():
     assert at.info, "no hint before the first sweep"
     # the parameter's range is the one of its slider on the Eyes and brows page (0 .. 255)
     at.selectbox(key="tune.param").set_value("eyes.canny_low").run()
-    sl = at.slider(key="tune.range")
+    sl = at.slider(key="tune.range.eyes.canny_low")
     assert (sl.min, sl.max) == (0.0, 255.0)
 
 
@@ -121,8 +121,12 @@ def test_every_stage_offers_its_parameters_with_ranges():
         assert names and all(n.split(" (")[-1].startswith(stage + ".") for n in names), names
     at.selectbox(key="tune.stage").set_value("skin").run()
     at.selectbox(key="tune.param").set_value("skin.cb_range[0]").run()
-    sl = at.slider(key="tune.range")
-    assert (sl.min, sl.max) == (0.0, 255.0)          # the Cb slider's range on the Skin page
+    sl = at.slider(key="tune.range.skin.cb_range[0]")
+    low, high = Params().skin.cb_range
+    assert (sl.min, sl.max) == (0.0, high - 1.0)     # the Cb slider's range, below the high end
+    at.selectbox(key="tune.param").set_value("skin.cb_range[1]").run()
+    sl = at.slider(key="tune.range.skin.cb_range[1]")
+    assert (sl.min, sl.max) == (low + 1.0, 255.0)
     at.selectbox(key="tune.param").set_value("skin.use_cbcr").run()
     assert not at.exception
     assert at.button(key="tune.run").disabled is False

@@ -2,8 +2,9 @@
 and the failure rate, open the worst faces, and keep the best value.
 
 Session keys of this page (all ``tune.*``): ``tune.set`` (which faces), ``tune.zip`` (the
-uploaded zip), ``tune.n`` (how many faces), ``tune.stage``, ``tune.param``, ``tune.range``,
-``tune.count``, ``tune.criterion`` (the sweep's settings), ``tune.run`` (the button),
+uploaded zip), ``tune.n`` (how many faces), ``tune.stage``, ``tune.param``,
+``tune.range.<parameter>``, ``tune.count``, ``tune.criterion`` (the sweep's settings),
+``tune.run`` (the button),
 ``tune.result`` (the last sweep: a dict with its settings ``key``, the ``TuneResult``, the face
 sources and the set's name), ``tune.chart``, ``tune.faces`` (the per-face table), ``tune.face``,
 ``tune.open`` (open a face) and ``tune.apply`` (apply the best value).
@@ -252,14 +253,21 @@ with controls:
     if item["kind"] in ("int", "float"):
         lo, hi = item["lo"], item["hi"]
         lo, hi = min(lo, float(current)), max(hi, float(current))
+        if idx is not None:   # one bound of a (low, high) pair: it may not pass the other one
+            other = float(getattr(getattr(p, st_), fld)[1 - idx])
+            gap = float(item.get("step") or (hi - lo) / 100)
+            if idx == 0:
+                hi = min(hi, other - gap)
+            else:
+                lo = max(lo, other + gap)
         step = item.get("step")
         if item["kind"] == "int":
             rng = st.slider("Range", int(lo), int(hi), (int(lo), int(hi)), step=int(step or 1),
-                            key="tune.range")
+                            key=f"tune.range.{pname}")
         else:
             kw = {"step": float(step)} if step else {}
             rng = st.slider("Range", float(lo), float(hi), (float(lo), float(hi)),
-                            key="tune.range", **kw)
+                            key=f"tune.range.{pname}", **kw)
         count = st.slider("Number of values", 3, 25, 9, key="tune.count")
         st.caption(f"The range of {item['range_from']}; the session's value "
                    f"({current:g}) is always among the values.")
