@@ -166,8 +166,21 @@ def sample(image: np.ndarray, x: np.ndarray, y: np.ndarray, *,
     img = np.asarray(image)
     if img.dtype != np.uint8 or img.ndim not in (2, 3):
         raise InvalidParamsError("sample needs a uint8 image (H, W) or (H, W, C)")
-    x = np.asarray(x, dtype=np.float32).ravel()
-    y = np.asarray(y, dtype=np.float32).ravel()
+    x = np.asarray(x, dtype=np.float64).ravel()
+    y = np.asarray(y, dtype=np.float64).ravel()
+    if x.shape != y.shape:
+        raise InvalidParamsError(f"sample needs as many x as y positions, got {x.size} and "
+                                 f"{y.size}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise InvalidParamsError("sample positions must be numbers, got NaN; drop or replace "
+                                 "those positions")
+    # off the image every tap takes the border value, so far positions (inf, 1e300) are
+    # clipped to just outside it first: same pixels, and no float32 overflow
+    h, w = img.shape[:2]
+    x = np.clip(x, -4.0, w + 3.0).astype(np.float32)
+    y = np.clip(y, -4.0, h + 3.0).astype(np.float32)
+    if x.size == 0:
+        return np.zeros((0,) + img.shape[2:], np.uint8)
     backend = _backend(backend, kernel, a)
     if backend == "numba":
         return _sample_numba(img, x, y, kernel=kernel, a=a)
