@@ -3,7 +3,8 @@
 
 The two photos have the same content (scikit-image's astronaut, scaled: 480x480 padded to
 640x480, and 3000x3000 padded to 4000x3000 by reflection), so each slider move asks the same
-of both; the target is a ratio of at most 2 (issue 14: "instant at any size"). The analysis
+of both (the Expression page deforms both with the points found on the small one, scaled);
+the target is a ratio of at most 2 (issue 14: "instant at any size"). The analysis
 runs on a working copy scaled to the face (``Params.work``), the deformation on the full
 photo, and the pages draw what they show at screen size.
 
@@ -42,6 +43,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "workbench"))
 
 import facegen  # noqa: E402
+from facegen.points import FeaturePoints  # noqa: E402
 
 #: (page, widget key, label on the page, values to move to; the first is the warm-up)
 SLIDERS = [
@@ -70,7 +72,18 @@ def photo(height: int, width: int) -> np.ndarray:
     return cv2.copyMakeBorder(sq, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REFLECT_101)
 
 
-def apptest_moves(path: Path, moves: int) -> dict[str, dict[str, float]]:
+def same_points(width: int) -> FeaturePoints:
+    """The points found on the 640x480 photo, scaled to the photo ``width`` wide: the
+    Expression page deforms both photos with the same points (the detections on the two
+    differ by a pixel here and there; this measures the sizes, not the detections)."""
+    h, w = SIZES["640x480"]
+    pts = facegen.analyze(photo(h, w), partial=True).points
+    f = width / w
+    return pts.mapped(lambda q: ((q[0] + 0.5) * f - 0.5, (q[1] + 0.5) * f - 0.5),
+                      image={"width": width, "height": round(h * f)})
+
+
+def apptest_moves(path: Path, moves: int, pts: FeaturePoints) -> dict[str, dict[str, float]]:
     """{page: {"server": median s, "trip": median s, "warm": s}} for one photo."""
     from streamlit.testing.v1 import AppTest
 
@@ -79,6 +92,9 @@ def apptest_moves(path: Path, moves: int) -> dict[str, dict[str, float]]:
     at.run()
     out = {}
     for page, key, _label, values in SLIDERS:
+        if page == "expression":
+            at.session_state["points_override"] = pts
+            at.session_state["points_origin"] = "the 640x480 photo's points, scaled"
         at.switch_page(f"app_pages/{page}.py")
         at.run()
         assert not at.exception, (page, [e.value for e in at.exception])
@@ -138,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, (h, w) in SIZES.items():
             path = Path(tmp) / f"astronaut_{w}x{h}.png"
             facegen.save_image(path, photo(h, w), compress_level=1)
-            results[name] = apptest_moves(path, args.moves)
+            results[name] = apptest_moves(path, args.moves, same_points(w))
             if args.browser:
                 browser[name] = browser_moves(path, args.moves)
     small, big = list(SIZES)

@@ -478,17 +478,52 @@ def reset_points() -> None:
 # --- the deformation -------------------------------------------------------------------------
 @st.cache_resource(max_entries=48, show_spinner=False)
 def _generate(image_key: str, points_json: str, expression: str, intensity: float,
-              disp: tuple, warp_json: str):
+              disp: tuple, warp_json: str, view: tuple | None = None):
+    """``facegen.generate`` on the image, or with ``view = (box, scale)`` on that view of it
+    (the crop at screen size the Expression page shows)."""
     p = Params.from_json(warp_json)
     pts = FeaturePoints.from_json(points_json)
+    img = image(image_key) if view is None else _view_rgb(image_key, *view)
     t0 = time.perf_counter()
     try:
-        r = facegen.generate(image(image_key), pts,
+        r = facegen.generate(img, pts,
                              expression=None if expression == "none" else expression,
                              intensity=float(intensity), displacements=dict(disp), params=p)
     except FaceGenError as exc:  # a refusal is cached too: the same move is not tried again
         return exc, time.perf_counter() - t0
     return r, time.perf_counter() - t0
+
+
+@st.cache_resource(max_entries=16, show_spinner=False)
+def _view_rgb(image_key: str, box: tuple, scale: float) -> np.ndarray:
+    return logic.render_view(image(image_key), logic.View(box, scale))
+
+
+def view_rgb(view: logic.View) -> np.ndarray:
+    """The current image's ``view`` (its crop at the view's scale), made once per view."""
+    return _view_rgb(st.session_state["image_key"], tuple(int(v) for v in view.box),
+                     float(view.scale))
+
+
+_VIEW_POINTS: OrderedDict = OrderedDict()
+
+
+def _points_in_view(pts: FeaturePoints, view: logic.View) -> FeaturePoints:
+    """``pts`` in the pixels of ``view`` (the same object while neither changes)."""
+    key = (id(pts), view)
+    hit = _VIEW_POINTS.get(key)
+    if hit is not None and hit[0] is pts:
+        return hit[1]
+    x0, y0 = view.box[:2]
+    s = float(view.scale)
+    w = round((view.box[2] - x0) * s)
+    h = round((view.box[3] - y0) * s)
+    moved = pts.mapped(lambda q: ((q[0] - x0 + 0.5) * s - 0.5, (q[1] - y0 + 0.5) * s - 0.5),
+                       image={"width": w, "height": h})
+    _VIEW_POINTS[key] = (pts, moved)
+    while len(_VIEW_POINTS) > 16:
+        _VIEW_POINTS.popitem(last=False)
+    return moved
 
 
 @st.cache_resource(max_entries=16, show_spinner=False)
@@ -526,12 +561,27 @@ def _warp_json(warp) -> str:
 
 
 def generate(pts: FeaturePoints, expression: str, intensity: float,
-             displacements: dict[str, tuple[float, float]]):
-    """``facegen.generate`` on the current image, cached. Returns (result, seconds)."""
-    disp = tuple(sorted(logic.nonzero_displacements(displacements).items()))
+             displacements: dict[str, tuple[float, float]], view: logic.View | None = None):
+    """``facegen.generate`` on the current image at full resolution, cached. Returns
+    (result, seconds).
+
+    With ``view``: on that view of the image instead (its crop at screen size, the points and
+    the per-point displacements scaled into it): the picture the Expression page shows, as
+    quick on a 40 MP photo as on a small one, and the same as the full-resolution result
+    scaled to the screen (the presets are in units of the organs' own sizes; a mean
+    difference of a few hundredths of a grey level, measured). The full-resolution result is
+    what the Export page saves."""
+    disp = logic.nonzero_displacements(displacements)
+    key_view = None
+    if view is not None:
+        s = float(view.scale)
+        pts = _points_in_view(pts, view)
+        disp = {n: (dx * s, dy * s) for n, (dx, dy) in disp.items()}
+        key_view = (tuple(int(v) for v in view.box), s)
+    disp = tuple(sorted(disp.items()))
     warp_json = _warp_json(params().warp)
     r, seconds = _generate(st.session_state["image_key"], points_json(pts), expression,
-                           round(float(intensity), 4), disp, warp_json)
+                           round(float(intensity), 4), disp, warp_json, key_view)
     if isinstance(r, BaseException):
         raise r.with_traceback(None)
     return r, seconds

@@ -121,9 +121,17 @@ with controls:
                                               for n in moved_elsewhere))
 
 with view:
+    zoom_on = st.toggle("Zoom to the face", value=True, key="expr_zoom")
+    arr = pts.array() if len(pts) else None
+    zoom = logic.face_view(o.a.face if origin.startswith("detected") else None, img.shape,
+                           side=ui.DISPLAY_SIDE, margin=0.25, points_xy=arr) if zoom_on else \
+        logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE)
+    # the deformation of what is shown: the view (the crop at screen size) with the points
+    # moved into it, as quick on a 40 MP photo as on a small one; the full-resolution result
+    # is made for the Export page and the sections below that need it
     result, seconds = None, 0.0
     try:
-        result, seconds = state.generate(pts, expr, intensity, disp)
+        result, seconds = state.generate(pts, expr, intensity, disp, view=zoom)
     except MeshError as exc:
         who = f" (point **{exc.point}**)" if getattr(exc, "point", None) else ""
         st.warning(f"The deformation refused these displacements{who}: {exc}. Lower the "
@@ -135,31 +143,19 @@ with view:
         st.info(f"**The deformation is not available yet** ({exc}).")
     except Exception as exc:  # a bug in the warp must not take the page down
         st.error(f"The deformation failed unexpectedly: {type(exc).__name__}: {exc}")
-    zoom_on = st.toggle("Zoom to the face", value=True, key="expr_zoom")
-    arr = pts.array() if len(pts) else None
-    zoom = logic.face_view(o.a.face if origin.startswith("detected") else None, img.shape,
-                           side=720,
-                           margin=0.25, points_xy=arr) if zoom_on else \
-        logic.face_view(None, img.shape, side=720)
-    # the "after" is cropped, scaled and encoded on a worker thread while the difference and
-    # its numbers are worked out here
-    after = None if result is None else state.in_background(
-        lambda: ui.encode(logic.render_view(result.image, zoom)))
+    before = state.view_rgb(zoom)
+    # the "after" is encoded on a worker thread while the difference and its numbers are
+    # worked out here
+    after = None if result is None else state.in_background(ui.encode, result.image)
     if result is not None:
-        n_changed, largest, changed = logic.diff_stats(img, result.image)
+        n_changed, largest, changed = logic.diff_stats(before, result.image)
     c1, c2 = st.columns(2)
     with c1:  # the photo does not change with the sliders: cropped and encoded once
         ui.show_encoded(state.view_encoded(zoom, ui.DISPLAY_SIDE), "Before: the neutral photo")
     if result is not None:
         c3, c4 = st.columns(2)
-        with c3:  # the difference of the zoomed crop only, worked out inside the changed box
-            x0, y0, x1, y1 = zoom.box
-            local = logic.View((0, 0, x1 - x0, y1 - y0), zoom.scale)
-            inside = (0, 0, 0, 0) if changed is None else (
-                changed[0] - x0, changed[1] - y0, changed[2] - x0, changed[3] - y0)
-            ui.show(logic.render_view(logic.diff_map(img[y0:y1, x0:x1],
-                                                     result.image[y0:y1, x0:x1],
-                                                     changed=inside), local),
+        with c3:  # worked out inside the changed box only
+            ui.show(logic.diff_map(before, result.image, changed=changed),
                     "Difference |after - before| (black: identical)")
         with c2:
             ui.show_encoded(after.result(),
@@ -168,9 +164,12 @@ with view:
                                "hand" if disp else ""))
         with c4:
             k = st.columns(3)
-            k[0].metric("Pixels changed", f"{n_changed:,}")
+            k[0].metric("Pixels changed", f"{n_changed:,}",
+                        help="In the picture shown (the photo's view at screen size).")
             k[1].metric("Largest change", f"{largest} / 255")
-            k[2].metric("Warp time", f"{1000 * seconds:.0f} ms")
+            k[2].metric("Warp time", f"{1000 * seconds:.0f} ms",
+                        help="Of the picture shown; the full-resolution result "
+                             f"({img.shape[1]} x {img.shape[0]}) is made on the Export page.")
             if not n_changed:
                 st.success("The result is identical to the original, pixel for pixel.")
             clamped = getattr(result, "clamped", None) or {}
@@ -179,13 +178,13 @@ with view:
                            "displacements*): " + ", ".join(f"{n} to {f:.0%}"
                                                            for n, f in clamped.items()))
             st.markdown("**Animation: intensity 0 to 1**")
-            gif_key = (ss["image_key"], expr, tuple(sorted(disp.items())),
+            gif_key = (ss["image_key"], expr, tuple(sorted(disp.items())), zoom,
                        state.points_json(pts))
             if st.button("Make the animated GIF", key="make_gif", disabled=expr == "none"):
                 with st.spinner("Warping 9 frames..."):
                     frames = []
                     for t in np.linspace(0.0, 1.0, 9):
-                        r, _ = state.generate(pts, expr, float(t), disp)
+                        r, _ = state.generate(pts, expr, float(t), disp, view=zoom)
                         frames.append(logic.fit_width(r.image, 360))
                     ss["gif"], ss["gif_key"] = logic.gif_bytes(frames), gif_key
             if ss.get("gif") is not None and ss.get("gif_key") == gif_key:
@@ -194,6 +193,13 @@ with view:
                                    file_name=f"{ss['image_name']}_{expr}.gif",
                                    mime="image/gif", on_click="ignore")
 
-transfer_ui.section(img, pts, result)  # the Conclusions' region transfer (transfer_ui.py)
-ui_smooth.section(img, pts, result, expr, intensity, disp, zoom)  # triangles beside smooth
+# the sections below work on the full photo: the full-resolution result, made when they are on
+full = None
+if result is not None and (ss.get("tr_on") or ss.get("w.smooth_cmp")):
+    try:
+        full, _ = state.generate(pts, expr, intensity, disp)
+    except FaceGenError:
+        full = None
+transfer_ui.section(img, pts, full)  # the Conclusions' region transfer (transfer_ui.py)
+ui_smooth.section(img, pts, full or result, expr, intensity, disp, zoom)  # triangles/smooth
 ui.timings(o, ["corrections"], t0, extra={"warp (generate)": seconds} if result else None)
