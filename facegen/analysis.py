@@ -298,9 +298,11 @@ def start(image: Any, params: Params | None = None, *, face: Any = None) -> Anal
         box = geometry.box_to_work(chosen.box)
         work.info["face_target"] = tuple(float(v) for v in box)
         work.info["face_source"] = chosen.source
-        if "haar" in chosen.source or chosen.source == "user":
+        if "haar" in chosen.source:          # a cascade's box: a face prior
             work.info["face_prior"] = work.info["face_target"]
-            work.info["face_prior_cascade"] = chosen.detail.get("cascade", chosen.source)
+            work.info["face_prior_cascade"] = chosen.detail.get("cascade", "frontal")
+        elif chosen.source == "user":          # a box drawn around the face: a bound
+            work.info["face_bound"] = work.info["face_target"]
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy]}
     outer = _bare_start(rgb, p)

@@ -262,7 +262,8 @@ def _fit_from(prior: np.ndarray, names: list[str], points, tolerance: float) -> 
 
 
 def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True,
-                      prior: tuple[float, float, float, float] | None = None):
+                      prior: tuple[float, float, float, float] | None = None,
+                      keep: float = 1.0):
     """The points with those that break the face's proportions replaced.
 
     Parameters
@@ -274,6 +275,10 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
         Also estimate the points of :data:`MEAN_SHAPE` that were not found.
     prior : (x0, y0, x1, y1), optional
         A frontal face detector's box (see :func:`fit_shape`).
+    keep : float, optional
+        A point within ``keep`` x its tolerance of the estimate is kept as found; between
+        that and the tolerance it is drawn towards the estimate (linearly, all the way at the
+        tolerance); beyond, it is the estimate. 1: only the outliers change.
 
     Returns
     -------
@@ -287,10 +292,18 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
     if fit is None:
         return points, []
     updates, steps = {}, []
-    for n in fit.outliers(tolerance):
-        updates[n] = fit.estimate(n)
+    keep = min(max(float(keep), 0.0), 1.0)
+    for n in fit.names:
+        t = tolerance * _tolerance(n)
+        r = fit.residual[n]
+        if r <= keep * t:
+            continue
+        est = np.array(fit.estimate(n))
+        w = 0.0 if r >= t or keep >= 1.0 else (t - r) / (t - keep * t)
+        xy = est + w * (np.asarray(points[n], np.float64) - est)
+        updates[n] = (float(xy[0]), float(xy[1]))
         steps.append({"point": n, "xy": updates[n], "before": tuple(points[n]),
-                      "residual": fit.residual[n], "inliers": len(fit.inliers)})
+                      "residual": r, "inliers": len(fit.inliers), "kept_share": w})
     if fill_missing:
         for n in MEAN_SHAPE:
             if n not in points:
@@ -310,7 +323,7 @@ def consistency_stage(a) -> None:
 
     p = a.params.points
     prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
-    pts, steps = consistent_points(a.points, tolerance=p.tolerance, prior=prior)
+    pts, steps = consistent_points(a.points, tolerance=p.tolerance, prior=prior, keep=p.keep)
     a.points = pts
     a.info["consistency"] = steps
     for s in steps:

@@ -611,7 +611,8 @@ def skin_stage(a) -> None:
     colour rule reads; ``info["constancy_gains"]``); ``skin.adaptive`` fits a skin model to the
     face prior's centre (map ``skin_model``, ``info["skin_model"]``) and the skin is the paper's
     (map ``skin_paper``) OR the model's; with a face prior and ``detect.bound_search`` the skin
-    outside the prior's box widened by ``detect.bound_margin`` is dropped (map ``skin_bound``).
+    outside the prior's box widened by ``detect.bound_margin`` is dropped (map ``skin_bound``),
+    and so is the skin outside a box the user gave (``analyze(face=box)``).
 
     Raises InvalidImageError for a grayscale image and FaceNotFoundError (reason
     ``"no_skin"``) when no pixel is skin-coloured (the maps are added first, so
@@ -637,9 +638,13 @@ def skin_stage(a) -> None:
             a.info["skin_model"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                     for k, v in model.items()}
     d = getattr(a.params, "detect", None)
+    bound = None
     if prior is not None and d is not None and d.bound_search:
         bound = box_mask(rgb.shape, prior, margin=d.bound_margin, top=d.bound_top,
                          bottom=d.bound_bottom)
+    elif a.info.get("face_bound") is not None:     # a box the user drew around the face
+        bound = box_mask(rgb.shape, a.info["face_bound"], margin=0.05)
+    if bound is not None:
         masks["skin_bound"] = bound
         masks["skin"] = masks["skin"] & bound
     a.maps.update(masks)

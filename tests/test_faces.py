@@ -50,7 +50,8 @@ def test_paper_mode_turns_every_departure_off():
     r = Params.robust()
     assert r.detect.prior == "haar" and r.points.consistency and r.skin.adaptive
     # the robust mode is today's defaults plus its own steps only
-    assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False},
+    assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False,
+                                                     "constancy_strength": 1.0},
                      points={"consistency": False}, face={"prior_check": False}) == Params()
     assert facegen.params_for_mode("paper") == p
     with pytest.raises(InvalidParamsError, match="unknown mode 'fast'"):
