@@ -8,6 +8,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+try:  # the property tests' profiles (tests/test_properties.py); registered here because
+    from hypothesis import HealthCheck, settings  # --hypothesis-profile loads before collection
+except ImportError:  # pragma: no cover - hypothesis is in the dev extra
+    pass
+else:
+    _quiet = [HealthCheck.too_slow, HealthCheck.data_too_large]
+    #: default: a few examples per property, the whole file well under a minute
+    settings.register_profile("ci", max_examples=12, deadline=None, derandomize=True,
+                              suppress_health_check=_quiet, print_blob=True)
+    #: pytest tests/test_properties.py --hypothesis-profile=long
+    settings.register_profile("long", max_examples=400, deadline=None,
+                              suppress_health_check=_quiet, print_blob=True)
+    settings.load_profile("ci")
+
 REPO = Path(__file__).resolve().parent.parent
 SHARED = REPO.parent / "shared"
 ASTRONAUT_REF = SHARED / "reference" / "astronaut_ibug68.json"
