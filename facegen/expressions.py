@@ -36,7 +36,10 @@ from .errors import InvalidParamsError, MeshError
 from .mesh import contour_radius, face_contour, face_frame, mouth_fixed_points
 
 __all__ = [
+    "ANGRY_FROWN",
     "ANGRY_LIDS",
+    "ANGRY_LOWER_LIDS",
+    "ANGRY_PRESS",
     "CHEEK_KEEP",
     "CHIN_KEEP",
     "EXPRESSIONS",
@@ -58,10 +61,22 @@ __all__ = [
 SLIGHTLY = 0.4
 #: Table 5's "lightly" (angry: "upper eyelid areas lightly close").
 LIGHTLY = 0.5
-#: Table 5, tired: "the upper eyelids move close to the lower eyelids".
-TIRED_LIDS = 0.8
+#: Table 5, tired: "the upper eyelids move close to the lower eyelids": the whole eye_close
+#: action (its EYE_CLOSE of the way down). It was 0.8, which on the dev faces could not be
+#: told from the neutral photo at a glance (issue 13).
+TIRED_LIDS = 1.0
 #: angry: "upper eyelids lightly close"
 ANGRY_LIDS = LIGHTLY
+#: angry, ours (issue 13): the paper's frown (Table 2) at this weight, so that the brow
+#: start points go down and in strongly (at 1 the dev faces' angry read as neutral); the
+#: inward part stops at FROWN_KEEP_GAP, the rest goes down.
+ANGRY_FROWN = 1.5
+#: angry, ours: the lower lids raised this much of lower_lid_raise, narrowing the eyes from
+#: below too (the lid tightening of an angry face).
+ANGRY_LOWER_LIDS = 0.5
+#: angry, ours: the lips pressed together (:data:`LIP_PRESS_ACTION`) at this weight; the
+#: paper's "lips move downward" is its corners_down, lightly.
+ANGRY_PRESS = 1.0
 #: eye_close moves the upper lid this fraction of the way to the corner line (1 would shut
 #: the upper eye triangle to nothing, which is a fold).
 EYE_CLOSE = 0.85
@@ -72,9 +87,13 @@ LID_KEEP = 0.08
 LOWER_LID_RAISE = 0.6
 
 #: frown: where 1/4 brow width inward would bring the brow start points closer than this
-#: fraction of their gap (brows of real faces are often closer than half a brow width), the
-#: inward part is shortened to keep it (not in the paper; 0 disables the limit).
-FROWN_KEEP_GAP = 0.4
+#: fraction of their gap (brows of real faces are often closer than half a brow width: the
+#: dev faces' 68-point brow starts are 0.22-0.52 brow lengths apart, so the table's 2 x 1/4
+#: would cross them), the inward part is shortened to keep it (not in the paper; 0 disables
+#: the limit). It was 0.4, which kept only 0.47-0.84 of angry's brow moves on the dev faces
+#: where the mesh allowed nearly all (issue 13); at 0.1 the brow starts stop a little short
+#: of touching (the strip between them folds when they do).
+FROWN_KEEP_GAP = 0.1
 
 #: corners up: the lip upper and lower points move towards the mouth centre by Table 4's
 #: amount but at most (1 - LIP_KEEP) of their distance to it, so a thin closed mouth does not
@@ -483,16 +502,28 @@ LOWER_LID_RAISE_ACTION = Expression("lower_lid_raise", (
          keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
 ), description=f"lower lid {LOWER_LID_RAISE:g} of the way up to the corner line")
 
+LIP_PRESS_ACTION = Expression("lip_press", (
+    Move("mouth_top", down=1 / 15, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
+    Move("mouth_{s}_upper", down=1 / 20, unit="lip_length"),
+    Move("mouth_{s}_lower", down=-1 / 40, unit="lip_length"),
+), description="ours (not in the paper): the lips pressed together and thinner, the lip "
+               "upper point down 1/15 lip length (as in Table 4's corners up), upper "
+               "left/right down 1/20, lower left/right up 1/40 (more folds the lower lip "
+               "under angry's corners down); the lip lower point is left to corners_down "
+               "(angry's lips move down)")
+
 HAPPY = Expression("happy", parts=((CORNERS_UP, 1.0), (LOWER_LID_RAISE_ACTION, SLIGHTLY)),
                    description="Table 5: brows unchanged, corners up, lower lids slightly up")
 SAD = Expression("sad", parts=((EYE_CLOSE_ACTION, SLIGHTLY), (LOWER_LID_RAISE_ACTION, SLIGHTLY),
                                (BROW_RAISE, 1.0), (CORNERS_DOWN, 1.0)),
                  description="Table 5: lids slightly closed, brow start up with centre and end "
                              "down (Table 3), corners strongly down (Table 4)")
-ANGRY = Expression("angry", parts=((FROWN, 1.0), (EYE_CLOSE_ACTION, ANGRY_LIDS),
-                                   (CORNERS_DOWN, LIGHTLY)),
-                   description="Table 5: brow start down and inward (Table 2), upper lids "
-                               "lightly closed, lips down")
+ANGRY = Expression("angry", parts=((FROWN, ANGRY_FROWN), (EYE_CLOSE_ACTION, ANGRY_LIDS),
+                                   (LOWER_LID_RAISE_ACTION, ANGRY_LOWER_LIDS),
+                                   (CORNERS_DOWN, LIGHTLY), (LIP_PRESS_ACTION, ANGRY_PRESS)),
+                   description="Table 5: brow start down and inward (Table 2, strongly: "
+                               "ANGRY_FROWN), upper lids lightly closed, lips down; ours: "
+                               "lower lids up, lips pressed")
 TIRED = Expression("tired", parts=((EYE_CLOSE_ACTION, TIRED_LIDS), (CORNERS_DOWN, SLIGHTLY)),
                    description="Table 5: brows unchanged, upper lids close towards the lower "
                                "lids, corners slightly down")
@@ -501,7 +532,7 @@ NEUTRAL = Expression("neutral", description="no movement")
 #: name -> Expression: the presets of Table 5 and the atomic actions of Tables 2-4.
 EXPRESSIONS: dict[str, Expression] = {e.name: e for e in (
     HAPPY, SAD, ANGRY, TIRED, FROWN, BROW_RAISE, CORNERS_UP, CORNERS_DOWN, EYE_CLOSE_ACTION,
-    LOWER_LID_RAISE_ACTION, NEUTRAL)}
+    LOWER_LID_RAISE_ACTION, LIP_PRESS_ACTION, NEUTRAL)}
 
 
 def get_expression(expression: str | Expression | Mapping | None) -> Expression:

@@ -1438,20 +1438,30 @@ class SmoothTransform:
                 for e in (np.array([h, 0.0]), np.array([0.0, h]))]
         return np.eye(2) + np.stack(cols, axis=2)
 
-    def min_jacobian_det(self, per_triangle: int = 4) -> float:
-        """The smallest Jacobian determinant of the backward map over the moved triangles,
-        sampled at each sub-triangle's centroid and the triangle's centroid (> 0: nothing
-        folds)."""
+    def jacobian_dets(self) -> np.ndarray:
+        """Per triangle (T,), the smallest Jacobian determinant of the backward map, sampled
+        at its centroid, the centroids of its three sub-triangles and its edges' midpoints
+        (1 where it does not move; > 0: nothing folds)."""
+        out = np.ones(len(self.triangles))
         idx = np.flatnonzero(self.support)
         if not idx.size:
-            return 1.0
-        b = np.array([[1, 1, 1], [4, 1, 1], [1, 4, 1], [1, 1, 4]], float)[:per_triangle] / 6
-        b[0] = 1 / 3
+            return out
+        b = np.array([[2, 2, 2], [4, 1, 1], [1, 4, 1], [1, 1, 4], [0, 3, 3], [3, 0, 3],
+                      [3, 3, 0]], float) / 6
+        # edge midpoints: pulled a hair inside, so each is evaluated in its own triangle
+        b[4:] = 0.999 * b[4:] + 0.001 / 3
         p = self.dst[self.triangles[idx]]                                  # (K, 3, 2)
         xy = np.einsum("sv,kvj->ksj", b, p).reshape(-1, 2)
         tri = np.repeat(idx, len(b))
         j = self.jacobian(xy, tri)
-        return float((j[:, 0, 0] * j[:, 1, 1] - j[:, 0, 1] * j[:, 1, 0]).min())
+        det = (j[:, 0, 0] * j[:, 1, 1] - j[:, 0, 1] * j[:, 1, 0]).reshape(len(idx), len(b))
+        out[idx] = det.min(axis=1)
+        return out
+
+    def min_jacobian_det(self) -> float:
+        """The smallest of :meth:`jacobian_dets` (> 0: the smooth map folds nowhere it is
+        sampled)."""
+        return float(self.jacobian_dets().min())
 
     def inverse(self, xy: np.ndarray) -> np.ndarray:
         """Map target points back to the source; NaN outside the mesh."""

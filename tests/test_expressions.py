@@ -7,7 +7,13 @@ import pytest
 from test_mesh import face_points
 
 from facegen.errors import InvalidParamsError
-from facegen.expressions import EXPRESSIONS, SLIGHTLY, Expression, organ_units
+from facegen.expressions import (
+    EXPRESSIONS,
+    FROWN_KEEP_GAP,
+    SLIGHTLY,
+    Expression,
+    organ_units,
+)
 
 D = 1 / np.sqrt(2)
 
@@ -61,8 +67,9 @@ def test_table2_frown_follow_rules(fp):
     d = e.displacements(fp)
     w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
     gap = fp["brow_l_inner"][0] - fp["brow_r_inner"][0]
-    # 1/4 width inward each, unless that leaves less than 40 % of the gap between the brows
-    inward = min(w / 4, 0.3 * gap)
+    # 1/4 width inward each, unless that leaves less than FROWN_KEEP_GAP of the gap between
+    # the brows (0.4 until issue 13, which cut angry to half its table on real faces)
+    inward = min(w / 4, (1 - FROWN_KEEP_GAP) / 2 * gap)
     np.testing.assert_allclose(d["brow_r_inner"], (inward, w / 7), rtol=1e-9)
     np.testing.assert_allclose(d["brow_l_inner"], (-inward, w / 7), rtol=1e-9)
     np.testing.assert_allclose(d["brow_r_top"], np.array(d["brow_r_inner"]) / 3)
@@ -77,7 +84,8 @@ def test_frown_keeps_part_of_a_narrow_gap():
     pts["brow_l_inner"] = (205.0, pts["brow_l_inner"][1])
     d = EXPRESSIONS["frown"].displacements(pts)
     gap = (205 + d["brow_l_inner"][0]) - (195 + d["brow_r_inner"][0])
-    assert gap == pytest.approx(0.4 * 10)
+    assert gap == pytest.approx(FROWN_KEEP_GAP * 10)
+    assert 0 < FROWN_KEEP_GAP < 0.4
 
 
 def test_table3_brow_raise(fp):
@@ -134,3 +142,63 @@ def test_lids_stop_short_of_the_corner_line_at_any_intensity(fp):
     top = fp.xy("eye_r_top") + d15["eye_r_top"]
     n = np.array([-(b - a)[1], (b - a)[0]]) / np.hypot(*(b - a))
     assert abs(np.dot(top - a, n)) == pytest.approx(0.08 * upper, rel=1e-6)
+
+
+# --- issue 13: presets that read as their names ---------------------------------------------
+
+def test_angry_brows_down_and_in_lids_narrowed_lips_pressed(fp):
+    from facegen.expressions import ANGRY_FROWN, ANGRY_LOWER_LIDS
+
+    d = EXPRESSIONS["angry"].displacements(fp)
+    frown = EXPRESSIONS["frown"].displacements(fp, intensity=1.0)
+    w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
+    # the brow starts go down ANGRY_FROWN x Table 2's 1/7 and in as far as the gap allows
+    assert d["brow_r_inner"][1] == pytest.approx(ANGRY_FROWN * w / 7)
+    assert d["brow_r_inner"][0] >= frown["brow_r_inner"][0] > 0
+    # upper lids down, lower lids up: the eye narrows from both sides
+    assert d["eye_r_top"][1] > 0 and d["eye_r_bottom"][1] < 0
+    lower = organ_units(fp)[("lower_lid", "r")]
+    assert d["eye_r_bottom"][1] == pytest.approx(-0.6 * ANGRY_LOWER_LIDS * lower)
+    # lips pressed: the upper lip comes down towards the lip line, the lower sides up (so
+    # the lips thin), while the lip line goes down as the paper says (corners_down lightly)
+    top_gap = fp.xy("mouth_center")[1] - fp.xy("mouth_top")[1]
+    assert 0 < d["mouth_top"][1] < top_gap
+    assert d["mouth_r_upper"][1] > 0
+    cd = EXPRESSIONS["corners_down"].displacements(fp, intensity=0.5)
+    assert d["mouth_r_lower"][1] < cd["mouth_r_lower"][1]
+    assert d["mouth_r_corner"] == pytest.approx(cd["mouth_r_corner"])
+
+
+def test_without_limits_is_the_table(fp):
+    e = EXPRESSIONS["angry"]
+    free = e.displacements(fp, limits=False)
+    w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
+    from facegen.expressions import ANGRY_FROWN
+
+    np.testing.assert_allclose(free["brow_r_inner"], ANGRY_FROWN * np.array([w / 4, w / 7]))
+    lim = e.displacements(fp)
+    assert set(lim) <= set(free)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["triangles", "smooth"])
+def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
+    """benchmarks/expression_share.py: the share of each preset's table applied on each
+    dev face; happy, sad, tired: at least 0.9 wherever the folds alone allow 0.9 (else
+    within 0.1 of what they allow); angry, whose brow starts cannot pass each other: within
+    0.12 of what the folds allow."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "expression_share.py"
+    spec = importlib.util.spec_from_file_location("expression_share", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rows = bench.table(bench.DEV, mode=mode)
+    assert len(rows) == 4 * len(dev_faces)
+    bad = []
+    for name, preset, lim, free, _ in rows:
+        need = free - 0.12 if preset == "angry" else min(0.9, free - 0.1)
+        if lim < need:
+            bad.append((name, preset, round(lim, 2), round(free, 2)))
+    assert not bad, bad

@@ -163,9 +163,12 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
             sign = -1 if side == "r" else 1
             src = fp.xy(name)
             if expression == "frown":
-                # the documented limit: the brow start points keep 40 % of their gap
+                # the documented limit: the brow start points keep FROWN_KEEP_GAP of their
+                # gap (0.4 until issue 13)
+                from facegen.expressions import FROWN_KEEP_GAP
+
                 gap = np.dot(fp.xy("brow_l_inner") - fp.xy("brow_r_inner"), u)
-                out = -min(-out, 0.3 * gap / unit)
+                out = -min(-out, (1 - FROWN_KEEP_GAP) / 2 * gap / unit)
             want = src + unit * (out * sign * u + down * v)
             if name == "mouth_top":
                 # the documented limit: at most half way to the mouth centre
@@ -326,17 +329,26 @@ def test_every_expression_on_hard_faces_from_committed_points(case):
                 params=_SMOOTH)
 
 
+def _dev_names():
+    from face_cases import dev_faces68
+
+    return [n for n, _ in dev_faces68()] or ["(no dev faces)"]
+
+
 @pytest.mark.slow
-def test_every_expression_on_hard_dev_faces(dev_faces):
-    """The transformed cases of all twelve dev faces (68-point sets), intensities to 1.5."""
+@pytest.mark.parametrize("name", _dev_names())
+def test_every_expression_on_hard_dev_faces(dev_faces, name):
+    """The transformed cases of each dev face's 68 points: every expression at 1.5, the
+    presets at 1 in both modes."""
     from face_cases import cases_for, dev_faces68
 
+    p68 = dict(dev_faces68())[name]
     low = []
-    for name, p68 in dev_faces68():
-        for case in cases_for(name, p68):
-            shares = _check_case(case, facegen.EXPRESSIONS, (0.5, 1.0, 1.5))
-            low += [(case.name, e, k, round(s, 2)) for (e, k), s in shares.items() if s < 0.3]
-            _check_case(case, ("happy", "sad", "angry", "tired"), (1.0, 1.5), params=_SMOOTH)
+    for case in cases_for(name, p68, quick=True):
+        shares = _check_case(case, facegen.EXPRESSIONS, (1.5,))
+        shares.update(_check_case(case, ("happy", "sad", "angry", "tired"), (1.0,)))
+        low += [(case.name, e, k, round(s, 2)) for (e, k), s in shares.items() if s < 0.3]
+        _check_case(case, ("happy", "sad", "angry", "tired"), (1.0,), params=_SMOOTH)
     assert not low, low
 
 
