@@ -227,33 +227,48 @@ def safe_targets(mesh: OrganMesh, disp: np.ndarray, shape: Sequence[int], *,
 
 
 def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, clamp: bool
-                 ) -> tuple[MeshTransform, SmoothTransform, float]:
-    """The smooth deformation to ``dst``, or (``clamp``) to the largest fraction of it whose
-    C1 map does not fold (its Jacobian determinant stays above ``min_area_fraction``
-    everywhere it is sampled); MeshError without ``clamp``."""
-    def build(f):
-        tr = MeshTransform.from_mesh(mesh, mesh.xy + f * (dst - mesh.xy),
+                 ) -> tuple[MeshTransform, SmoothTransform, np.ndarray]:
+    """The smooth deformation to ``dst``, or (``clamp``) with the displacements of the points
+    of the triangles where its C1 map folds (Jacobian determinant at or below
+    ``min_area_fraction`` where sampled, :meth:`SmoothTransform.jacobian_dets`) shortened to
+    the largest safe fraction, as :func:`safe_targets` does for the triangles; MeshError
+    without ``clamp``. Returns the transforms and each point's kept fraction."""
+    disp = dst - mesh.xy
+    moved = np.hypot(*disp.T) > 0
+
+    def build(k):
+        tr = MeshTransform.from_mesh(mesh, mesh.xy + k[:, None] * disp,
                                      min_area_fraction=min_area_fraction)
         st = SmoothTransform(tr)
-        return tr, st, st.min_jacobian_det() > min_area_fraction
+        return tr, st, np.flatnonzero(st.jacobian_dets() <= min_area_fraction)
 
-    tr, st, ok = build(1.0)
-    if ok:
-        return tr, st, 1.0
+    k = np.ones(len(disp))
+    tr, st, bad = build(k)
+    if not bad.size:
+        return tr, st, k
     if not clamp:
-        moved = np.hypot(*(dst - mesh.xy).T)
-        n = mesh.names[int(np.argmax(moved))]
-        raise MeshError(f"the smooth deformation folds (moving {n!r} most); use a smaller "
+        t = mesh.triangles[bad[0]]
+        n = mesh.names[int(t[np.argmax(np.hypot(*disp[t].T))])]
+        raise MeshError(f"the smooth deformation folds in triangle "
+                        f"{tuple(mesh.names[i] for i in t)} (moving {n!r}); use a smaller "
                         "intensity, clamp=True, or mode='triangles'", point=n)
-    lo, hi = 0.0, 1.0
-    for _ in range(12):
-        mid = 0.5 * (lo + hi)
-        if build(mid)[2]:
-            lo = mid
-        else:
-            hi = mid
-    tr, st, _ = build(lo)
-    return tr, st, lo
+    for _ in range(len(disp)):
+        blame = sorted({int(i) for t in mesh.triangles[bad] for i in t if moved[i]})
+        lo, hi = 0.0, 1.0
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            kk = k.copy()
+            kk[blame] *= mid
+            b2 = build(kk)[2]
+            if {int(i) for t in mesh.triangles[b2] for i in t} & set(blame):
+                hi = mid
+            else:
+                lo = mid
+        k[blame] *= lo
+        tr, st, bad = build(k)
+        if not bad.size:
+            break
+    return tr, st, k
 
 
 @functools.lru_cache(maxsize=32)
