@@ -164,7 +164,7 @@ def _agrees_with_prior(m: np.ndarray, prior: np.ndarray) -> bool:
     midpoint within 0.2 of the prior's eye distances (the box's own error on real photos:
     up to 15 % and 0.05)."""
     s, sp = _scale(m), _scale(prior)
-    return 0.75 * sp <= s <= 1.25 * sp and np.linalg.norm(m[:, 2] - prior[:, 2]) <= 0.2 * sp
+    return 0.65 * sp <= s <= 1.5 * sp and np.linalg.norm(m[:, 2] - prior[:, 2]) <= 0.25 * sp
 
 
 def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0,

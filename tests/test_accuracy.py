@@ -125,3 +125,72 @@ def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
         _draw(img, pts, ref, artifacts / f"features_{path.stem}.png")
     _table(rows, "dev faces vs dlib 68 points, NME % (figures for the issue note)")
     assert len(rows) == len(dev_faces)
+
+
+# --- the three modes (issue 12) ----------------------------------------------------------------
+
+def _mode_scores(faces, params):
+    """Per face: (found every located point, mean NME %, per-group NME %)."""
+    rows = []
+    for img, ref in faces:
+        try:
+            a = facegen.analyze(img, params, partial=True)
+        except FaceNotFoundError:
+            rows.append((False, float("inf"), {}))
+            continue
+        sc = evaluate.score(a.points, ref)
+        rows.append((not a.points.missing(LOCATED_POINTS), sc["all"]["nme"],
+                     {g: v["nme"] for g, v in sc["groups"].items()}))
+    return rows
+
+
+def _pool(faces, params):
+    pred = {}
+    refs = {}
+    for i, (img, ref) in enumerate(faces):
+        try:
+            pred[str(i)] = facegen.analyze(img, params, partial=True).points
+        except FaceNotFoundError:
+            pred[str(i)] = FeaturePoints()
+        refs[str(i)] = ref
+    table = evaluate.evaluate_pairs([(k, pred[k], refs[k]) for k in pred])
+    return evaluate.summarize(table)
+
+
+def test_robust_mode_on_the_dev_faces(dev_faces):
+    """Real photos (measured: robust finds every point on 12 of 12, 9 of them with a mean
+    error <= 10 %, 6.8 % on average over those; the default mode 4 of 12)."""
+    faces = [(load_image(p), FeaturePoints.from_ibug68(r)) for p, r in dev_faces]
+    robust = _mode_scores(faces, facegen.Params.robust())
+    default = _mode_scores(faces, facegen.Params())
+    found = [nme for ok, nme, _ in robust if ok]
+    good = [nme for nme in found if nme <= 10]
+    assert len(found) == len(faces)
+    assert len(good) >= 9, [round(n, 1) for n in found]
+    assert np.mean(good) <= 8.0
+    assert len(good) > sum(ok and nme <= 10 for ok, nme, _ in default)
+    assert np.mean(found) < np.mean([n for ok, n, _ in default if ok])
+
+
+def test_robust_mode_on_the_synthetic_sets():
+    """Hard set (measured: every point on 20 of 20; per group 4-7 %, the chin 12 %); the easy
+    set no worse overall than the default mode."""
+    hard = [(f.image, f.points) for f in _synthetic("hard")]
+    rows = _mode_scores(hard, facegen.Params.robust())
+    assert sum(ok for ok, _, _ in rows) >= 0.95 * len(rows)
+    s = _pool(hard, facegen.Params.robust())
+    for g in ("brows", "eyes", "nose", "mouth"):
+        assert s.loc[g, "nme"] <= 7.5, (g, s.loc[g, "nme"])
+    easy = [(f.image, f.points) for f in _synthetic("easy")]
+    r_easy = _pool(easy, facegen.Params.robust())
+    d_easy = _pool(easy, facegen.Params())
+    assert r_easy.loc["all", "nme"] <= d_easy.loc["all", "nme"] + 0.05
+    assert r_easy.loc["all", "failure_rate"] == 0
+
+
+def test_robust_mode_on_the_astronaut(astronaut, astronaut_ref68):
+    ref = FeaturePoints.from_ibug68(astronaut_ref68)
+    a = facegen.analyze(astronaut, facegen.Params.robust())
+    sc = evaluate.score(a.points, ref)["groups"]
+    for g in ("brows", "eyes", "nose", "mouth"):
+        assert sc[g]["nme"] <= 6.0, (g, sc[g]["nme"])
