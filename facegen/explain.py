@@ -356,10 +356,13 @@ class PixelExplanation:
     t, s : float
         ``AP = t AB + s AC`` (section 2.4, step 2), solved in float64.
     source_xy : ndarray (2,)
-        ``A' + t A'B' + s A'C'`` (step 3), float64.
+        Where the colour comes from, float64: ``A' + t A'B' + s A'C'`` (step 3); in the
+        smooth mode ``P + displacement``.
     sample_xy : ndarray (2,) float32
         The position the sampler uses: the triangle's backward affine evaluated in float32 as
-        :func:`facegen.warp.warp_mesh` does (it differs from ``source_xy`` by rounding only).
+        :func:`facegen.warp.warp_mesh` does (it differs from ``source_xy`` by rounding only);
+        in the smooth mode the float32 of ``P + displacement`` as
+        :func:`facegen.warp.warp_smooth` computes it.
     cols, rows : int ndarray (4,)
         The taps' columns and rows (replicated at the image border).
     frac : ndarray (2,) float32
@@ -385,6 +388,13 @@ class PixelExplanation:
         sum in its own order, with fused multiply-adds, so ``value`` can differ from
         ``output`` by one level: at 200 000 random positions on a random image 3 (bilinear)
         and 4 (a = -0.75) did; none of 2 400 warped pixels per kernel on six faces).
+    mode : str
+        ``"triangles"`` (the paper) or ``"smooth"`` (``WarpParams.mode``, not in the paper).
+    affine_xy : ndarray (2,)
+        The paper's ``A' + t A'B' + s A'C'`` (equal to ``source_xy`` in the triangles mode).
+    displacement : ndarray (2,) or None
+        Smooth mode: the C1 (Clough-Tocher) backward displacement at P
+        (:class:`facegen.mesh.SmoothTransform`); None in the triangles mode.
     """
 
     x: int
@@ -413,6 +423,9 @@ class PixelExplanation:
     kernel: str
     a: float
     sampler: str
+    mode: str = "triangles"
+    affine_xy: np.ndarray | None = None
+    displacement: np.ndarray | None = None
 
     @property
     def matches(self) -> bool:
@@ -458,8 +471,13 @@ class PixelExplanation:
             f"Eq. 11: S(PAB) + S(PBC) + S(PCA) = {ar['PAB']:.3f} + {ar['PBC']:.3f} + "
             f"{ar['PCA']:.3f} = {ar['ABC'] + ar['excess']:.3f}, S(ABC) = {ar['ABC']:.3f}",
             f"AP = t AB + s AC: t = {self.t:.5f}, s = {self.s:.5f}",
-            f"source A' + t A'B' + s A'C' = ({self.source_xy[0]:.4f}, {self.source_xy[1]:.4f})"
-            f" (sampled at ({float(self.sample_xy[0]):.4f}, {float(self.sample_xy[1]):.4f}))",
+            (f"source A' + t A'B' + s A'C' = ({self.source_xy[0]:.4f}, "
+             f"{self.source_xy[1]:.4f})" if self.mode == "triangles" else
+             f"smooth mode (not the paper): source P + d = ({self.source_xy[0]:.4f}, "
+             f"{self.source_xy[1]:.4f}), d = ({self.displacement[0]:.4f}, "
+             f"{self.displacement[1]:.4f}); the paper's A' + t A'B' + s A'C' would be "
+             f"({self.affine_xy[0]:.4f}, {self.affine_xy[1]:.4f})")
+            + f" (sampled at ({float(self.sample_xy[0]):.4f}, {float(self.sample_xy[1]):.4f}))",
             f"Eq. 12-13 ({ka}): 16 taps at columns {self.cols.tolist()}, "
             f"rows {self.rows.tolist()}, "
             f"dx = {float(self.frac[0]):.4f}, dy = {float(self.frac[1]):.4f}",
@@ -502,17 +520,20 @@ def explain_pixel(image: Any, result: Any, xy: Sequence[float], *,
     ------
     InvalidParamsError
         The pixel is off the image or in no moved triangle (its output is the input pixel,
-        copied), or ``params.warp.mode`` is not ``"triangles"`` (the smooth mode is not one
-        affine map per triangle, so there is no (t, s) to show).
+        copied), or ``params.warp.mode`` is neither ``"triangles"`` nor ``"smooth"``.
 
     Notes
     -----
     Section 2.4 and Eq. 11-13 of [1]_. The pixel's triangle is found with the warp's own
     rasterisation (:func:`facegen.warp.triangle_ids`: a pixel centre on an edge shared by two
     moved triangles belongs to the first in its row), so it is the triangle ``generate``
-    used. For ``a = -1`` and ``a = -0.5`` (any ``a`` but -0.75) ``value`` equals ``output``
-    bit for bit; for ``a = -0.75`` and bilinear ``generate`` hands the sampling to
-    ``cv2.remap`` (see :attr:`PixelExplanation.sampler`).
+    used. In the smooth mode (``WarpParams.mode = "smooth"``, not in the paper) the source is
+    not the affine ``A' + t A'B' + s A'C'`` but ``P + d(P)``, the Clough-Tocher displacement
+    of the triangle at P's barycentric coordinates (1 - t - s, t, s), computed in float64 in
+    the order :func:`facegen.warp.warp_smooth`'s compiled loop uses; the taps and their sum
+    are as in the triangles mode. For ``a = -1`` and ``a = -0.5`` (any ``a`` but -0.75)
+    ``value`` equals ``output`` bit for bit; for ``a = -0.75`` and bilinear ``generate``
+    hands the sampling to ``cv2.remap`` (see :attr:`PixelExplanation.sampler`).
 
     References
     ----------
@@ -524,11 +545,10 @@ def explain_pixel(image: Any, result: Any, xy: Sequence[float], *,
     from .warp import _backend, kernel_weights, triangle_ids
 
     params = params or Params()
-    if _warp_mode(params) != "triangles":
+    if _warp_mode(params) not in ("triangles", "smooth"):
         raise InvalidParamsError(
-            f"explain_pixel explains the paper's triangles mode (one affine map per triangle); "
-            f"warp.mode={_warp_mode(params)!r} has no (t, s) per triangle: set "
-            "warp.mode='triangles'")
+            f"explain_pixel explains warp.mode 'triangles' (the paper) and 'smooth', not "
+            f"{_warp_mode(params)!r}")
     img = image if isinstance(image, np.ndarray) and image.dtype == np.uint8 \
         and image.ndim == 3 else load_image(image)
     if not isinstance(result, GenerateResult):
@@ -542,9 +562,10 @@ def explain_pixel(image: Any, result: Any, xy: Sequence[float], *,
     if not (0 <= x < w and 0 <= y < h):
         raise InvalidParamsError(f"pixel ({x}, {y}) is off the {w}x{h} image")
     wp = params.warp
+    smooth = dict(getattr(result, "smooth", None) or {})
     hit = None
     for organ, tr in result.transforms.items():
-        moved = np.flatnonzero(tr.moved)
+        moved = np.flatnonzero(smooth[organ].support if organ in smooth else tr.moved)
         if not moved.size:
             continue
         ids, (x0, y0, x1, y1) = triangle_ids((h, w), tr.dst, tr.triangles, moved,
@@ -565,11 +586,19 @@ def explain_pixel(image: Any, result: Any, xy: Sequence[float], *,
     t, s = np.linalg.solve(m, p - abc[0])
     # step 3: A' + t A'B' + s A'C'
     src = abc0[0] + t * (abc0[1] - abc0[0]) + s * (abc0[2] - abc0[0])
-    # what the warp evaluates: the backward affine in float32, a00 x + (a01 y + a02)
-    aff = tr.affines[k].astype(np.float32)
-    xf, yf = np.float32(x), np.float32(y)
-    sx = np.float32(aff[0, 0] * xf) + np.float32(np.float32(aff[0, 1] * yf) + aff[0, 2])
-    sy = np.float32(aff[1, 0] * xf) + np.float32(np.float32(aff[1, 1] * yf) + aff[1, 2])
+    disp = None
+    if organ in smooth:
+        # warp_smooth: P plus the Clough-Tocher displacement, in float64 as its loop adds it
+        disp = _smooth_displacement(smooth[organ], k, float(x), float(y))
+        sx, sy = np.float32(float(x) + disp[0]), np.float32(float(y) + disp[1])
+        source = p + disp
+    else:
+        # what the warp evaluates: the backward affine in float32, a00 x + (a01 y + a02)
+        aff = tr.affines[k].astype(np.float32)
+        xf, yf = np.float32(x), np.float32(y)
+        sx = np.float32(aff[0, 0] * xf) + np.float32(np.float32(aff[0, 1] * yf) + aff[0, 2])
+        sy = np.float32(aff[1, 0] * xf) + np.float32(np.float32(aff[1, 1] * yf) + aff[1, 2])
+        source = src
     # Eq. 12-13, as the exact sampler: the position clipped onto the image, the taps around it
     # replicated at the border, the separable weights in float32
     cx = np.clip(sx, np.float32(0), np.float32(w - 1))
@@ -597,11 +626,33 @@ def explain_pixel(image: Any, result: Any, xy: Sequence[float], *,
         organ=organ_of_triangle(names, result.meshes[organ].boundary
                                 if organ in result.meshes else ()),
         deformed=abc, original=abc0,
-        areas=triangle_areas_eq11(p, *abc), t=float(t), s=float(s), source_xy=src,
+        areas=triangle_areas_eq11(p, *abc), t=float(t), s=float(s), source_xy=source,
         sample_xy=np.array([sx, sy], dtype=np.float32), cols=cols, rows=rows, frac=frac,
         wx=wx, wy=wy, weights=wy[:, None].astype(np.float64) * wx[None, :], taps=taps,
         total=total, value=value, output=out_img[y, x].copy(), kernel=kern, a=a,
-        sampler="opencv" if _backend("auto", kern, a) == "opencv" else "exact")
+        sampler="opencv" if _backend("auto", kern, a) == "opencv" else "exact",
+        mode="smooth" if organ in smooth else "triangles", affine_xy=src, displacement=disp)
+
+
+def _smooth_displacement(st: Any, k: int, xf: float, yf: float) -> np.ndarray:
+    """The Clough-Tocher backward displacement of triangle ``k`` at pixel (xf, yf), with the
+    float64 operations of :func:`facegen.warp._span_positions_smooth` in its order."""
+    bary, c = st.bary, st.coef[k]
+    lam = [float(bary[k, v, 0]) * xf + float(bary[k, v, 1]) * yf + float(bary[k, v, 2])
+           for v in range(3)]
+    m = min(lam[0], min(lam[1], lam[2]))
+    b1, b2, b3, b4 = lam[0] - m, lam[1] - m, lam[2] - m, 3.0 * m
+    basis = (b1 * b1 * b1, b2 * b2 * b2, b3 * b3 * b3,
+             3 * b1 * b1 * b2, 3 * b1 * b1 * b3, 3 * b1 * b2 * b2,
+             3 * b2 * b2 * b3, 3 * b1 * b3 * b3, 3 * b2 * b3 * b3,
+             3 * b1 * b1 * b4, 3 * b2 * b2 * b4, 3 * b3 * b3 * b4,
+             6 * b1 * b2 * b4, 6 * b1 * b3 * b4, 6 * b2 * b3 * b4,
+             3 * b1 * b4 * b4, 3 * b2 * b4 * b4, 3 * b3 * b4 * b4, b4 * b4 * b4)
+    dx = dy = 0.0
+    for i in range(19):
+        dx += basis[i] * float(c[i, 0])
+        dy += basis[i] * float(c[i, 1])
+    return np.array([dx, dy])
 
 
 def moved_pixels(result: Any, organ_mesh: str = "face") -> tuple[np.ndarray, np.ndarray,

@@ -201,13 +201,29 @@ def test_explain_pixel_refuses_unmoved_and_off_image_pixels(easy):
         explain.explain_pixel(img, r, (img.shape[1] + 5, 3))
 
 
-def test_explain_pixel_refuses_a_mode_it_cannot_explain(easy):
+@pytest.mark.parametrize(("kernel", "a"), [("bicubic", -1.0), ("bilinear", -1.0)])
+def test_smooth_mode_is_explained_exactly_too(easy, kernel, a):
+    """WarpParams.mode = "smooth" (not the paper): no affine map, but the source is P plus
+    the Clough-Tocher displacement, and the taps sum to the output pixel."""
     import dataclasses
 
     img, pts = easy
-    p = facegen.Params()
-    if "mode" not in {f.name for f in dataclasses.fields(p.warp)}:
-        pytest.skip("WarpParams has no mode yet (issue 13)")
-    p = p.replace(warp={"mode": "smooth"})
-    with pytest.raises(InvalidParamsError, match="triangles mode"):
-        explain.explain_pixel(img, pts, (100, 100), expression="happy", params=p)
+    if "mode" not in {f.name for f in dataclasses.fields(facegen.Params().warp)}:
+        pytest.skip("WarpParams has no mode in this build")
+    p = facegen.Params().replace(warp={"mode": "smooth", "kernel": kernel, "cubic_a": a})
+    r = facegen.generate(img, pts, "happy", params=p)
+    rows, cols, tri = explain.moved_pixels(r)
+    rng = np.random.default_rng(5)
+    far = 0
+    for q in rng.choice(len(rows), 120, replace=False):
+        e = explain.explain_pixel(img, r, (cols[q], rows[q]), params=p)
+        assert e.mode == "smooth" and e.displacement is not None
+        assert np.allclose(e.source_xy, np.array([e.x, e.y]) + e.displacement)
+        d = r.smooth["face"].displacement(np.array([[e.x, e.y]], float), np.array([e.triangle]))
+        assert np.allclose(e.displacement, d[0], atol=1e-9)
+        assert e.matches, e.summary()
+        far += np.hypot(*(e.source_xy - e.affine_xy)) > 1e-3
+    assert far > 0                    # the smooth source is not the paper's affine one
+    assert "smooth mode (not the paper)" in e.summary()
+
+

@@ -85,3 +85,20 @@ def test_a_pixel_step_by_step_equals_the_output():
     assert any("no moved triangle" in w.value for w in at.warning)
     np.testing.assert_equal(int(at.number_input(key="px_y").value), 1)
     assert y >= 0
+
+
+def test_the_smooth_mode_is_explained_on_the_page():
+    import dataclasses
+
+    import facegen
+
+    if "mode" not in {f.name for f in dataclasses.fields(facegen.Params().warp)}:
+        pytest.skip("WarpParams has no mode in this build")
+    at = open_triangles(expression="happy", intensity=0.6)
+    at.session_state["params"] = at.session_state["params"].replace(warp={"mode": "smooth"})
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    steps = [m.value for m in at.markdown if "is in triangle" in m.value]
+    assert steps and "**smooth** mode" in steps[0]
+    m = {x.label: x.value for x in at.metric}
+    assert m["Rounded"] == m["generate wrote"]

@@ -213,11 +213,16 @@ with steps:
             f"2. **AP = t AB + s AC**: t = {e.t:.4f}, s = {e.s:.4f}.\n"
             f"3. **Original A'B'C'**: A' ({A2[0]:.2f}, {A2[1]:.2f}), B' ({B2[0]:.2f}, "
             f"{B2[1]:.2f}), C' ({C2[0]:.2f}, {C2[1]:.2f}); P' = A' + t A'B' + s A'C' = "
-            f"**({e.source_xy[0]:.3f}, {e.source_xy[1]:.3f})**.\n"
-            f"4. **Eq. 12-13** ({e.kernel}"
+            + (f"**({e.source_xy[0]:.3f}, {e.source_xy[1]:.3f})**.\n" if e.mode == "triangles"
+               else f"({e.affine_xy[0]:.3f}, {e.affine_xy[1]:.3f}) in the paper; the "
+               f"**smooth** mode (not the paper) takes P + d(P), its C1 displacement "
+               f"d = ({e.displacement[0]:.3f}, {e.displacement[1]:.3f}): "
+               f"**({e.source_xy[0]:.3f}, {e.source_xy[1]:.3f})**.\n")
+            + f"4. **Eq. 12-13** ({e.kernel}"
             + (f", a = {e.a:g}" if e.kernel == "bicubic" else "")
             + f"): the 4 x 4 taps at columns {e.cols[0]}-{e.cols[-1]}, rows "
-            f"{e.rows[0]}-{e.rows[-1]}, d = ({float(e.frac[0]):.3f}, {float(e.frac[1]):.3f}); "
+            f"{e.rows[0]}-{e.rows[-1]}, (dx, dy) = ({float(e.frac[0]):.3f}, "
+            f"{float(e.frac[1]):.3f}); "
             f"weights h(m - dx) h(n - dy) below, summing to {e.weights.sum():.4f}.")
         k = st.columns(3)
         k[0].metric("Sum of the 16 taps", ", ".join(f"{v:.1f}" for v in e.total),
