@@ -224,11 +224,11 @@ with steps:
             f"{e.rows[0]}-{e.rows[-1]}, (dx, dy) = ({float(e.frac[0]):.3f}, "
             f"{float(e.frac[1]):.3f}); "
             f"weights h(m - dx) h(n - dy) below, summing to {e.weights.sum():.4f}.")
-        k = st.columns(3)
-        k[0].metric("Sum of the 16 taps", ", ".join(f"{v:.1f}" for v in e.total),
-                    help=", ".join(f"{v:.4f}" for v in e.total))
-        k[1].metric("Rounded", ", ".join(str(int(v)) for v in e.value))
-        k[2].metric("generate wrote", ", ".join(str(int(v)) for v in e.output))
+        st.markdown("**Sum of the 16 weighted taps** (R, G, B): "
+                    + ", ".join(f"{v:.3f}" for v in e.total))
+        k = st.columns(2)
+        k[0].metric("Rounded", ", ".join(str(int(v)) for v in e.value))
+        k[1].metric("generate wrote", ", ".join(str(int(v)) for v in e.output))
         if e.matches:
             st.success("The recomputed value is the output pixel, exactly.")
         else:
