@@ -145,6 +145,8 @@ def face_images(draw, max_side: int = 1200):
 
 def _encode(arr: np.ndarray, fmt: str) -> bytes:
     buf = io.BytesIO()
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[..., 0]
     if arr.dtype == np.uint16:
         img = Image.fromarray(arr if arr.ndim == 2 else arr[..., 0])  # I;16 (grey only)
     elif arr.ndim == 2:
