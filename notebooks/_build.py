@@ -1220,7 +1220,8 @@ $$\text{NME} = \frac{100\,\%}{N}\sum_{i=1}^{N}\frac{\lVert \hat p_i - p_i\rVert}
     code(SETUP),
     code('''\
 from facegen import evaluate, skin
-from facegen.face_region import paper_params
+
+MODES = {m: facegen.params_for_mode(m) for m in ("paper", "default", "robust")}
 
 hard = list(facegen.synthetic.load_set("hard"))
 thumbs = [np.asarray(Image.fromarray(f.image).resize((112, 140))) for f in hard]
@@ -1247,11 +1248,13 @@ is exactly what the normalised colour of Eq. 1 ignores (a real camera also clips
 and shifts the colour). A
 skin-coloured background is the opposite failure: most of the *background* is skin.
 
-## Step 2: the whole analysis, the paper's construction vs facegen's defaults
+## Step 2: the whole analysis in the three modes
 
-`paper_params()` turns facegen's named departures of notebooks 02–03 off (fixed 3 × 3
-element, 1.1 ellipse, neck cut at the ellipse, no margin, no backdrop test). For every hard
-face: did the analysis find a face, and how far are the points from the truth?"""),
+`facegen.Params.paper()` is the paper as printed (and corrected where the print is wrong): it
+turns facegen's named departures off (fixed 3 × 3 element, 1.1 ellipse, neck cut at the
+ellipse, no margin, no backdrop test, the eye rules' 2/3 and 2.5). `facegen.Params()` keeps
+them. `facegen.Params.robust()` adds four steps that are not in the paper at all (step 4). For
+every hard face: did the analysis find a face, and how far are the points from the truth?"""),
     code('''\
 def run(params):
     pairs, status = [], {}
@@ -1267,7 +1270,7 @@ def run(params):
     return table, status
 
 tables, per_image = {}, {}
-for label, p in (("paper", paper_params()), ("default", facegen.Params())):
+for label, p in MODES.items():
     tables[label], status = run(p)
     bi = evaluate.by_image(tables[label])
     per_image[label] = pd.DataFrame({"status": pd.Series(status), "NME %": bi["nme_all"],
@@ -1288,7 +1291,7 @@ summary'''),
 were made for:"""),
     code('''\
 easy_rows = {}
-for label, p in (("paper", paper_params()), ("default", facegen.Params())):
+for label, p in MODES.items():
     pairs = [(f.name, facegen.analyze(f.image, p, partial=True).points, f.points)
              for f in facegen.synthetic.load_set("easy")]
     easy_rows[label] = evaluate.summarize(evaluate.evaluate_pairs(pairs)).loc["all", ["nme", "median", "failure_rate"]]
@@ -1323,7 +1326,7 @@ fig.show()'''),
   refuses a skin region that touches the top, left and right borders and reports "no face"
   instead of a wrong one. Count them:"""),
     code('''\
-for label in ("paper", "default"):
+for label in MODES:
     st = per_image[label]
     bg = [f.name for f in hard if "skin_background" in f.params.cases]
     found = [n for n in bg if not st.loc[n, "status"].startswith("no face")]
@@ -1346,24 +1349,71 @@ for case in ("beard", "glasses", "hair_forehead"):
 pd.DataFrame(local).round(1)'''),
     md(r"""Finally, compare the two settings case by case in the table of step 3. facegen's departures
 were chosen on the easy faces and the astronaut; where a case is worse with them than without,
-a rule tuned on one set of pictures has met another. (The feature stages have departures of
-their own, e.g. eye rule 3's 4.0 instead of 2.5 in notebook 04; `paper_params()` leaves those at
-facegen's values.)
+a rule tuned on one set of pictures has met another. (Where the paper gives no number at all,
+e.g. the size of the eye search window, `Params.paper()` keeps facegen's value: there is no
+paper's value to go back to.)
 
 Look at one skin-background face under both settings:"""),
     code('''\
 f = next(x for x in hard if "skin_background" in x.params.cases)
-pa = facegen.analyze(f.image, paper_params(), partial=True)
+pa = facegen.analyze(f.image, facegen.Params.paper(), partial=True)
 dot = max(3, f.image.shape[0] // 60)       # point size for this picture's size
 pic = draw_ellipse(draw_points(f.image, pa.points, r=dot), pa.face.center, pa.face.axes, width=dot)
 try:
-    facegen.analyze(f.image)
+    facegen.analyze(f.image, facegen.Params())
     verdict = "default: found a face"
 except facegen.FaceNotFoundError as exc:
     verdict = f"default: {exc.reason}"
 print(verdict)
 show(f.image, pa.maps["skin"], pic, titles=(f.name, "skin (Eq. 4-6)", "paper: its face and points"),
      height=260, save="08_background")'''),
+    md(r"""## Step 4: what the robust mode recovers, and how
+
+`Params.robust()` is `Params()` plus four named steps, each one parameter you can switch off
+(and each drawn on the workbench's stage pages beside the paper's result):
+
+| step | parameter | what it does |
+|---|---|---|
+| face prior | `detect.prior = "haar"` | OpenCV's bundled Viola–Jones cascades (frontal, profile, eyes) on a 320 px copy find the face; the skin component that holds it is the face, skin far outside its box is dropped (`detect.bound_search`), and when the skin finds no face-sized region the region comes from the box (`face.prior_check`) |
+| colour constancy | `skin.constancy = "shades_of_grey"` | the illuminant's colour is estimated (Finlayson & Trezzi's shades of grey, p = 6) and half of it removed before Eq. 1–6 (map `balanced`) |
+| per-image skin model | `skin.adaptive` | a Gaussian in r-g and in CbCr fitted to the centre of the prior's box; its pixels join the paper's skin (map `skin_model`) |
+| consistency | `points.consistency` | a mean face shape fitted to the points near the shape the box predicts; points far from it are replaced by its estimate, those a little off drawn towards it (`points.keep`), missing ones estimated; each change is in the trace |
+
+Which faces does the robust mode rescue (fewer points missing than with the defaults)?"""),
+    code('''\
+rescued = per_image["robust"]["missing %"].lt(per_image["default"]["missing %"])
+cmp = pd.DataFrame({m: per_image[m]["missing %"] for m in MODES})
+cmp["NME % (robust)"] = per_image["robust"]["NME %"]
+cmp["cases"] = coverage["cases"]
+cmp[rescued].round(1)'''),
+    md(r"""A very dark face: the paper's skin rule sees almost nothing, so there is no face region;
+the cascade finds the face in the grey image (it does not care about skin colour), the region
+comes from its box, and the mean shape fills in what the rules could not find. The trace says
+which points the consistency step changed and why:"""),
+    code('''\
+f = next(x for x in hard if "very_dark" in x.params.cases)
+ra = facegen.analyze(f.image, MODES["robust"])
+dot = max(3, f.image.shape[0] // 60)
+box = tuple(int(v) for v in ra.faces[0].box)
+pic = np.array(draw_points(draw_points(f.image, f.points, (0, 160, 255), r=dot), ra.points, r=dot - 1))
+x0, y0, x1, y1 = box
+t = max(1, dot // 2)                     # the cascade's box, drawn as four bars
+for bar in (np.s_[y0:y0 + t, x0:x1], np.s_[y1 - t:y1, x0:x1], np.s_[y0:y1, x0:x0 + t], np.s_[y0:y1, x1 - t:x1]):
+    pic[bar] = (255, 255, 0)
+show(f.image, ra.maps.get("skin_paper", ra.maps["skin"]), ra.maps["skin"], pic,
+     titles=("input", "the paper's skin", "robust skin (bounded, with the model)", "box, truth (blue), robust (red)"),
+     height=240, save="08_robust")
+pd.DataFrame([{"point": t.point, "from": t.before, "to": t.xy, "why": t.note}
+              for t in ra.trace if t.rule == "consistency"]).head(12)'''),
+    md(r"""What it cannot do: the mean shape is a frontal adult face, so a turned head or a wide-open
+mouth differs from it by more than its tolerance and is pulled towards the average face; the
+cascade misses faces turned beyond about 30° and faces smaller than about 24 px on its 320 px
+copy; and an estimate is only as good as the box, several % of the eye distance, never the
+precision of a rule that found the right edge. On the easy faces the robust mode is about as
+good as the defaults (a little better overall, a little worse on the mouth, whose synthetic
+proportions differ from the mean face's); on the hard ones it finds every point; on the real
+dev photos it finds every point on all twelve instead of ten, and the mean error falls from
+about 28 % to about 8 %."""),
     md(r"""## ▶ Try it: one face, one case, your parameters
 
 Pick a case, change the skin thresholds (or any stage parameter) and see whether the face comes
