@@ -313,6 +313,9 @@ class PointsParams(_Checked):
     consistency: bool = _flag(False)  # replace points that break face proportions by estimates
     # how far a point may be from its estimate, x the usual spread
     tolerance: float = _num(1.0, 0, 100)
+    # within keep x the tolerance a point stays as found; up to the tolerance it is drawn
+    # towards the estimate; 1: only the outliers change
+    keep: float = _num(0.3, 0, 1)
 
 
 @dataclass(frozen=True)
@@ -647,7 +650,7 @@ class Params:
         return cls().replace(
             detect={"prior": "haar"},
             face={"prior_check": True},
-            skin={"constancy": "shades_of_grey", "adaptive": True},
+            skin={"constancy": "shades_of_grey", "constancy_strength": 0.5, "adaptive": True},
             points={"consistency": True})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
