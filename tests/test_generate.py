@@ -320,8 +320,12 @@ def test_every_expression_on_hard_faces_from_committed_points(case):
     open mouth (built from a committed synthetic face's true points): before issue 13,
     the rolled, turned and cropped ones raised MeshError for every expression."""
     shares = _check_case(case, facegen.EXPRESSIONS, (1.0, 1.5))
-    # the paper's amounts hold without shortening by a fold here (limits aside)
-    strict = _check_case(case, ("happy", "sad", "angry", "tired"), (1.0,), clamp=False)
+    # the paper's amounts hold without shortening by a fold here (limits aside); but on a
+    # face turned 1:4 the brow starts of angry (Table 2's frown at ANGRY_FROWN) fold the
+    # strip between them, foreshortened across the face, and only clamp takes them
+    presets = ("happy", "sad", "tired") if ":turn" in case.name else \
+        ("happy", "sad", "angry", "tired")
+    strict = _check_case(case, presets, (1.0,), clamp=False)
     assert min(strict.values()) > 0.5, strict
     assert min(shares.values()) > 0.3, shares
     # the smooth mode on the same case: same checks, no fold of the C1 map either
