@@ -207,3 +207,30 @@ def test_robust_analysis_traces_its_corrections():
     assert "face_prior" in a.info and a.info["face_region_from"] in ("skin", "prior")
     for s in a.info.get("consistency", []):
         assert any(t.rule == "consistency" and t.point == s["point"] for t in a.trace)
+
+
+def test_batch_faces_all_changes_every_face(two_faces, tmp_path):
+    from facegen.batch import run_batch
+
+    img, pa, pb = two_faces
+    src = tmp_path / "in"
+    src.mkdir()
+    facegen.save_image(src / "two.png", img)
+    outs = {}
+    for how in ("best", "all"):
+        s = run_batch(src, tmp_path / how, "happy", params=Params.robust(), faces=how,
+                      progress=False)
+        assert s.failed == 0 and s.ok == 1
+        outs[how] = facegen.load_image(next((tmp_path / how).rglob("two*happy*.png")))
+
+    def changed(out, pts):
+        x0, y0 = np.min([pts[n] for n in pts], axis=0)
+        x1, y1 = np.max([pts[n] for n in pts], axis=0)
+        box = np.s_[int(y0):int(y1), int(x0):int(x1)]
+        return int(np.any(out[box] != img[box], axis=2).sum())
+
+    assert changed(outs["all"], pa) > 100 and changed(outs["all"], pb) > 100
+    # the best face only: exactly one of the two people smiles
+    assert (changed(outs["best"], pa) > 100) != (changed(outs["best"], pb) > 100)
+    with pytest.raises(InvalidParamsError, match="faces must be"):
+        run_batch(src, tmp_path / "x", "happy", faces="some", progress=False)
