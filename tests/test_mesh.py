@@ -235,3 +235,87 @@ def test_frown_moves_on_the_slanted_brow_without_folding():
     before, after = signed_areas(m.xy, np.array(tri)), signed_areas(dst, np.array(tri))
     assert np.sign(before[0]) != np.sign(after[0]) or abs(after[0]) < 0.01 * abs(before[0])
     assert len(_brow_diagonals(EYE_TRIANGLES, {})) == len(EYE_TRIANGLES)
+
+
+# --- issue 13: rolled, turned and cropped faces --------------------------------------------
+
+def _rotate(xy, deg, c=(200.0, 200.0)):
+    a = np.deg2rad(deg)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return (np.asarray(xy, float) - c) @ rot.T + c
+
+
+@pytest.mark.parametrize("deg", [25.0, 45.0, -45.0])
+def test_correction_points_turn_with_a_rolled_face(deg):
+    """Table 1 in image axes put a 45-degree face's brow upper points beside the eyes (the
+    mesh overlapped itself); in the face frame they turn with the face."""
+    from facegen.mesh import frame_corrections
+
+    from facegen.points import CORRECTION_POINTS
+
+    fp0 = face_points()
+    upright = frame_corrections(dict(fp0.items()))
+    located = {n: tuple(_rotate(p, deg)) for n, p in fp0.items() if n not in CORRECTION_POINTS}
+    rolled = frame_corrections(dict(FeaturePoints(located).with_corrections().items()))
+    for n in ("brow_r_inner_upper", "brow_l_outer_upper", "brow_r_center", "eye_l_below_outer",
+              "mouth_r_below"):
+        np.testing.assert_allclose(rolled[n], _rotate(upright[n], deg), atol=1e-6)
+    # a correction point moved by hand is kept
+    fp = dict(face_points(tilt_deg=deg).items())
+    fp["brow_r_center"] = (fp["brow_r_center"][0] + 3, fp["brow_r_center"][1])
+    assert np.allclose(frame_corrections(fp)["brow_r_center"], fp["brow_r_center"])
+    m = build_meshes(FeaturePoints.from_ibug68(face68(tilt_deg=deg)).with_corrections(),
+                     (400, 400, 3))["face"]
+    assert (signed_areas(m.xy, m.triangles) > 0).all()
+
+
+@pytest.mark.parametrize("side", ["r", "l"])
+def test_a_turned_face_keeps_its_triangles_the_right_way_round(side):
+    """One side foreshortened about the nose tip to 1:4: the near bridge point (the 68-point
+    estimate lands beyond the eye corner) and the cheek point (pulled in past the corner by
+    a symmetric outline) turned triangles over."""
+    from face_cases import _Face, _turn
+
+    p68 = face68()
+    turned = _turn(_Face("hand", p68), p68, 4, side)
+    up = build_meshes(face_points(), (400, 400, 3))["face"]
+    m = build_meshes(FeaturePoints.from_ibug68(turned).with_corrections(), (400, 400, 3))["face"]
+    inner = [t for t in up.triangle_names if not any("_ring_" in n for n in t)]
+    for t in inner:
+        a = [m.xy[m.index(n)] for n in t]
+        b = [up.xy[up.index(n)] for n in t]
+        sa = signed_areas(np.array(a), np.array([[0, 1, 2]]))[0]
+        sb = signed_areas(np.array(b), np.array([[0, 1, 2]]))[0]
+        assert np.sign(sa) == np.sign(sb), t
+
+
+def test_anchors_may_lie_beyond_a_tight_crop():
+    """The ring was clipped to the image, which collapsed anchors onto the border of a tight
+    crop (a degenerate triangle); off the image they are harmless (they never move)."""
+    p68 = face68()
+    lo = p68.min(axis=0)
+    crop = p68 - lo + 2                       # jaw and brows 2 px from the left and top
+    hi = crop.max(axis=0)
+    shape = (int(hi[1]) + 3, int(hi[0]) + 3, 3)
+    m = build_meshes(FeaturePoints.from_ibug68(crop).with_corrections(), shape)["face"]
+    ring = m.xy[[m.index(a) for a in m.anchors]]
+    assert (ring < 0).any()                    # beyond the border ...
+    assert (signed_areas(m.xy, m.triangles) > 0).all()   # ... and a valid mesh
+
+
+def test_a_bridge_point_beyond_the_eye_corner_is_moved_inside():
+    from facegen.mesh import _bridge_inside
+
+    fp = {n: np.asarray(p, float) for n, p in face_points().items()}
+    u, _ = face_frame(fp)
+    # a near side foreshortened: the right bridge point estimated beyond the eye's corner
+    fp["nose_r_bridge"] = fp["eye_r_inner"] + np.array([-4.0, 20.0])
+    out = _bridge_inside(fp, u)
+    ridge = 0.5 * (fp["nose_r_bridge"] + fp["nose_l_bridge"]) @ u
+    corner = fp["eye_r_inner"] @ u
+    assert corner < out["nose_r_bridge"] @ u < ridge
+    assert out["nose_r_bridge"][1] == pytest.approx(fp["nose_r_bridge"][1])   # across only
+    assert np.array_equal(out["nose_l_bridge"], fp["nose_l_bridge"])
+    # where it is inside already, nothing moves
+    fine = {n: np.asarray(p, float) for n, p in face_points().items()}
+    assert all(np.array_equal(_bridge_inside(fine, u)[n], fine[n]) for n in fine)
