@@ -245,9 +245,12 @@ def signed_areas(xy: np.ndarray, triangles: np.ndarray) -> np.ndarray:
        Using Triangular Geometric Deformation", J. Appl. Res. Technol. 12(6), 2014.
     """
     p = np.asarray(xy, dtype=np.float64)[np.asarray(triangles)]
-    ab = p[:, 1] - p[:, 0]
-    ac = p[:, 2] - p[:, 0]
-    return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    # points so far away (1e154 px and more) that the product overflows give an infinite or
+    # NaN area, without a warning: the callers find such points off the image first
+    with np.errstate(over="ignore", invalid="ignore"):
+        ab = p[:, 1] - p[:, 0]
+        ac = p[:, 2] - p[:, 0]
+        return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
 
 
 def face_frame(points: Mapping[str, Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
@@ -371,6 +374,11 @@ def contour_radius(xy: np.ndarray, contour: tuple[np.ndarray, float, float], u: 
 # The mesh transform
 
 
+#: Largest |x| or |y| of a mesh point, px (a thousand times the side of load_image's
+#: largest image): beyond it areas and affine maps lose all precision (and overflow).
+MAX_COORDINATE = 1e8
+
+
 class MeshTransform:
     """Piecewise-affine transform from a source to a target triangle mesh.
 
@@ -431,6 +439,9 @@ class MeshTransform:
                             f"{len(src)} and {len(dst)}")
         if not (np.isfinite(src).all() and np.isfinite(dst).all()):
             raise MeshError("mesh points must be finite numbers")
+        if src.size and max(np.abs(src).max(), np.abs(dst).max()) > MAX_COORDINATE:
+            raise MeshError(f"mesh points must lie within {MAX_COORDINATE:.0e} px of the "
+                            "origin; use a smaller displacement")
         if tri.size and (tri.min() < 0 or tri.max() >= len(src)):
             raise MeshError("a triangle refers to a point that does not exist")
         self.names = list(names) if names is not None else [f"p{i}" for i in range(len(src))]
