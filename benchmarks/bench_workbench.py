@@ -115,22 +115,37 @@ def apptest_moves(path: Path, moves: int, pts: FeaturePoints) -> dict[str, dict[
     return out
 
 
-def browser_moves(path: Path, moves: int) -> dict[str, float]:
-    """{page: median s from the key press on the slider to the new picture loaded}."""
+def browser_moves(path: Path, moves: int, pts: FeaturePoints) -> dict[str, tuple]:
+    """{page: (median s from the key press on the slider to the first new picture loaded,
+    median s to the whole page shown again)}, in chromium; each move one key press (a step
+    of the slider), alternately right and left. The Expression page deforms with ``pts``."""
     import browser as wb
 
     out = {}
-    with wb.serve(env={"FACEGEN_IMAGE": str(path)}, timeout=120) as url, \
-            wb.browser(1440, 1400) as page:
-        wb.open_page(page, url, "input")
-        for name, _key, label, _values in SLIDERS:
-            wb.goto(page, name)
-            times = []
-            for i in range(moves + 1):
-                dt = wb.time_slider_key(page, label, "ArrowRight" if i % 2 == 0 else "ArrowLeft")
-                if i:
-                    times.append(dt)
-            out[name] = statistics.median(times)
+    with tempfile.TemporaryDirectory() as tmp:
+        pfile = Path(tmp) / "points.json"
+        pfile.write_text(pts.to_json())
+        with wb.serve(env={"FACEGEN_IMAGE": str(path)}, timeout=120) as url, \
+                wb.browser(1440, 1400) as page:
+            wb.open_page(page, url, "input")
+            for name, _key, label, _values in SLIDERS:
+                if name == "expression":   # the same points as the AppTest part
+                    wb.goto(page, "input")
+                    page.locator('[data-testid="stFileUploader"]').filter(
+                        has_text="parameters JSON").locator('input[type="file"]') \
+                        .set_input_files(str(pfile))
+                    wb.wait_idle(page)
+                wb.goto(page, name)
+                firsts, whole = [], []
+                for i in range(moves + 1):
+                    f, w = wb.time_slider_key(page, label,
+                                              "ArrowRight" if i % 2 == 0 else "ArrowLeft")
+                    if i:
+                        whole.append(w)
+                        if f is not None:
+                            firsts.append(f)
+                out[name] = (statistics.median(firsts) if firsts else None,
+                             statistics.median(whole))
     return out
 
 
@@ -156,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
             facegen.save_image(path, photo(h, w), compress_level=1)
             results[name] = apptest_moves(path, args.moves, same_points(w))
             if args.browser:
-                browser[name] = browser_moves(path, args.moves)
+                browser[name] = browser_moves(path, args.moves, same_points(w))
     small, big = list(SIZES)
     print(f"Workbench slider moves, median of {args.moves} per slider, the same content at "
           f"{small} and {big} (ratio = {big.split()[0]} / {small}; target <= 2)")
@@ -176,11 +191,16 @@ def main(argv: list[str] | None = None) -> int:
           + ", ".join(f"{p} {1000 * results[small][p]['warm']:.0f} / "
                       f"{1000 * results[big][p]['warm']:.0f}" for p, *_ in SLIDERS))
     if browser:
-        print("\nReal browser (chromium): key press on the slider -> new picture loaded, ms")
-        print(f"{'page: slider':<34}{'small':>9}{'12 MP':>9}{'ratio':>7}")
+        print("\nReal browser (headless chromium, software rendering): key press on the slider "
+              "-> the first new picture loaded, and -> the whole page shown again, ms")
+        print(f"{'page: slider':<34}{'picture':>9}{'12 MP':>8}{'ratio':>7}"
+              f"{'page':>9}{'12 MP':>8}{'ratio':>7}")
         for page, _key, label, _v in SLIDERS:
-            a, b = browser[small][page], browser[big][page]
-            print(f"{page + ': ' + label:<34}{1000 * a:9.0f}{1000 * b:9.0f}{b / a:7.2f}")
+            (fa, wa), (fb, wb_) = browser[small][page], browser[big][page]
+            pic = (f"{1000 * fa:9.0f}{1000 * fb:8.0f}{fb / fa:7.2f}" if fa and fb
+                   else f"{'-':>9}{'-':>8}{'':>7}")
+            print(f"{page + ': ' + label:<34}{pic}{1000 * wa:9.0f}{1000 * wb_:8.0f}"
+                  f"{wb_ / wa:7.2f}")
     return 0
 
 

@@ -630,11 +630,6 @@ def _click(at: AppTest, page: str, x: float, y: float, stamp: int) -> None:
 
 
 def test_a_click_places_the_chosen_point_and_it_stays_when_a_threshold_moves():
-    import sys
-
-    sys.path.insert(0, str(APP.parent))
-    import logic
-
     at = open_page("points")
     at.selectbox(key="fix.points.point").set_value("mouth_r_corner").run()
     at.button_group(key="fix.points.zoom").set_value("4x").run()

@@ -149,50 +149,71 @@ def set_slider(page, label: str, key: str = "End") -> None:
     wait_idle(page)
 
 
-_SNAPSHOT = """() => {
-    const imgs = Array.from(document.images).filter(i => !i.closest('[data-testid="stSidebar"]'));
-    const t = Array.from(document.querySelectorAll('[data-testid="stExpander"] summary'))
-        .map(e => e.innerText).filter(s => s.includes("server time")).join("|");
-    return {srcs: imgs.map(i => i.src), timing: t};
+_WATCH = """() => {
+    // count the reruns from now on: the app's script state turns "running" for each
+    window.__facegenRuns = 0;
+    const app = document.querySelector('[data-testid="stApp"]');
+    if (window.__facegenObserver) window.__facegenObserver.disconnect();
+    window.__facegenObserver = new MutationObserver(() => {
+        if (app.getAttribute('data-test-script-state') === 'running') window.__facegenRuns++;
+    });
+    window.__facegenObserver.observe(app, {attributes: true,
+                                           attributeFilter: ['data-test-script-state']});
 }"""
 
-_CHANGED = """(before) => {
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (!app || app.getAttribute('data-test-script-state') === 'running') return false;
-    if (document.querySelector('[data-testid="stSkeleton"]')) return false;
+_PICTURE = """(before) => {
+    // a picture of the page (not the sidebar's) that changed, loaded; or the rerun is over
     const imgs = Array.from(document.images).filter(i => !i.closest('[data-testid="stSidebar"]'));
-    if (!imgs.every(i => i.complete)) return false;
-    const t = Array.from(document.querySelectorAll('[data-testid="stExpander"] summary'))
-        .map(e => e.innerText).filter(s => s.includes("server time")).join("|");
-    const srcs = imgs.map(i => i.src);
-    return t !== before.timing || srcs.length !== before.srcs.length
-        || srcs.some((s, k) => s !== before.srcs[k]);
+    if (imgs.some(i => !before.includes(i.src) && i.complete && i.naturalWidth > 0))
+        return "picture";
+    const app = document.querySelector('[data-testid="stApp"]');
+    if (window.__facegenRuns && app.getAttribute('data-test-script-state') !== 'running'
+        && imgs.every(i => i.complete)) return "done";
+    return false;
+}"""
+
+_SRCS = """() => Array.from(document.images)
+    .filter(i => !i.closest('[data-testid="stSidebar"]')).map(i => i.src)"""
+
+_SHOWN = """() => {
+    const app = document.querySelector('[data-testid="stApp"]');
+    if (!window.__facegenRuns || app.getAttribute('data-test-script-state') === 'running')
+        return false;
+    if (document.querySelector('[data-testid="stSkeleton"]')) return false;
+    return Array.from(document.images).every(i => i.complete);
 }"""
 
 
 def time_slider_key(page, label: str, key: str = "ArrowRight",
-                    timeout: float = 120_000) -> float:
-    """Seconds from a key press on the slider labelled ``label`` to the page shown again: the
-    rerun finished (its timings line changed) and every picture of the page loaded."""
+                    timeout: float = 120_000) -> tuple[float | None, float]:
+    """Seconds from a key press on the slider labelled ``label`` to (1) the first new picture
+    of the page loaded (None when no picture changed) and (2) the page shown again: the rerun
+    it started finished and every picture loaded (figures drawn by the browser included)."""
     thumb = page.locator('[data-testid="stSlider"]').filter(
         has_text=label).locator('input[type="range"], [role="slider"]').first
     thumb.focus()
-    before = page.evaluate(_SNAPSHOT)
+    page.evaluate(_WATCH)
+    before = page.evaluate(_SRCS)
     t0 = time.perf_counter()
     page.keyboard.press(key)
-    page.wait_for_function(_CHANGED, arg=before, timeout=timeout, polling="raf")
-    return time.perf_counter() - t0
+    what = page.wait_for_function(_PICTURE, arg=before, timeout=timeout, polling="raf")
+    first = time.perf_counter() - t0 if what.json_value() == "picture" else None
+    page.wait_for_function(_SHOWN, timeout=timeout, polling="raf")
+    return first, time.perf_counter() - t0
 
 
 def main(argv: list[str]) -> int:
     """``browser.py OUT_DIR [PAGE ...]``: screenshots of the pages on the default face with its
     detected points (the expression at intensity 1); ``SHOT_SYNTHETIC=1`` deforms a synthetic
-    face with its true points instead."""
+    face with its true points instead; ``SHOT_IMAGE=photo.jpg`` opens that photo instead of
+    the astronaut and ``SHOT_PREFIX`` goes before each file name."""
     out = Path(argv[0]) if argv else REPO / "docs" / "screenshots"
     names = argv[1:] or ["input", "skin", "expression"]
     out.mkdir(parents=True, exist_ok=True)
     height = int(os.environ.get("SHOT_HEIGHT", "1800"))
-    with serve() as url, browser(1440, height) as page:
+    prefix = os.environ.get("SHOT_PREFIX", "")
+    env = {"FACEGEN_IMAGE": os.environ["SHOT_IMAGE"]} if os.environ.get("SHOT_IMAGE") else None
+    with serve(env) as url, browser(1440, height) as page:
         open_page(page, url, "input")
         synthetic = os.environ.get("SHOT_SYNTHETIC") != "1"  # True: no switch needed
         for name in names:
@@ -202,7 +223,7 @@ def main(argv: list[str]) -> int:
             goto(page, name)
             if name == "expression":
                 set_slider(page, "Intensity")
-            path = out / f"{name}.png"
+            path = out / f"{prefix}{name}.png"
             page.screenshot(path=str(path))
             print(path)
     return 0

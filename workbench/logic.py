@@ -636,7 +636,7 @@ def merge_manual(points: FeaturePoints,
     if any(not POINT_SPECS[n].correction for n in fixed):
         try:
             corr = correction_points(out)
-        except Exception:  # noqa: BLE001 - too few points for Table 1: keep the old ones
+        except Exception:
             corr = {}
         corr = {n: p for n, p in corr.items() if n not in fixed}
         if corr:

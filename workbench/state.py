@@ -76,9 +76,11 @@ Other widget keys: the sidebar's ``w_mode``; by page: Input ``upload``, ``camera
 ``json_upload``, ``use_truth``, ``more_faces``, ``pick_more``, ``pick.<face>``, ``reset_all``,
 ``face_drag`` (click a candidate or drag a box), ``face.<i>`` (analyse candidate i),
 ``face_best``, ``face_box.<x0|y0|x1|y1>``, ``face_box_use``; every analysis page
-``reset.<stages>`` and Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
+``reset.<stages>`` and ``compare.<page>`` (the same map with the paper's parameters,
+``ui.compare_modes``), Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
 Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``,
-``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``; Triangles ``tri_zoom``; Expression
+``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``;
+Triangles ``tri_zoom``; Expression
 ``w.expression``, ``w.intensity``, ``w.organ``, ``w.organ_corr``, ``w.d.<point>.x``/``y``,
 ``expr_zoom``, ``expr_reset``, ``make_gif`` and its Transfer section (``transfer_ui.py``)
 ``tr_on``, ``tr_organ``, ``tr_place``, ``tr_scale``, ``tr_over``, ``tr_click``,
@@ -88,12 +90,21 @@ Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click
 
 Caching
 -------
-Each analysis stage is one :func:`st.cache_resource` entry keyed on the image key, the stage
-name and the JSON of the parameters of that stage and the stages before it (see
-``logic.STAGE_DEPS``): moving an eye slider reruns the eye stage and what follows, never skin
-or cleanup. Analyses are never mutated (facegen's stages return new ones sharing arrays), so
-the cache hands out the same object without copying. ``generate`` results are cached the same
-way on the image, the points and the deformation values.
+Each analysis stage is one :func:`st.cache_resource` entry keyed on the image key, the
+chosen face (``face_choice``), the stage name and the JSON of the parameters of that stage
+and the stages before it (see ``logic.STAGE_DEPS``): moving an eye slider reruns the eye
+stage and what follows, never skin or cleanup. The start of the analysis (the candidate
+faces and the working copy, ``facegen.analysis.start``) is an entry of its own, keyed on
+``logic.START_DEPS`` (the face candidates read the skin, cleanup and face-region values, so
+those sliders rerun it). Analyses are never mutated (facegen's stages return new ones sharing
+arrays), so the cache hands out the same object without copying. ``generate`` results (and
+refusals) are cached the same way on the image, the points, the deformation values and the
+view (the Expression page deforms the picture it shows; the Export page the full photo).
+
+Sizes: the analysis runs on the working copy (``a.work_image``, maps at its size; points,
+face and trace in full-image coordinates, ``state.work`` gives the working analysis whose
+face and info match the maps). Pages draw maps over the working copy and points over the
+full photo, and send pictures at screen size only (``ui.DISPLAY_SIDE``).
 """
 
 from __future__ import annotations
@@ -494,15 +505,16 @@ def _generate(image_key: str, points_json: str, expression: str, intensity: floa
     return r, time.perf_counter() - t0
 
 
-@st.cache_resource(max_entries=16, show_spinner=False)
-def _view_rgb(image_key: str, box: tuple, scale: float) -> np.ndarray:
-    return logic.render_view(image(image_key), logic.View(box, scale))
+@st.cache_resource(max_entries=24, show_spinner=False)
+def _view_rgb(image_key: str, box: tuple, scale: float, sharp: bool = False) -> np.ndarray:
+    return logic.render_view(image(image_key), logic.View(box, scale), sharp=sharp)
 
 
-def view_rgb(view: logic.View) -> np.ndarray:
-    """The current image's ``view`` (its crop at the view's scale), made once per view."""
+def view_rgb(view: logic.View, *, sharp: bool = False) -> np.ndarray:
+    """The current image's ``view`` (its crop at the view's scale; ``logic.render_view``),
+    made once per view: on a 12 MP photo the crop of the face alone is a megapixel or two."""
     return _view_rgb(st.session_state["image_key"], tuple(int(v) for v in view.box),
-                     float(view.scale))
+                     float(view.scale), bool(sharp))
 
 
 _VIEW_POINTS: OrderedDict = OrderedDict()

@@ -342,7 +342,7 @@ class _Encoded:
     def __init__(self, data: bytes) -> None:
         self.data = data
 
-    def save(self, buf, format=None, **kw) -> None:  # noqa: A002 - Pillow's signature
+    def save(self, buf, format=None, **kw) -> None:
         buf.write(self.data)
 
 
@@ -389,8 +389,9 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
     ss["fix_choice"][page] = (name, zoom)
     center = pts[name] if name in pts else None
     view = logic.zoom_view(base, center, ZOOMS[zoom], img.shape, side=side)
+    base_rgb = state.view_rgb(view, sharp=True) if img is state.image() else None
     shown = logic.draw_points_view(img, view, pts, manual=manual, selected=name,
-                                   sharp=True)
+                                   sharp=True, shown=base_rgb)
     data = logic.encode_image(shown, "JPEG", quality=92)
     click = streamlit_image_coordinates(_Encoded(data), key=f"{key}.click", width="stretch",
                                         image_format="JPEG", cursor="crosshair")
@@ -456,6 +457,7 @@ def points_render(names: Iterable[str], *, margin: float = 0.12):
             return None
         v = logic.face_view(o.a.face, img.shape, side=DISPLAY_SIDE, margin=margin,
                             points_xy=np.array(list(found.values())))
-        return logic.draw_points_view(img, v, found), f"{len(found)} points found"
+        return (logic.draw_points_view(img, v, found, shown=state.view_rgb(v)),
+                f"{len(found)} points found")
 
     return render

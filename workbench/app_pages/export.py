@@ -96,6 +96,9 @@ with c2:
     if result is not None:
         maps["result"] = result.image
     maps["input"] = img
+    work_img = getattr(o.a, "work_image", img)
+    if work_img.shape != img.shape:  # the maps' own size: the working copy they align with
+        maps["working_copy"] = work_img
     if st.toggle("Prepare the zip of every intermediate map", key="export_zip"):
         data = logic.maps_zip(maps, extra)
         st.download_button(f"Every map ({len(maps)} maps, {len(data) / 2**20:.1f} MB zip)", data,

@@ -264,8 +264,8 @@ with c2:
                     ss["notice"] = ("success", f"Analysing face {i + 1}.")
                     st.rerun()
     if user_box is not None:
-        st.info("Analysing the box you gave: x {:.0f}-{:.0f}, y {:.0f}-{:.0f}.".format(
-            user_box[0], user_box[2], user_box[1], user_box[3]))
+        st.info(f"Analysing the box you gave: x {user_box[0]:.0f}-{user_box[2]:.0f}, "
+                f"y {user_box[1]:.0f}-{user_box[3]:.0f}.")
         if st.button("Back to the best candidate", key="face_best"):
             state.set_face(None)
             st.rerun()

@@ -78,7 +78,7 @@ ui.compare_modes("points", "corrections", ui.points_render(POINT_SPECS, margin=0
 if len(pts):
     with st.expander("Every point with its name, MPEG-4 number and rule (hover)"):
         view = base
-        small = logic.render_view(img, view)
+        small = state.view_rgb(view)
         ok, enc = cv2.imencode(".jpg", cv2.cvtColor(small, cv2.COLOR_RGB2BGR),
                                [cv2.IMWRITE_JPEG_QUALITY, 88])
         uri = "data:image/jpeg;base64," + base64.b64encode(enc.tobytes()).decode()
