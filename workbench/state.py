@@ -86,7 +86,9 @@ Triangles ``tri_zoom``; Expression
 ``tr_on``, ``tr_organ``, ``tr_place``, ``tr_scale``, ``tr_over``, ``tr_click``,
 ``tr_click_seen``, ``tr_xy``, ``tr_download``, and its triangles-beside-smooth section
 (``ui_smooth.py``) ``w.smooth_cmp``; Triangles also ``tri_paper``, ``px_x``,
-``px_y``, ``px_click``, ``px_click_seen`` (one pixel step by step); Export ``export_zip``.
+``px_y``, ``px_click``, ``px_click_seen`` (one pixel step by step); Export ``export_zip``;
+Tuning ``tune.*`` (the sweep's settings and its last result ``tune.result``, each listed in
+``app_pages/tuning.py``).
 
 Caching
 -------
