@@ -206,7 +206,8 @@ def main(argv: list[str]) -> int:
     """``browser.py OUT_DIR [PAGE ...]``: screenshots of the pages on the default face with its
     detected points (the expression at intensity 1); ``SHOT_SYNTHETIC=1`` deforms a synthetic
     face with its true points instead; ``SHOT_IMAGE=photo.jpg`` opens that photo instead of
-    the astronaut and ``SHOT_PREFIX`` goes before each file name."""
+    the astronaut, ``SHOT_PREFIX`` goes before each file name and ``SHOT_SCROLL_TO=TEXT``
+    scrolls to that text first."""
     out = Path(argv[0]) if argv else REPO / "docs" / "screenshots"
     names = argv[1:] or ["input", "skin", "expression"]
     out.mkdir(parents=True, exist_ok=True)
@@ -221,8 +222,13 @@ def main(argv: list[str]) -> int:
                 use_synthetic(page)
                 synthetic = True
             goto(page, name)
-            if name == "expression":
+            if name == "expression":  # the first warp sets itself up: show the second
                 set_slider(page, "Intensity")
+                set_slider(page, "Intensity", "ArrowLeft")
+            if os.environ.get("SHOT_SCROLL_TO"):  # e.g. a heading further down the page
+                page.get_by_text(os.environ["SHOT_SCROLL_TO"], exact=True).first \
+                    .scroll_into_view_if_needed()
+                page.wait_for_timeout(500)
             path = out / f"{prefix}{name}.png"
             page.screenshot(path=str(path))
             print(path)

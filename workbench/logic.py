@@ -359,11 +359,15 @@ def draw_points(rgb: np.ndarray, points: Mapping[str, tuple[float, float]], *,
             cv2.line(out, a, b, (0, 0, 0), 3, cv2.LINE_AA, shift=2)
             cv2.line(out, a, b, (255, 255, 255), 1, cv2.LINE_AA, shift=2)
         ip = (round(x), round(y))
-        org = (ip[0] + g + 2, ip[1] - 4)
-        scale = max(0.4, r / 8)
-        cv2.putText(out, selected, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3,
-                    cv2.LINE_AA)
-        cv2.putText(out, selected, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
+        scale = max(0.45, r / 8)
+        (tw, th), base = cv2.getTextSize(selected, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        # the name on a dark label above right of the point, kept inside the picture
+        ox = min(ip[0] + g + 2, out.shape[1] - tw - 4)
+        oy = max(ip[1] - g, th + 4)
+        if ox < ip[0] + g and oy > ip[1] - g - th:  # no room to the right: to the left
+            ox = max(2, ip[0] - g - 2 - tw)
+        cv2.rectangle(out, (ox - 3, oy - th - 3), (ox + tw + 3, oy + base + 1), (20, 20, 20), -1)
+        cv2.putText(out, selected, (ox, oy), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
                     cv2.LINE_AA)
     return out
 

@@ -383,9 +383,12 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
     c1, c2 = st.columns([1, 1] if compact else [2, 3], vertical_alignment="bottom")
     name = c1.selectbox("Point to place", names, key=f"{key}.point", format_func=label,
                         help="Choose a point, then click its right place on the picture.")
-    zoom = c2.segmented_control("Zoom", list(ZOOMS), key=f"{key}.zoom",
-                                help="Zoom in around the chosen point to place it to a "
-                                     "fraction of a pixel.") or "face"
+    zoom_help = "Zoom in around the chosen point to place it to a fraction of a pixel."
+    if compact:  # a narrow column: a drop-down, not five buttons that do not fit
+        zoom = c2.selectbox("Zoom", list(ZOOMS), key=f"{key}.zoom", help=zoom_help)
+    else:
+        zoom = c2.segmented_control("Zoom", list(ZOOMS), key=f"{key}.zoom",
+                                    help=zoom_help) or "face"
     ss["fix_choice"][page] = (name, zoom)
     center = pts[name] if name in pts else None
     view = logic.zoom_view(base, center, ZOOMS[zoom], img.shape, side=side)
@@ -395,11 +398,14 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
     data = logic.encode_image(shown, "JPEG", quality=92)
     click = streamlit_image_coordinates(_Encoded(data), key=f"{key}.click", width="stretch",
                                         image_format="JPEG", cursor="crosshair")
-    c3, c4 = st.columns([1, 3], vertical_alignment="center")[:2] if compact else \
+    c3, c4 = st.columns([2, 3], vertical_alignment="center")[:2] if compact else \
         st.columns([1, 2, 2], vertical_alignment="center")[:2]
     c3.button("Undo", key=f"{key}.undo", on_click=state.undo_points,
               disabled=not ss.get("manual_undo"), icon=":material/undo:", width="stretch")
-    c4.button("Back to the detected points", key=f"{key}.reset", on_click=state.reset_points,
+    c4.button("Detected points" if compact else "Back to the detected points",
+              key=f"{key}.reset", on_click=state.reset_points,
+              help="Back to the detected points: forget every point placed by hand (and "
+                   "points loaded from a file); Undo brings them back.",
               disabled=not manual and ss.get("points_override") is None, width="stretch")
     px = (view.box[2] - view.box[0]) / max(1, shown.shape[1])
     st.caption((caption + " " if caption else "") +

@@ -164,8 +164,7 @@ with view:
                                "hand" if disp else ""))
         with c4:
             k = st.columns(3)
-            k[0].metric("Pixels changed", f"{n_changed:,}",
-                        help="In the picture shown (the photo's view at screen size).")
+            k[0].metric("Pixels changed", f"{n_changed:,}")
             k[1].metric("Largest change", f"{largest} / 255")
             k[2].metric("Warp time", f"{1000 * seconds:.0f} ms",
                         help="Of the picture shown; the full-resolution result "

@@ -253,11 +253,16 @@ with c2:
         for col, f in zip(cols, shown_faces[r0:r0 + per_row], strict=False):
             i = f.index
             with col:
-                x0, y0, x1, y1 = logic.crop_box(f.box, img.shape, margin=0.15)
-                ui.show(img[y0:y1, x0:x1], f"{i + 1}: {f.source}, score {f.score:.2f}",
-                        side=200)
+                # a square around the candidate (one height for every thumbnail of a row)
+                cx, cy = (f.box[0] + f.box[2]) / 2, (f.box[1] + f.box[3]) / 2
+                half = 0.65 * max(f.box[2] - f.box[0], f.box[3] - f.box[1], 8)
+                x0, y0, x1, y1 = logic.crop_box((cx - half, cy - half, cx + half, cy + half),
+                                                img.shape, margin=0.0)
+                thumb = cv2.resize(img[y0:y1, x0:x1], (200, 200), interpolation=cv2.INTER_AREA
+                                   if max(x1 - x0, y1 - y0) > 200 else cv2.INTER_CUBIC)
+                ui.show(thumb, f"{i + 1}: {f.source}, score {f.score:.2f}", side=200)
                 now = chosen == i and user_box is None
-                if st.button("Analysed" if now else "Analyse this face", key=f"face.{i}",
+                if st.button("Analysed" if now else "Analyse", key=f"face.{i}",
                              disabled=now, width="stretch",
                              type="primary" if now else "secondary"):
                     state.set_face(i)
