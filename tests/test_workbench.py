@@ -187,13 +187,19 @@ def test_skin_white_radius_changes_the_masks():
     assert caps
 
 
-def test_skin_cb_range_changes_the_combined_mask():
+@pytest.mark.parametrize("mode", ["paper", "robust"])
+def test_skin_cb_range_changes_the_cbcr_mask_and_the_papers_combined_mask(mode):
     at = open_page("skin")
-    share0 = [c for c in captions(at) if c.startswith("Skin =")]
+    at.sidebar.button_group(key="w_mode").set_value(mode).run()
+    # the robust mode's skin is the paper's rules OR a model fitted to the photo: the Eq. 6
+    # mask and the paper's own conjunction follow the slider
+    which = ("Skin =", "Eq. 6") if mode == "paper" else ("Eq. 6", "the paper's rules alone")
+    share0 = [c for c in captions(at) if c.startswith(which)]
     at.slider(key="w.skin.cb_range").set_value((70.0, 140.0)).run()
     assert not at.exception
-    share1 = [c for c in captions(at) if c.startswith("Skin =")]
-    assert share0 and share1 and share0 != share1
+    share1 = [c for c in captions(at) if c.startswith(which)]
+    assert len(share0) == 2 and len(share1) == 2
+    assert share0[0] != share1[0] and share0[1] != share1[1]
 
 
 def test_cleanup_kernel_changes_the_morphology():

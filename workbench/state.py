@@ -139,7 +139,7 @@ _MAX_IMAGES = 12
 #: today's defaults, and the robust steps for the photos people bring.
 MODES = {"paper": "Paper", "default": "Default", "robust": "Robust"}
 #: The mode a session starts in (the one constant to change).
-DEFAULT_MODE = "default"
+DEFAULT_MODE = "robust"
 
 
 def mode_params(mode: str) -> Params:
