@@ -260,7 +260,7 @@ with c2:
                                                 img.shape, margin=0.0)
                 thumb = cv2.resize(img[y0:y1, x0:x1], (200, 200), interpolation=cv2.INTER_AREA
                                    if max(x1 - x0, y1 - y0) > 200 else cv2.INTER_CUBIC)
-                ui.show(thumb, f"{i + 1}: {f.source}, score {f.score:.2f}", side=200)
+                ui.show(thumb, f"{i + 1}: {f.source} {f.score:.2f}", side=200)
                 now = chosen == i and user_box is None
                 if st.button("Analysed" if now else "Analyse", key=f"face.{i}",
                              disabled=now, width="stretch",
