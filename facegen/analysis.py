@@ -254,6 +254,9 @@ def _corrections_stage(a: Analysis) -> None:
     for name in a.points:
         if name not in before:
             a.trace.append(TraceStep(name, "Table 1", "candidate", a.points[name]))
+    if a.params.points.consistency:
+        from .consistency import make_deformable
+        make_deformable(a)
 
 
 def colour_image(a: Analysis) -> np.ndarray:

@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["BOX_EYE_DISTANCE", "BOX_EYE_LINE", "MEAN_SHAPE", "TOLERANCE", "ShapeFit",
-           "consistency_stage", "consistent_points", "fit_shape", "prior_transform"]
+           "consistency_stage", "consistent_points", "fit_shape", "make_deformable",
+           "prior_transform"]
 
 #: A frontal face in units of the outer-eye-corner distance (origin between the outer
 #: corners, x to the image's right, y down); r is the subject's right (the image's left).
@@ -333,3 +334,54 @@ def consistency_stage(a) -> None:
             f"{s['inliers']} points that agree")
         a.trace.append(TraceStep(s["point"], "consistency", "corrected", s["xy"],
                                  s["before"], note))
+
+
+def make_deformable(a) -> None:
+    """Part of the ``corrections`` stage with ``points.consistency``, after Table 1: when the
+    points (with their correction points) give a face mesh that overlaps itself, so that
+    :func:`facegen.generate` would refuse them, draw every located point towards the fitted
+    mean shape (3/4, 1/2, 1/4 of the way, then all of it) until the mesh holds.
+    ``info["deformable"]`` is the share of each point's own position kept (1: unchanged;
+    None: no shape to draw towards), and the trace says so for every point moved."""
+    from .analysis import TraceStep
+    from .errors import MeshError
+    from .generate import _meshes
+    from .points import CORRECTION_POINTS
+
+    wp = a.params.warp
+    shape = a.image.shape[:2]
+
+    def holds(pts) -> bool:
+        try:
+            _meshes(tuple(pts.items()), shape, wp)
+        except MeshError:
+            return False
+        return True
+
+    if holds(a.points):
+        a.info["deformable"] = 1.0
+        return
+    prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
+    fit = fit_shape(a.points, tolerance=a.params.points.tolerance, prior=prior)
+    if fit is None:
+        a.info["deformable"] = None
+        return
+    base = a.points.without([n for n in CORRECTION_POINTS if n in a.points])
+    for w in (0.75, 0.5, 0.25, 0.0):
+        upd = {}
+        for n in fit.names:
+            est = np.array(fit.estimate(n))
+            xy = est + w * (np.asarray(a.points[n], np.float64) - est)
+            upd[n] = (float(xy[0]), float(xy[1]))
+        cand = base.with_points(upd, source="consistency", rule="face mesh")
+        cand = cand.with_corrections(brow_mask=a.maps.get("brow_mask"))
+        if holds(cand):
+            for n, xy in upd.items():
+                a.trace.append(TraceStep(
+                    n, "consistency", "corrected", xy, tuple(a.points[n]),
+                    f"drawn {1 - w:.0%} of the way to the fitted face shape: the face mesh "
+                    "of the points as found overlapped itself"))
+            a.points = cand
+            a.info["deformable"] = w
+            return
+    a.info["deformable"] = None

@@ -234,3 +234,23 @@ def test_batch_faces_all_changes_every_face(two_faces, tmp_path):
     assert (changed(outs["best"], pa) > 100) != (changed(outs["best"], pb) > 100)
     with pytest.raises(InvalidParamsError, match="faces must be"):
         run_batch(src, tmp_path / "x", "happy", faces="some", progress=False)
+
+
+@pytest.mark.parametrize("size", [(1280, 960), (4000, 3000)])
+def test_robust_points_always_give_a_face_mesh(size):
+    """The astronaut at sizes above work.max_size: the points found on the working copy once
+    gave a face mesh that overlapped itself (so generate refused them); make_deformable draws
+    them towards the fitted shape until it holds."""
+    import cv2
+
+    base = facegen.default_face()
+    w, h = size
+    img = cv2.resize(base, (h, h), interpolation=cv2.INTER_CUBIC)
+    img = cv2.copyMakeBorder(img, 0, 0, (w - h) // 2, w - h - (w - h) // 2,
+                             cv2.BORDER_REPLICATE)
+    a = facegen.analyze(img, Params.robust())
+    assert a.info["deformable"] is not None
+    for expr in ("happy", "sad", "angry", "tired"):
+        r = facegen.generate(img, a.points, expression=expr, intensity=1.0,
+                             params=a.params.replace(warp={"clamp": True}))
+        assert r.image.shape == img.shape and not np.array_equal(r.image, img)
