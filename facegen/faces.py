@@ -407,24 +407,26 @@ def shrink(image: np.ndarray, size: tuple[int, int], *, exact: bool = True) -> n
     bilinear when it grows.
 
     A large reduction halves the image (OpenCV's fast integer path of area averaging) while
-    it is at least twice the target, then averages the rest of the way: the pixel-centre
-    mapping stays exactly ``(x + 0.5) * W' / W - 0.5``. With ``exact=False`` (finding face
-    candidates) it takes every k-th pixel first instead, which reads a fraction of a 12 MP
-    photo's bytes and shifts the picture by less than one target pixel.
+    it is at least twice the target, then interpolates the rest of the way (less than 2x):
+    the pixel-centre mapping stays exactly ``(x + 0.5) * W' / W - 0.5``. With ``exact=False``
+    (finding face candidates) a reduction of 4x or more takes the nearest pixels at twice the
+    target and halves those: it reads a fraction of a 12 MP photo's bytes, and the picture is
+    the same but for the aliasing of fine texture.
     """
     h, w = image.shape[:2]
     if size[0] >= w and size[1] >= h:
         return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_LINEAR)
-    if not exact:
-        k = int(min(w / size[0], h / size[1]) // 2)
-        if k >= 2:
-            image = image[k // 2::k, k // 2::k]
-    else:
-        image = np.ascontiguousarray(image)
-        while image.shape[1] >= 2 * size[0] and image.shape[0] >= 2 * size[1]:
-            image = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
-                               interpolation=cv2.INTER_AREA)
-    return cv2.resize(np.ascontiguousarray(image), size, interpolation=cv2.INTER_AREA)
+    if not exact and w >= 4 * size[0] and h >= 4 * size[1]:
+        # nearest pixels at twice the size, then one exact halving (OpenCV's fast path)
+        twice = cv2.resize(image, (2 * size[0], 2 * size[1]), interpolation=cv2.INTER_NEAREST)
+        return cv2.resize(twice, size, interpolation=cv2.INTER_AREA)
+    image = np.ascontiguousarray(image)
+    while image.shape[1] >= 2 * size[0] and image.shape[0] >= 2 * size[1]:
+        image = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
+                           interpolation=cv2.INTER_AREA)
+    # less than 2x left: bilinear (area averaging's general path costs 5x for no visible gain
+    # after the halvings)
+    return cv2.resize(image, size, interpolation=cv2.INTER_LINEAR)
 
 
 def select_face(faces: Sequence[FaceCandidate], face: Any,
