@@ -1410,10 +1410,10 @@ mouth differs from it by more than its tolerance and is pulled towards the avera
 cascade misses faces turned beyond about 30° and faces smaller than about 24 px on its 320 px
 copy; and an estimate is only as good as the box, several % of the eye distance, never the
 precision of a rule that found the right edge. On the easy faces the robust mode is about as
-good as the defaults (a little better overall, a little worse on the mouth, whose synthetic
-proportions differ from the mean face's); on the hard ones it finds every point; on the real
-dev photos it finds every point on all twelve instead of ten, and the mean error falls from
-about 28 % to about 8 %."""),
+good as the defaults (better on the brows and eyes, a little worse on the mouth and chin, whose
+synthetic proportions differ from the mean face's); on the hard ones it finds every point on
+all faces but one; on the real dev photos it finds every point on all twelve instead of ten,
+and the mean error falls from about 25 % to about 8 %."""),
     md(r"""## ▶ Try it: one face, one case, your parameters
 
 Pick a case, change the skin thresholds (or any stage parameter) and see whether the face comes

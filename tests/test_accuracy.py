@@ -159,7 +159,7 @@ def _pool(faces, params):
 
 def test_robust_mode_on_the_dev_faces(dev_faces):
     """Real photos (measured: robust finds every point on 12 of 12, 9 of them with a mean
-    error <= 10 %, 6.8 % on average over those; the default mode 4 of 12)."""
+    error <= 10 %, 6.6 % on average over those; the default mode 4 of 12)."""
     faces = [(load_image(p), FeaturePoints.from_ibug68(r)) for p, r in dev_faces]
     robust = _mode_scores(faces, facegen.Params.robust())
     default = _mode_scores(faces, facegen.Params())
@@ -173,8 +173,8 @@ def test_robust_mode_on_the_dev_faces(dev_faces):
 
 
 def test_robust_mode_on_the_synthetic_sets():
-    """Hard set (measured: every point on 20 of 20; per group 4-7 %, the chin 12 %); the easy
-    set no worse overall than the default mode."""
+    """Hard set (measured: every point on 19 of 20; per group 5-7.3 %, the chin 12.7 %); the
+    easy set no worse overall than the default mode."""
     hard = [(f.image, f.points) for f in _synthetic("hard")]
     rows = _mode_scores(hard, facegen.Params.robust())
     assert sum(ok for ok, _, _ in rows) >= 0.95 * len(rows)
