@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for mode in ("paper", "default", "robust"):
         p = facegen.params_for_mode(mode)
-        t = {k: median_s(lambda img=img: facegen.analyze(img, p, partial=True), args.runs)
+        t = {k: median_s(lambda img=img, p=p: facegen.analyze(img, p, partial=True), args.runs)
              for k, img in images.items()}
         rows.append((f"{mode}", t))
     off = facegen.Params.robust().replace(work={"enabled": False})

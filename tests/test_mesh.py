@@ -250,7 +250,6 @@ def test_correction_points_turn_with_a_rolled_face(deg):
     """Table 1 in image axes put a 45-degree face's brow upper points beside the eyes (the
     mesh overlapped itself); in the face frame they turn with the face."""
     from facegen.mesh import frame_corrections
-
     from facegen.points import CORRECTION_POINTS
 
     fp0 = face_points()
