@@ -125,8 +125,8 @@ class Analysis:
     maps : dict str -> ndarray
         Every intermediate map: bool masks (``skin_locus``, ``skin_white``, ``skin_rgb``,
         ``skin_cbcr``, ``skin``, ``cleaned``, ``face_mask``, ``lip_color``...) and float32
-        maps (``eyemap``, ``mouthmap``, ``sobel``...). Full image size unless a stage says
-        otherwise.
+        maps (``eyemap``, ``mouthmap``, ``sobel``...). At the working size (``work_image``;
+        the photo itself up to ``work.max_size``).
     face : FaceRegion or None
     points : FeaturePoints
     timings : dict str -> float
