@@ -71,6 +71,7 @@ __all__ = [
     "order_by_target",
     "region_from_box",
     "paper_params",
+    "refusal",
     "region_of",
     "row_extents",
     "skin_ratio",
@@ -442,6 +443,23 @@ def order_by_target(labels: np.ndarray, components: list[dict[str, Any]],
     return inside + rest
 
 
+def refusal(region: FaceRegion, comp: dict[str, Any], shape: tuple[int, ...], *,
+            params: FaceRegionParams | None = None) -> str:
+    """Why a component's face region is no face ("" when it passes): ``"too_small"``
+    (narrower than ``min_face_width`` or under ``min_face_fraction`` of the image),
+    ``"background"`` (with ``reject_frame``: it reaches the top, left and right borders, a
+    backdrop) or ``"low_skin_ratio"`` (the Conclusions' skin-ratio test)."""
+    p = params or FaceRegionParams()
+    x0, y0, x1, _ = comp["bbox"]
+    if region.width < p.min_face_width or comp["area"] < p.min_face_fraction * shape[0] * shape[1]:
+        return "too_small"
+    if p.reject_frame and y0 == 0 and x0 == 0 and x1 == shape[1]:
+        return "background"
+    if region.skin_ratio < p.min_skin_ratio:
+        return "low_skin_ratio"
+    return ""
+
+
 def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict[str, Any]],
                      *, params: FaceRegionParams | None = None,
                      target: tuple[float, float, float, float] | None = None,
@@ -495,21 +513,13 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
     if not components:
         raise FaceNotFoundError("no skin region to take as the face; use a well-lit colour "
                                 "photo of a face", reason="no_skin_region")
-    min_area = p.min_face_fraction * s.size
     if target is not None:
         components = order_by_target(labels, components, target)
     candidates: list[dict[str, Any]] = []
     for rank, comp in enumerate(components[:max(1, p.max_candidates)]):
         mask = component_mask(labels, comp, fill=True)
         region = region_of(mask, s, params=p, label=comp["label"], rank=rank)
-        reason = ""
-        x0, y0, x1, y1 = comp["bbox"]
-        if region.width < p.min_face_width or comp["area"] < min_area:
-            reason = "too_small"
-        elif p.reject_frame and y0 == 0 and x0 == 0 and x1 == s.shape[1]:
-            reason = "background"      # reaches the top, left and right borders: a backdrop
-        elif region.skin_ratio < p.min_skin_ratio:
-            reason = "low_skin_ratio"
+        reason = refusal(region, comp, s.shape, params=p)
         candidates.append({"label": comp["label"], "rank": rank, "area": comp["area"],
                            "width": region.width, "skin_ratio": round(region.skin_ratio, 4),
                            "accepted": not reason, "reason": reason})

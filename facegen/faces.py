@@ -249,7 +249,7 @@ def skin_candidates(rgb: np.ndarray, params: Params | None = None) -> tuple[list
     """
     from .analysis import _bare_start, run_stage
     from .cleanup import component_mask
-    from .face_region import region_of
+    from .face_region import refusal, region_of
 
     p = params or Params()
     a = _bare_start(rgb, p)
@@ -261,18 +261,10 @@ def skin_candidates(rgb: np.ndarray, params: Params | None = None) -> tuple[list
     skin = a.maps["skin"]
     fp = p.face
     out = []
-    min_area = fp.min_face_fraction * skin.size
     for comp in a.info.get("components", [])[:max(1, p.detect.max_faces)]:
         mask = component_mask(a.maps["labels"], comp, fill=True)
         region = region_of(mask, skin, params=fp, label=comp["label"])
-        x0, y0, x1, y1 = comp["bbox"]
-        reason = ""
-        if region.width < fp.min_face_width or comp["area"] < min_area:
-            reason = "too_small"
-        elif fp.reject_frame and y0 == 0 and x0 == 0 and x1 == skin.shape[1]:
-            reason = "background"
-        elif region.skin_ratio < fp.min_skin_ratio:
-            reason = "low_skin_ratio"
+        reason = refusal(region, comp, skin.shape, params=fp)
         out.append({"box": tuple(float(v) for v in region.bbox), "area": int(comp["area"]),
                     "skin_ratio": float(region.skin_ratio), "width": float(region.width),
                     "accepted": not reason, "reason": reason})
