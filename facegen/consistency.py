@@ -15,14 +15,18 @@ points on real photos (eye width about a third of that distance, nose base at 0.
 corners at 0.77, chin at 1.4); the nose bridge points, which the 68 points lack, from the
 synthetic faces' exact ones. Without a face prior, a 2-point similarity proposed from every
 pair of trusted points (RANSAC, [1]_) chooses the largest set of points that agree; with one
-(a frontal cascade's box), the fit starts from the shape the box predicts. An affine fit on
-the points that agree (it absorbs a long or wide face and the foreshortening of a turned head)
-gives the residuals. A point farther than its tolerance (:data:`TOLERANCE`, x
-``PointsParams.tolerance``) from its estimate is an outlier.
+(a frontal cascade's box), the fit starts from the shape the box predicts and stays drawn
+towards it (a Gaussian prior on the map, :data:`PRIOR_SIGMA`). Iteratively reweighted least
+squares with Tukey's biweight [2]_ then fits an affine map (it absorbs a long or wide face and
+the foreshortening of a turned head) as long as it is one a face gives
+(:func:`plausible_affine`), else a similarity. A point farther than its tolerance
+(:data:`TOLERANCE`, x ``PointsParams.tolerance``) from its estimate is an outlier.
 
 References
 ----------
 .. [1] M. A. Fischler, R. C. Bolles, "Random sample consensus", Comm. ACM 24(6), 1981.
+.. [2] P. W. Holland, R. E. Welsch, "Robust regression using iteratively reweighted
+   least-squares", Comm. Statistics - Theory and Methods 6(9), 1977.
 """
 
 from __future__ import annotations
@@ -34,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BOX_EYE_DISTANCE", "BOX_EYE_LINE", "MEAN_SHAPE", "TOLERANCE", "ShapeFit",
-           "consistency_stage", "consistent_points", "fit_shape", "make_deformable",
-           "prior_transform"]
+__all__ = ["AFFINE_ASPECT", "AFFINE_SHEAR", "BOX_EYE_DISTANCE", "BOX_EYE_LINE", "MEAN_SHAPE",
+           "PRIOR_SIGMA", "TOLERANCE", "ShapeFit", "consistency_stage", "consistent_points",
+           "fit_shape", "make_deformable", "plausible_affine", "prior_transform"]
 
 #: A frontal face in units of the outer-eye-corner distance (origin between the outer
 #: corners, x to the image's right, y down); r is the subject's right (the image's left).
@@ -125,11 +129,39 @@ def _similarity(c: np.ndarray, p: np.ndarray) -> np.ndarray:
     return m
 
 
+#: The affine fits a face can give: the vertical axis's length over the horizontal one's
+#: (a long face, a raised or lowered head, the foreshortening of a turned one) and the angle
+#: between the two axes' images (degrees from square).
+AFFINE_ASPECT = (0.7, 1.6)
+AFFINE_SHEAR = 20.0
+
+
+def plausible_affine(m: np.ndarray, *, aspect: tuple[float, float] = AFFINE_ASPECT,
+                     shear: float = AFFINE_SHEAR) -> bool:
+    """Whether the 2x3 map ``m`` from mean-shape units to pixels is one a face gives.
+
+    An affine fit absorbs a long or wide face and a turned head, but fitted to points of
+    which several are wrong in the same way (eyes, brows and mouth all found on the glasses'
+    lower rim) it can flatten the face to a line; such a fit is not used.
+    """
+    a = np.asarray(m, np.float64)[:, :2]
+    ex, ey = a[:, 0], a[:, 1]
+    sx, sy = float(np.linalg.norm(ex)), float(np.linalg.norm(ey))
+    if sx < 1e-9 or sy < 1e-9 or np.linalg.det(a) <= 0:
+        return False
+    cos = float(np.dot(ex, ey)) / (sx * sy)
+    off_square = abs(90.0 - np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return aspect[0] <= sy / sx <= aspect[1] and off_square <= shear
+
+
 def _lstsq(c: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
     if affine:
         a = np.hstack([c, np.ones((len(c), 1))])
         sol, *_ = np.linalg.lstsq(a, p, rcond=None)
-        return sol.T
+        m = sol.T
+        if plausible_affine(m):
+            return m
+        # not a face's shape: the similarity on the same points
     # similarity: x' = a x - b y + tx, y' = b x + a y + ty
     rows = []
     rhs = []
@@ -160,12 +192,59 @@ def prior_transform(box: tuple[float, float, float, float]) -> np.ndarray:
     return np.array([[d, 0.0, (x0 + x1) / 2.0], [0.0, d, y0 + BOX_EYE_LINE * (y1 - y0)]])
 
 
-def _agrees_with_prior(m: np.ndarray, prior: np.ndarray) -> bool:
-    """A fit is plausible when its eye distance is within 25 % of the prior's and its eye
-    midpoint within 0.2 of the prior's eye distances (the box's own error on real photos:
-    up to 15 % and 0.05)."""
-    s, sp = _scale(m), _scale(prior)
-    return 0.65 * sp <= s <= 1.5 * sp and np.linalg.norm(m[:, 2] - prior[:, 2]) <= 0.25 * sp
+def _residuals(m: np.ndarray, c: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Each point's distance from its estimate under ``m``, in fitted eye distances."""
+    return np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / max(_scale(m), 1e-6)
+
+
+def _score(r: np.ndarray, tol: np.ndarray) -> tuple[float, np.ndarray]:
+    """A hypothesis's support: one per point within its tolerance plus how well within."""
+    ok = r < tol
+    return float(np.sum(1.0 - r[ok] / tol[ok])) + float(ok.sum()), ok
+
+
+#: How far the box's own shape may be from the face, in eye distances (one standard
+#: deviation, a frontal cascade's box on real photos): the linear part (scale, rotation,
+#: aspect) and the position of the eyes' midpoint.
+PRIOR_SIGMA = (0.12, 0.08)
+
+
+def _weighted_fit(c: np.ndarray, p: np.ndarray, weight: np.ndarray, sigma: np.ndarray, *,
+                  affine: bool, prior: np.ndarray | None = None,
+                  prior_sigma: tuple[float, float] = PRIOR_SIGMA,
+                  scale: float = 1.0) -> np.ndarray:
+    """Weighted least squares for the map from mean-shape units to pixels, drawn towards
+    ``prior`` (a 2x3 map) when given: the maximum a posteriori map for point errors of
+    standard deviation ``sigma * scale`` pixels (robust weights ``weight``) and a Gaussian
+    prior of :data:`PRIOR_SIGMA` eye distances on the map's linear part and translation.
+    """
+    x, y = c[:, 0], c[:, 1]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    if affine:   # theta = (a11, a12, tx, a21, a22, ty)
+        rows_x = np.stack([x, y, one, zero, zero, zero], 1)
+        rows_y = np.stack([zero, zero, zero, x, y, one], 1)
+    else:        # theta = (a, b, tx, ty): x' = a x - b y + tx, y' = b x + a y + ty
+        rows_x = np.stack([x, -y, one, zero], 1)
+        rows_y = np.stack([y, x, zero, one], 1)
+    k = np.sqrt(np.maximum(weight, 0.0)) / (np.maximum(sigma, 1e-6) * scale)
+    a = np.vstack([rows_x * k[:, None], rows_y * k[:, None]])
+    b = np.concatenate([p[:, 0] * k, p[:, 1] * k])
+    if prior is not None:
+        sl, st = prior_sigma[0] * scale, prior_sigma[1] * scale
+        if affine:
+            theta0 = np.array([prior[0, 0], prior[0, 1], prior[0, 2],
+                               prior[1, 0], prior[1, 1], prior[1, 2]])
+            reg = np.array([1 / sl, 1 / sl, 1 / st, 1 / sl, 1 / sl, 1 / st])
+        else:
+            theta0 = np.array([prior[0, 0], prior[1, 0], prior[0, 2], prior[1, 2]])
+            reg = np.array([1 / sl, 1 / sl, 1 / st, 1 / st])
+        a = np.vstack([a, np.diag(reg)])
+        b = np.concatenate([b, reg * theta0])
+    theta, *_ = np.linalg.lstsq(a, b, rcond=None)
+    if affine:
+        return np.array([theta[:3], theta[3:]])
+    ta, tb, tx, ty = theta
+    return np.array([[ta, -tb, tx], [tb, ta, ty]])
 
 
 def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0,
@@ -178,86 +257,81 @@ def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0,
     tolerance : float, optional
         Multiplies every :data:`TOLERANCE`.
     prior : (x0, y0, x1, y1), optional
-        A frontal face detector's box. The fit then starts from the shape the box predicts
-        (:func:`prior_transform`) and is refined on the points near it, staying close to it:
-        points that agree among themselves on a face of the wrong size or place (the mouth
-        found in the beard, the eyes in the brows) cannot win.
+        A frontal face detector's box. The fit starts from the shape the box predicts
+        (:func:`prior_transform`) and is drawn towards it (:data:`PRIOR_SIGMA`): points that
+        agree among themselves on a face of the wrong size or place (the mouth found in the
+        beard, the eyes on the glasses' rim) cannot pull it away.
 
     Returns
     -------
     ShapeFit or None
-        None when fewer than three trusted points are present (and no prior), or when no
-        hypothesis is agreed with by at least half of the points (the set is too broken to
-        tell which points are right).
+        None when fewer than three trusted points are present (and no prior), or, without a
+        prior, when no hypothesis is agreed with by at least half of the points (the set is
+        too broken to tell which points are right). With a prior there is always a fit (the
+        prior's own shape when no point agrees with it).
+
+    Notes
+    -----
+    The start: the prior's shape, or without one the best of the similarities through every
+    pair of trusted points at least 0.3 eye distances apart (no mirror, no rotation beyond
+    60 degrees; RANSAC, [1]_: the one most points agree with, each within its tolerance,
+    weighted by how well). Then iteratively reweighted least squares with Tukey's biweight
+    (a point at its tolerance or beyond has no weight; standard deviation half the
+    tolerance), affine when the points with weight span the face and the affine is one a
+    face gives (:func:`plausible_affine`), else a similarity; with a prior, the maximum a
+    posteriori map (:func:`_weighted_fit`).
     """
     names = [n for n in MEAN_SHAPE if n in points]
     trusted = [n for n in _TRUSTED if n in points]
-    if prior is not None:
-        return _fit_from(prior_transform(prior), names, points, tolerance)
-    if len(trusted) < 3 or len(names) < 6:
+    m_prior = prior_transform(prior) if prior is not None else None
+    if m_prior is None and (len(trusted) < 3 or len(names) < 6):
         return None
-    c = np.array([MEAN_SHAPE[n] for n in names], np.float64)
-    p = np.array([points[n] for n in names], np.float64)
-    tol = np.array([tolerance * _tolerance(n) for n in names])
-    index = {n: i for i, n in enumerate(names)}
-    best, best_score = None, -1.0
-    for i, j in itertools.combinations([index[n] for n in trusted], 2):
-        if np.linalg.norm(c[i] - c[j]) < 0.3:
-            continue
-        m = _similarity(c[[i, j]], p[[i, j]])
-        s = _scale(m)
-        if s < 1e-6:
-            continue
-        # a mirrored face cannot come out of a similarity; a rotation beyond 60 degrees is
-        # not a face the later stages could have found
-        if abs(np.arctan2(m[1, 0], m[0, 0])) > np.pi / 3:
-            continue
-        r = np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / s
-        ok = r < tol
-        score = float(np.sum(1.0 - r[ok] / tol[ok])) + ok.sum()
-        if score > best_score:
-            best, best_score = ok, score
-    if best is None or best.sum() < max(4, 0.5 * len(names)):
-        return None
-    inl = best
-    for _ in range(2):   # refit on the inliers, affine when they span the face
-        rows = np.flatnonzero(inl)
-        spread = np.ptp(c[rows, 1]) > 0.5 and np.ptp(c[rows, 0]) > 0.5
-        m = _lstsq(c[rows], p[rows], affine=spread and len(rows) >= 6)
-        s = _scale(m)
-        r = np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / max(s, 1e-6)
-        inl = r < tol
-        if inl.sum() < 4:
-            return None
-    return ShapeFit(names=names, inliers=[n for n, k in zip(names, inl, strict=True) if k],
-                    matrix=m, scale=s,
-                    residual={n: float(v) for n, v in zip(names, r, strict=True)})
-
-
-def _fit_from(prior: np.ndarray, names: list[str], points, tolerance: float) -> ShapeFit:
-    """A fit that starts from the prior's own shape: three rounds of (the points within
-    tolerance of the current fit) -> a least-squares fit on them (affine when they span the
-    face), each kept only while it still agrees with the prior (:func:`_agrees_with_prior`)."""
     c = np.array([MEAN_SHAPE[n] for n in names], np.float64).reshape(-1, 2)
     p = np.array([points[n] for n in names], np.float64).reshape(-1, 2)
-    tol = np.array([tolerance * _tolerance(n) for n in names])
-    m = prior
-
-    def residuals(m):
-        return np.linalg.norm(c @ m[:, :2].T + m[:, 2] - p, axis=1) / _scale(m)
-
-    r = residuals(m)
-    for _ in range(3):
-        inl = r < tol
-        if inl.sum() < 4:
+    # tolerance 0: no point is trusted (the prior's shape alone, or no fit)
+    tol = np.maximum([tolerance * _tolerance(n) for n in names], 1e-9)
+    if m_prior is not None:
+        m = m_prior
+    else:
+        index = {n: i for i, n in enumerate(names)}
+        m, best_score, inl = None, -1.0, None
+        for i, j in itertools.combinations([index[n] for n in trusted], 2):
+            if np.linalg.norm(c[i] - c[j]) < 0.3:
+                continue
+            h = _similarity(c[[i, j]], p[[i, j]])
+            if _scale(h) < 1e-6:
+                continue
+            # a mirrored face cannot come out of a similarity; a rotation beyond 60 degrees
+            # is not a face the later stages could have found
+            if abs(np.arctan2(h[1, 0], h[0, 0])) > np.pi / 3:
+                continue
+            score, ok = _score(_residuals(h, c, p), tol)
+            if score > best_score:
+                m, best_score, inl = h, score, ok
+        if m is None or inl.sum() < max(4, 0.5 * len(names)):
+            return None
+    r = _residuals(m, c, p)
+    scale0 = _scale(m if m_prior is None else m_prior)
+    for _ in range(6):
+        u = r / tol
+        w = np.where(u < 1.0, (1.0 - u ** 2) ** 2, 0.0)    # Tukey's biweight
+        used = w > 0
+        if used.sum() < 3:
             break
-        spread = np.ptp(c[inl, 1]) > 0.5 and np.ptp(c[inl, 0]) > 0.5
-        m2 = _lstsq(c[inl], p[inl], affine=spread and inl.sum() >= 6)
-        if not _agrees_with_prior(m2, prior):
+        spread = np.ptp(c[used, 1]) > 0.5 and np.ptp(c[used, 0]) > 0.5
+        m2 = None
+        if spread and used.sum() >= 6:
+            m2 = _weighted_fit(c, p, w, 0.5 * tol, affine=True, prior=m_prior, scale=scale0)
+            if not plausible_affine(m2):
+                m2 = None
+        if m2 is None:
+            m2 = _weighted_fit(c, p, w, 0.5 * tol, affine=False, prior=m_prior, scale=scale0)
+        if _scale(m2) < 1e-6:
             break
-        m, r = m2, residuals(m2)
-    inl = r < tol
-    return ShapeFit(names=names, inliers=[n for n, k in zip(names, inl, strict=True) if k],
+        m, r = m2, _residuals(m2, c, p)
+    if m_prior is None and (r < tol).sum() < 4:
+        return None
+    return ShapeFit(names=names, inliers=[n for n, k in zip(names, r < tol, strict=True) if k],
                     matrix=m, scale=_scale(m),
                     residual={n: float(v) for n, v in zip(names, r, strict=True)})
 
