@@ -40,7 +40,8 @@ import numpy as np
 
 __all__ = ["AFFINE_ASPECT", "AFFINE_SHEAR", "BOX_EYE_DISTANCE", "BOX_EYE_LINE", "MEAN_SHAPE",
            "PRIOR_SIGMA", "TOLERANCE", "ShapeFit", "consistency_stage", "consistent_points",
-           "fit_shape", "make_deformable", "plausible_affine", "prior_transform"]
+           "fit_shape", "kept_share", "make_deformable", "plausible_affine",
+           "prior_transform"]
 
 #: A frontal face in units of the outer-eye-corner distance (origin between the outer
 #: corners, x to the image's right, y down); r is the subject's right (the image's left).
@@ -336,6 +337,17 @@ def fit_shape(points: Mapping[str, Any], *, tolerance: float = 1.0,
                     residual={n: float(v) for n, v in zip(names, r, strict=True)})
 
 
+def kept_share(residual: float, tol: float, keep: float) -> float:
+    """How much of a point's own position :func:`consistent_points` keeps: 1 within
+    ``keep`` x ``tol`` of the estimate, 0 at ``tol`` and beyond, linear between."""
+    keep = min(max(float(keep), 0.0), 1.0)
+    if residual <= keep * tol:
+        return 1.0
+    if residual >= tol or keep >= 1.0:
+        return 0.0
+    return (tol - residual) / (tol - keep * tol)
+
+
 def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True,
                       prior: tuple[float, float, float, float] | None = None,
                       keep: float = 1.0):
@@ -367,14 +379,12 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
     if fit is None:
         return points, []
     updates, steps = {}, []
-    keep = min(max(float(keep), 0.0), 1.0)
     for n in fit.names:
-        t = tolerance * _tolerance(n)
         r = fit.residual[n]
-        if r <= keep * t:
+        w = kept_share(r, tolerance * _tolerance(n), keep)
+        if w >= 1.0:
             continue
         est = np.array(fit.estimate(n))
-        w = 0.0 if r >= t or keep >= 1.0 else (t - r) / (t - keep * t)
         xy = est + w * (np.asarray(points[n], np.float64) - est)
         updates[n] = (float(xy[0]), float(xy[1]))
         steps.append({"point": n, "xy": updates[n], "before": tuple(points[n]),
@@ -399,6 +409,10 @@ def consistency_stage(a) -> None:
     p = a.params.points
     prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
     pts, steps = consistent_points(a.points, tolerance=p.tolerance, prior=prior, keep=p.keep)
+    chin = _relocate_chin(a, pts, steps, prior)
+    if chin is not None:
+        pts, step = chin
+        steps = [s for s in steps if s["point"] != "face_bottom"] + [step]
     a.points = pts
     a.info["consistency"] = steps
     for s in steps:
@@ -406,8 +420,51 @@ def consistency_stage(a) -> None:
                 f"{s['inliers']} points") if s["before"] is None else (
             f"{s['residual']:.2f} eye distances from the face shape fitted to "
             f"{s['inliers']} points that agree")
+        if "relocated" in s:
+            note = (f"searched again below the consistent mouth, found at "
+                    f"({s['relocated'][0]:.0f}, {s['relocated'][1]:.0f}), "
+                    f"{s['residual']:.2f} eye distances from the face shape")
         a.trace.append(TraceStep(s["point"], "consistency", "corrected", s["xy"],
                                  s["before"], note))
+
+
+def _relocate_chin(a, pts, steps, prior):
+    """The chin rule searched below the lower lip as found, in the mouth centre's column.
+    Search again below the consistent lower lip, on the fitted face's midline (the
+    ``face_bottom`` estimate's column), and judge that candidate against the face shape
+    fitted to the consistent points like any other point, with ``points.keep_chin``.
+    Returns (points, step) or None (no chin rule, or nothing to fit)."""
+    from .features.mouth import locate_chin
+
+    if a.params.mouth.chin == "region" or a.face is None or "canny" not in a.maps \
+            or not {"mouth_center", "mouth_bottom", "face_bottom"} <= set(pts):
+        return None
+    p = a.params.points
+    fit = fit_shape(pts, tolerance=p.tolerance, prior=prior)
+    if fit is None:
+        return None
+    unit = None
+    if {"eye_r_inner", "eye_r_outer", "eye_l_inner", "eye_l_outer"} <= set(pts):
+        r = 0.5 * (np.asarray(pts["eye_r_inner"]) + np.asarray(pts["eye_r_outer"]))
+        l_ = 0.5 * (np.asarray(pts["eye_l_inner"]) + np.asarray(pts["eye_l_outer"]))
+        unit = float(np.hypot(*(l_ - r)))
+    found = locate_chin(a, fit.estimate("face_bottom")[0], float(pts["mouth_bottom"][1]),
+                        unit=unit)
+    fit = fit_shape(pts.with_points({"face_bottom": found}), tolerance=p.tolerance,
+                    prior=prior)
+    if fit is None:
+        return None
+    res = fit.residual["face_bottom"]
+    w = kept_share(res, p.tolerance * _tolerance("face_bottom"), p.keep_chin)
+    est = np.array(fit.estimate("face_bottom"))
+    xy = est + w * (np.asarray(found, np.float64) - est)
+    xy = (float(xy[0]), float(xy[1]))
+    before = a.points.get("face_bottom")
+    step = {"point": "face_bottom", "xy": xy,
+            "before": tuple(before) if before is not None else None, "residual": res,
+            "inliers": len(fit.inliers), "kept_share": w, "relocated": found}
+    return pts.with_points({"face_bottom": xy}, source="consistency",
+                           rule="chin below the consistent mouth"), step
 
 
 def make_deformable(a) -> None:

@@ -316,6 +316,9 @@ class PointsParams(_Checked):
     # within keep x the tolerance a point stays as found; up to the tolerance it is drawn
     # towards the estimate; 1: only the outliers change
     keep: float = _num(0.3, 0, 1)
+    # the same for face_bottom, searched again below the consistent mouth: the chin rule has
+    # its own prior on the lip-to-chin distance, the proportion faces differ in most
+    keep_chin: float = _num(0.5, 0, 1)
 
 
 @dataclass(frozen=True)
@@ -466,10 +469,17 @@ class MouthParams(_Checked):
     box_from_eyes: bool = _flag(True)  # ours: rows below the found eyes instead of the half
     rows_from_eyes: tuple[float, float] = _span((0.6, 1.6), 0, 5)  # ... in eye-centre distances
     maps_below: float = _num(0.35, 0, 2)  # ours: the maps reach this share of the length below
-    chin: str = _one_of("edge", "edge", "region")  # face_bottom: "edge" (chin contour) or "region"
+    # face_bottom: "edge" (chin contour under the mouth centre), "arc" (ours, robust: the
+    # chin's curved contour across the chin) or "region" (the face ellipse's bottom)
+    chin: str = _one_of("edge", "edge", "arc", "region")
     # rows below the lower lip, eye distances
     chin_search: tuple[float, float] = _span((0.25, 0.95), 0, 5)
     chin_expected: float = _num(0.5, 0, 5)  # ... the prior's centre
+    # "arc": half the arc's width and its rise (rows at the ends per eye distance of half
+    # width, squared), eye distances; how much a contour curved the other way counts against
+    chin_arc_half_width: float = _num(0.36, 0.01, 2)
+    chin_arc_rise: float = _num(0.56, 0, 5)
+    chin_arc_against: float = _num(1.0, 0, 5)
 
 
 @dataclass(frozen=True)
@@ -645,12 +655,14 @@ class Params:
         """Today's defaults plus the steps beyond the paper for the photos people bring: a
         face prior from OpenCV's Haar cascades that chooses the skin region and bounds the
         searches (``detect.prior``), colour constancy and a per-image skin model before and
-        beside the skin rules (``skin.constancy``, ``skin.adaptive``) and the geometric
-        consistency of the points (``points.consistency``)."""
+        beside the skin rules (``skin.constancy``, ``skin.adaptive``), the chin's curved
+        contour (``mouth.chin="arc"``) and the geometric consistency of the points
+        (``points.consistency``)."""
         return cls().replace(
             detect={"prior": "haar"},
             face={"prior_check": True},
             skin={"constancy": "shades_of_grey", "constancy_strength": 0.5, "adaptive": True},
+            mouth={"chin": "arc", "chin_expected": 0.57, "chin_search": (0.15, 1.2)},
             points={"consistency": True})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:

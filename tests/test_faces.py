@@ -59,7 +59,9 @@ def test_paper_mode_turns_every_departure_off():
     # the robust mode is today's defaults plus its own steps only
     assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False,
                                                      "constancy_strength": 1.0},
-                     points={"consistency": False}, face={"prior_check": False}) == Params()
+                     points={"consistency": False}, face={"prior_check": False},
+                     mouth={"chin": "edge", "chin_expected": 0.5,
+                            "chin_search": (0.25, 0.95)}) == Params()
     assert facegen.params_for_mode("paper") == p
     with pytest.raises(InvalidParamsError, match="unknown mode 'fast'"):
         facegen.params_for_mode("fast")
@@ -261,6 +263,19 @@ def test_the_fit_is_drawn_towards_the_prior_not_to_a_wrong_face():
     free = fit_shape(wrong)
     assert abs(free.scale / d - 0.7) < 0.1                # without a prior: the points' face
     assert abs(fit.scale / d - 1.0) < 0.2                   # with one: near the box's face
+
+
+def test_robust_chin_is_searched_again_below_the_consistent_mouth():
+    f = render_face(11)
+    a = facegen.analyze(f.image, Params.robust())
+    d = np.linalg.norm(np.subtract(f.points["eye_l_outer"], f.points["eye_r_outer"]))
+    step = [s for s in a.info["consistency"] if s["point"] == "face_bottom"]
+    assert len(step) == 1 and "relocated" in step[0]
+    assert np.linalg.norm(np.subtract(a.points["face_bottom"], f.points["face_bottom"])) < 0.06 * d
+    assert any(t.point == "face_bottom" and "searched again" in t.note for t in a.trace)
+    # the paper's chin rule is not touched
+    p = facegen.analyze(f.image, Params.paper())
+    assert not p.info.get("consistency")
 
 
 def test_robust_analysis_traces_its_corrections():

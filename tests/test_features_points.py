@@ -280,6 +280,38 @@ def test_chin_is_the_drop_nearest_the_expected_row():
     assert Mo.chin_point(g, e, F, 20, 40, unit=60, method="region")[1] == 110.0
 
 
+def _arc_scene(chin_y, collar_y, w=200, h=200, x=100.0, unit=100.0, rise=0.56):
+    """Grey 200 lit face above a chin curved like a U (rising ``rise`` * dx^2 / unit), a
+    shaded neck (150), and from ``collar_y`` a much darker collar curved the other way."""
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    lift = rise * (xx - x) ** 2 / unit
+    g = np.full((h, w), 200.0)
+    g[yy >= chin_y - lift] = 150.0                     # the chin's U
+    g[yy >= collar_y + lift] = 40.0                    # the collar's arch (bulges up)
+    return g.astype(np.uint8)
+
+
+def test_chin_arc_prefers_the_chin_shape_to_a_stronger_collar():
+    class F:
+        center = (100.0, 80.0)
+        axes = (60.0, 120.0)
+
+    g = _arc_scene(chin_y=80, collar_y=110)
+    e = np.zeros_like(g, bool)
+    kw = dict(unit=100.0, search=(0.15, 1.2), expected=0.6)
+    # lip at 40: the chin 0.4 units below, the collar 0.7: the column rule takes the collar
+    _, y_edge = Mo.chin_point(g, e, F, 100.0, 40.0, method="edge", **kw)
+    _, y_arc = Mo.chin_point(g, e, F, 100.0, 40.0, method="arc", **kw)
+    assert abs(y_edge - 110) <= 2
+    assert abs(y_arc - 80) <= 2, y_arc
+    prof = Mo.chin_arc_profile(g, 100.0, np.arange(60, 170), unit=100.0)
+    assert 78 <= 60 + int(np.argmax(prof)) <= 82
+    # the arch counts against: with against=0 the collar's straight middle still scores
+    flat = Mo.chin_arc_profile(g, 100.0, np.array([110]), unit=100.0, against=0.0)
+    arch = Mo.chin_arc_profile(g, 100.0, np.array([110]), unit=100.0, against=1.0)
+    assert arch[0] < flat[0]
+
+
 def test_mouth_box_below_the_eyes():
     class F:
         center = (100.0, 100.0)

@@ -14,8 +14,8 @@ from ..analysis import colour_image
 from ..params import MouthParams
 from ._common import Tracer, clip_box, components, ellipse_mask, fill_holes, require_maps
 
-__all__ = ["chin_point", "extend_corner", "mouth_box", "mouth_mask", "mouth_points_of_mask",
-           "mouth_stage", "teeth_mask"]
+__all__ = ["chin_arc_profile", "chin_point", "extend_corner", "locate_chin", "mouth_box",
+           "mouth_mask", "mouth_points_of_mask", "mouth_stage", "teeth_mask"]
 
 
 def mouth_box(face, shape, *, half_width: float = MouthParams.box_half_width,
@@ -328,10 +328,66 @@ def extend_corner(grey: np.ndarray, canny: np.ndarray, corner: tuple[float, floa
     return best
 
 
+def chin_arc_profile(grey: np.ndarray, x: float, rows: np.ndarray, *, unit: float,
+                     half_width: float = MouthParams.chin_arc_half_width,
+                     rise: float = MouthParams.chin_arc_rise,
+                     against: float = MouthParams.chin_arc_against,
+                     samples: int = 25) -> np.ndarray:
+    """How strongly a chin-shaped contour passes through each row of ``rows`` (ours).
+
+    For a row ``y`` the arc ``y - rise * dx^2 / unit`` over ``|dx| <= half_width * unit``
+    (the chin's contour rises towards the jaw on both sides) is sampled on the vertical
+    brightness drop (lit chin above, shaded neck below; grey smoothed by a Gaussian of
+    sigma 1 px); the mean drop along it, less ``against`` x the (positive) mean along the
+    arc curved the other way (a collar or shoulder line bulges up, the chin down). The
+    defaults: the chin's curve on real faces (a 68-point detector's jaw points 7 to 9:
+    0.05 eye distances of rise at 0.25 of half width; 1 eye-centre distance is about 0.7
+    outer-corner distances).
+
+    Parameters
+    ----------
+    grey : ndarray (H, W)
+        Grey image.
+    x : float
+        The arc's centre column (the mouth centre's).
+    rows : ndarray of int
+        The centre rows to score.
+    unit : float, keyword-only
+        The length unit of ``half_width`` and ``rise`` (the eye-centre distance), pixels.
+
+    Returns
+    -------
+    ndarray of float, one score per row (grey levels per pixel).
+    """
+    h, w = grey.shape[:2]
+    hw = half_width * unit
+    dxs = np.linspace(-hw, hw, samples)
+    xs = np.clip(np.round(x + dxs).astype(int), 0, w - 1)
+    lift = rise * dxs ** 2 / max(unit, 1e-6)
+    rows = np.asarray(rows, dtype=np.int64)
+    r0 = max(0, int(rows.min() - lift.max()) - 2) if rows.size else 0
+    r1 = min(h, int(rows.max() + lift.max()) + 3) if rows.size else 0
+    x0, x1 = int(xs.min()), int(xs.max()) + 1
+    if rows.size == 0 or r1 - r0 < 3:
+        return np.zeros(rows.shape, np.float64)
+    g = cv2.GaussianBlur(np.ascontiguousarray(grey[r0:r1, x0:x1]).astype(np.float32), (0, 0), 1.0)
+    drop = np.zeros_like(g)
+    drop[1:-1] = g[:-2] - g[2:]
+
+    def along(sign: float) -> np.ndarray:
+        yy = np.round(rows[:, None] - sign * lift[None, :]).astype(np.int64) - r0
+        inside = (yy >= 0) & (yy < g.shape[0])
+        vals = drop[np.clip(yy, 0, g.shape[0] - 1), (xs - x0)[None, :]]
+        return np.where(inside, vals, 0.0).mean(axis=1)
+
+    return along(1.0) - against * np.maximum(along(-1.0), 0.0)
+
+
 def chin_point(grey: np.ndarray, canny: np.ndarray, face, x: float, y_from: float, *,
                unit: float, method: str = MouthParams.chin,
                search: tuple[float, float] = MouthParams.chin_search,
-               expected: float = MouthParams.chin_expected) -> tuple[float, float]:
+               expected: float = MouthParams.chin_expected,
+               arc: MouthParams | None = None) -> tuple[float, float]:
     """``face_bottom``: the lower edge of the face below the mouth.
 
     Parameters
@@ -345,15 +401,20 @@ def chin_point(grey: np.ndarray, canny: np.ndarray, face, x: float, y_from: floa
         The lip lower point's row.
     unit : float, keyword-only
         The length unit of ``search`` and ``expected`` (the eye-centre distance).
-    method : {"edge", "region"}, keyword-only
+    method : {"edge", "arc", "region"}, keyword-only
         "region": the face ellipse's lowest row (the neck cut of the face region).
         "edge": the chin contour, a brightness drop (lit chin above, shaded neck below) of
         the grey column (+-2 px) between ``search[0]`` and ``search[1]`` units below
         ``y_from``: the drop times a Gaussian prior centred ``expected`` units below the lip
         (width a quarter of ``search``'s span), snapped to a Canny pixel (+-1 row) when
         Canny found one; "region" when the range is empty or flat.
+        "arc" (ours, the robust mode): as "edge", the drop measured along the chin's curved
+        contour (:func:`chin_arc_profile`), not in one column: the edge of a collar, a
+        shoulder or a beard's texture is not shaped like a chin.
     search : (float, float), keyword-only
     expected : float, keyword-only
+    arc : MouthParams, optional, keyword-only
+        The arc's shape for "arc" (``chin_arc_*``; default: MouthParams()).
 
     Returns
     -------
@@ -377,14 +438,20 @@ def chin_point(grey: np.ndarray, canny: np.ndarray, face, x: float, y_from: floa
     """
     yb = float(face.center[1] + face.axes[1])
     h, w = canny.shape
-    if method == "edge":
+    if method in ("edge", "arc"):
         c = int(round(x))
         c0, c1 = max(0, c - 2), min(w, c + 3)
         r0 = max(1, int(np.ceil(y_from + search[0] * unit)))
         r1 = min(h - 1, int(y_from + search[1] * unit) + 1)
         if r0 < r1 and c0 < c1:
-            g = grey[r0 - 1:r1 + 1, c0:c1].astype(np.float32).mean(axis=1)
-            drop = g[:-2] - g[2:]              # brighter above than below
+            if method == "arc":
+                ap = arc if arc is not None else MouthParams()
+                drop = chin_arc_profile(grey, x, np.arange(r0, r1), unit=unit,
+                                        half_width=ap.chin_arc_half_width,
+                                        rise=ap.chin_arc_rise, against=ap.chin_arc_against)
+            else:
+                g = grey[r0 - 1:r1 + 1, c0:c1].astype(np.float32).mean(axis=1)
+                drop = g[:-2] - g[2:]              # brighter above than below
             rows = np.arange(r0, r1, dtype=np.float64)
             sigma = 0.25 * (search[1] - search[0]) * unit
             prior = np.exp(-0.5 * ((rows - (y_from + expected * unit)) / sigma) ** 2)
@@ -454,15 +521,32 @@ def mouth_stage(a) -> None:
         tr.place(f"mouth_{k}", (pts[k][0] + x0, pts[k][1] + y0), "mouth candidate",
                  "binarised MouthMap and lip colour")
     cx, by = a.points["mouth_center"][0], a.points["mouth_bottom"][1]
-    # the grey of the image itself (the "grey" map is zero below the face box)
-    c = int(round(cx))
-    strip = np.zeros(shape[:2], np.uint8)
-    c0, c1 = max(0, c - 3), min(shape[1], c + 4)
-    strip[:, c0:c1] = cv2.cvtColor(np.ascontiguousarray(colour_image(a)[:, c0:c1]),
-                                   cv2.COLOR_RGB2GRAY)
     unit = float(np.hypot(*np.subtract(eyes[1], eyes[0]))) if eyes is not None \
         else 0.45 * face.width
-    tr.place("face_bottom", chin_point(strip, a.maps["canny"], face, cx, by, unit=unit,
-                                       method=p.chin, search=p.chin_search,
-                                       expected=p.chin_expected),
-             f"face bottom ({p.chin})")
+    tr.place("face_bottom", locate_chin(a, cx, by, unit=unit), f"face bottom ({p.chin})")
+
+
+def locate_chin(a, x: float, y_from: float, *, unit: float | None = None) -> tuple[float, float]:
+    """``face_bottom`` of the Analysis ``a`` below the lower lip at ``(x, y_from)``, by
+    ``mouth.chin`` (:func:`chin_point` on the image's own grey; the "grey" map is zero below
+    the face box). ``unit``: the length unit, pixels (default: the distance between the eye
+    centres of ``a.points``, else 0.45 face widths)."""
+    p = a.params.mouth
+    face = a.face
+    shape = a.image.shape
+    if unit is None:
+        if all(f"eye_{sd}_{k}" in a.points for sd in "rl" for k in ("inner", "outer")):
+            r, l_ = (0.5 * (np.array(a.points[f"eye_{sd}_inner"])
+                            + np.array(a.points[f"eye_{sd}_outer"])) for sd in "rl")
+            unit = float(np.hypot(*(l_ - r)))
+        else:
+            unit = 0.45 * face.width
+    c = int(round(x))
+    reach = 3 + (int(np.ceil(p.chin_arc_half_width * unit)) if p.chin == "arc" else 0)
+    strip = np.zeros(shape[:2], np.uint8)
+    c0, c1 = max(0, c - reach), min(shape[1], c + reach + 1)
+    if c0 < c1:
+        strip[:, c0:c1] = cv2.cvtColor(np.ascontiguousarray(colour_image(a)[:, c0:c1]),
+                                       cv2.COLOR_RGB2GRAY)
+    return chin_point(strip, a.maps["canny"], face, x, y_from, unit=unit, method=p.chin,
+                      search=p.chin_search, expected=p.chin_expected, arc=p)
