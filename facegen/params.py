@@ -256,6 +256,9 @@ class SkinParams(_Checked):
     # Minkowski p of shades-of-grey (1: grey world, inf: max-RGB)
     constancy_power: float = _num(6.0, 1, 32)
     constancy_strength: float = _num(1.0, 0, 1)  # 0..1: how far to the neutral (1: full correction)
+    # with a face prior, balance only when the paper's rules find less than this share of
+    # skin in the prior's centre (0: always; colours the rules already accept need no change)
+    constancy_below: float = _num(0.0, 0, 1)
     # robust: a per-image skin model seeded from the centre of the face prior, fitted in r-g
     # and CbCr (facegen.skin.adaptive_skin_mask); the skin mask is the paper's OR the model's
     adaptive: bool = _flag(False)
@@ -661,7 +664,8 @@ class Params:
         return cls().replace(
             detect={"prior": "haar"},
             face={"prior_check": True},
-            skin={"constancy": "shades_of_grey", "constancy_strength": 0.5, "adaptive": True},
+            skin={"constancy": "shades_of_grey", "constancy_strength": 0.5,
+                  "constancy_below": 0.85, "adaptive": True},
             mouth={"chin": "arc", "chin_expected": 0.57, "chin_search": (0.15, 1.2)},
             points={"consistency": True})
 

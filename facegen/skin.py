@@ -44,6 +44,7 @@ __all__ = [
     "color_constancy",
     "fit_skin_model",
     "normalized_rgb",
+    "prior_centre_share",
     "rgb_rule_mask",
     "skin_locus_mask",
     "skin_mask",
@@ -603,12 +604,32 @@ def adaptive_skin_mask(rgb: np.ndarray, model: dict[str, Any], *,
     return m
 
 
+def prior_centre_share(mask: np.ndarray, box, *, columns: tuple[float, float] = (0.25, 0.75),
+                       rows: tuple[float, float] = (0.3, 0.8)) -> float:
+    """The share of ``mask`` in the centre of a face detector's box (ours, robust mode).
+
+    The centre (``columns`` and ``rows`` as fractions of the box: the cheeks, nose and
+    mouth, below the brows and inside the hairline) is skin on a face; when the paper's
+    rules accept most of it the colours need no balancing (``skin.constancy_below``).
+    """
+    h, w = mask.shape[:2]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    bw, bh = x1 - x0, y1 - y0
+    c0, c1 = int(max(0, x0 + columns[0] * bw)), int(min(w, x0 + columns[1] * bw))
+    r0, r1 = int(max(0, y0 + rows[0] * bh)), int(min(h, y0 + rows[1] * bh))
+    if c1 <= c0 or r1 <= r0:
+        return 0.0
+    return float(mask[r0:r1, c0:c1].mean())
+
+
 def skin_stage(a) -> None:
     """Pipeline stage ``skin``: adds maps skin_locus, skin_white, skin_rgb, skin_cbcr, skin.
 
     With the robust steps (each off in ``Params.paper()`` and ``Params()``):
     ``skin.constancy`` first balances the colours (map ``balanced``, the image every later
-    colour rule reads; ``info["constancy_gains"]``); ``skin.adaptive`` fits a skin model to the
+    colour rule reads; ``info["constancy_gains"]``), with ``skin.constancy_below`` only
+    when the paper's skin covers less than that share of the face prior's centre
+    (:func:`prior_centre_share`, ``info["constancy_skin_share"]``); ``skin.adaptive`` fits a skin model to the
     face prior's centre (map ``skin_model``, ``info["skin_model"]``) and the skin is the paper's
     (map ``skin_paper``) OR the model's; with a face prior and ``detect.bound_search`` the skin
     outside the prior's box widened by ``detect.bound_margin`` is dropped (map ``skin_bound``),
@@ -621,13 +642,21 @@ def skin_stage(a) -> None:
     require_color(a.image, stage="skin segmentation")
     p: SkinParams = a.params.skin
     rgb = a.image
-    if p.constancy != "none":
+    prior = a.info.get("face_prior")
+    masks = None
+    if p.constancy != "none" and p.constancy_below > 0 and prior is not None:
+        masks = skin_masks(rgb, p)
+        share = prior_centre_share(masks["skin"], prior)
+        a.info["constancy_skin_share"] = share
+        if share < p.constancy_below:
+            masks = None                 # a cast: balance, then the rules again
+    if p.constancy != "none" and masks is None:
         rgb, gains = color_constancy(rgb, method=p.constancy, power=p.constancy_power,
                                      strength=p.constancy_strength)
         a.maps["balanced"] = rgb
         a.info["constancy_gains"] = gains
-    masks = skin_masks(rgb, p)
-    prior = a.info.get("face_prior")
+    if masks is None:
+        masks = skin_masks(rgb, p)
     if p.adaptive and prior is not None:
         model = fit_skin_model(rgb, prior, seed=p.adaptive_seed, params=p)
         if model is not None:

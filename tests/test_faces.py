@@ -17,7 +17,7 @@ from facegen.consistency import (
 )
 from facegen.faces import FaceCandidate, WorkGeometry, faces_to_use, working_geometry
 from facegen.params import Params, WorkParams
-from facegen.skin import color_constancy
+from facegen.skin import color_constancy, prior_centre_share
 from facegen.synthetic import render_face
 
 
@@ -58,7 +58,8 @@ def test_paper_mode_turns_every_departure_off():
     assert r.detect.prior == "haar" and r.points.consistency and r.skin.adaptive
     # the robust mode is today's defaults plus its own steps only
     assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False,
-                                                     "constancy_strength": 1.0},
+                                                     "constancy_strength": 1.0,
+                                                     "constancy_below": 0.0},
                      points={"consistency": False}, face={"prior_check": False},
                      mouth={"chin": "edge", "chin_expected": 0.5,
                             "chin_search": (0.25, 0.95)}) == Params()
@@ -188,6 +189,22 @@ def test_robust_finds_a_face_under_a_cold_cast():
     err = np.mean([np.linalg.norm(np.subtract(a.points[n], f.points[n])) for n in MEAN_SHAPE])
     assert not a.points.missing() and err < 0.15 * d, err / d
     assert "balanced" in a.maps and "skin_bound" in a.maps
+
+
+def test_robust_balances_only_a_cast():
+    f = render_face(6)
+    a = facegen.analyze(f.image, Params.robust())
+    # the paper's rules already accept the face's centre: its colours are left as they are
+    assert a.info["constancy_skin_share"] >= Params.robust().skin.constancy_below
+    assert "balanced" not in a.maps
+    cold = np.clip(f.image * np.array([0.6, 0.9, 1.45]), 0, 255).astype(np.uint8)
+    b = facegen.analyze(cold, Params.robust())
+    assert b.info["constancy_skin_share"] < 0.5 and "balanced" in b.maps
+    always = facegen.analyze(f.image, Params.robust().replace(skin={"constancy_below": 0.0}))
+    assert "balanced" in always.maps and "constancy_skin_share" not in always.info
+    # skin in rows and columns 5-14 of a 20 px box; its centre: columns 5-14, rows 6-15
+    share = prior_centre_share(np.pad(np.ones((10, 10), bool), 5), (0, 0, 20, 20))
+    assert share == pytest.approx(0.9)
 
 
 def test_consistency_puts_a_stray_point_back():
