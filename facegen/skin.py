@@ -629,11 +629,12 @@ def skin_stage(a) -> None:
     ``skin.constancy`` first balances the colours (map ``balanced``, the image every later
     colour rule reads; ``info["constancy_gains"]``), with ``skin.constancy_below`` only
     when the paper's skin covers less than that share of the face prior's centre
-    (:func:`prior_centre_share`, ``info["constancy_skin_share"]``); ``skin.adaptive`` fits a skin model to the
-    face prior's centre (map ``skin_model``, ``info["skin_model"]``) and the skin is the paper's
-    (map ``skin_paper``) OR the model's; with a face prior and ``detect.bound_search`` the skin
-    outside the prior's box widened by ``detect.bound_margin`` is dropped (map ``skin_bound``),
-    and so is the skin outside a box the user gave (``analyze(face=box)``).
+    (:func:`prior_centre_share`, ``info["constancy_skin_share"]``); ``skin.adaptive`` fits a
+    skin model to the face prior's centre (map ``skin_model``, ``info["skin_model"]``) and
+    the skin is the paper's (map ``skin_paper``) OR the model's; with a face prior and
+    ``detect.bound_search`` the skin outside the prior's box widened by
+    ``detect.bound_margin`` is dropped (map ``skin_bound``), and so is the skin outside a box
+    the user gave (``analyze(face=box)``).
 
     Raises InvalidImageError for a grayscale image and FaceNotFoundError (reason
     ``"no_skin"``) when no pixel is skin-coloured (the maps are added first, so
