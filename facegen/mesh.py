@@ -1098,34 +1098,50 @@ def _stitch_ears(bidx: list[int], aidx: list[int], xy: np.ndarray) -> list[list[
     verts = list(poly)
     tris: list[list[int]] = []
     while len(verts) > 3:
-        n = len(verts)
-        best, best_score = None, -1.0
-        for i in range(n):
-            a, b, c = verts[i - 1], verts[i], verts[(i + 1) % n]
-            pa, pb, pc = xy[a], xy[b], xy[c]
-            cr = (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0])
-            if cr * sense <= 1e-9:
-                continue
-            others = [w for w in set(verts) if w not in (a, b, c)]
-            if others:
-                q = xy[others]
-                m = np.stack([pb - pa, pc - pa], axis=1)
-                ts = np.linalg.solve(m, (q - pa).T).T
-                if ((ts > 1e-9).all(axis=1) & (ts.sum(axis=1) < 1 - 1e-9)).any():
-                    continue
-            e = [pb - pa, pc - pb, pa - pc]
-            ln = [max(float(np.hypot(*x)), 1e-12) for x in e]
-            ang = [np.arccos(np.clip(-np.dot(e[t], e[t - 1]) / (ln[t] * ln[t - 1]), -1, 1))
-                   for t in range(3)]
-            if min(ang) > best_score:
-                best, best_score = i, min(ang)
+        best = _best_ear(verts, xy, sense)
         if best is None:
             break                        # leave the rest to the mesh check
+        n = len(verts)
         tris.append([verts[best - 1], verts[best], verts[(best + 1) % n]])
         del verts[best]
     if len(verts) == 3:
         tris.append(list(verts))
     return tris
+
+
+def _best_ear(verts: list[int], xy: np.ndarray, sense: float) -> int | None:
+    """The position in ``verts`` (a polygon of indices into ``xy``, turning like ``sense``)
+    of the ear to clip: convex, no other vertex strictly inside, the largest smallest
+    angle (the first of equals); None when there is no ear. All candidates at once."""
+    v = np.asarray(verts)
+    pa, pb, pc = xy[np.roll(v, 1)], xy[v], xy[np.roll(v, -1)]
+    ab, ac = pb - pa, pc - pa
+    cr = ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]
+    cand = np.flatnonzero(cr * sense > 1e-9)
+    if cand.size == 0:
+        return None
+    others = np.unique(v)
+    q = xy[others]                                          # (m, 2)
+    a_, b_, c_ = np.roll(v, 1)[cand], v[cand], np.roll(v, -1)[cand]
+    dq = q[None, :, :] - pa[cand][:, None, :]               # (k, m, 2)
+    abk, ack, det = ab[cand], ac[cand], cr[cand]
+    # q - a = s (b - a) + t (c - a)
+    s_ = (dq[..., 0] * ack[:, None, 1] - dq[..., 1] * ack[:, None, 0]) / det[:, None]
+    t_ = (abk[:, None, 0] * dq[..., 1] - abk[:, None, 1] * dq[..., 0]) / det[:, None]
+    inside = (s_ > 1e-9) & (t_ > 1e-9) & (s_ + t_ < 1 - 1e-9)
+    inside &= (others[None, :] != a_[:, None]) & (others[None, :] != b_[:, None]) \
+        & (others[None, :] != c_[:, None])
+    ok = ~inside.any(axis=1)
+    if not ok.any():
+        return None
+    cand = cand[ok]
+    e = np.stack([pb[cand] - pa[cand], pc[cand] - pb[cand], pa[cand] - pc[cand]], axis=1)
+    ln = np.maximum(np.hypot(e[..., 0], e[..., 1]), 1e-12)   # (k, 3)
+    prev = np.roll(e, 1, axis=1)
+    lp = np.roll(ln, 1, axis=1)
+    cos = -(e * prev).sum(axis=2) / (ln * lp)
+    smallest = np.arccos(np.clip(cos, -1, 1)).min(axis=1)
+    return int(cand[int(np.argmax(smallest))])
 
 
 def _stitch(bidx: list[int], aidx: list[int], xy: np.ndarray, u, v) -> list[list[int]]:
