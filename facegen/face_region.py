@@ -537,11 +537,16 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
             f"{p.min_face_width}); use a photo where the face is larger",
             reason="too_small")
     else:
-        best = max(c["skin_ratio"] for c in candidates)
+        # the skin-ratio test is what refused the regions of a face's size
+        low = [c for c in candidates if c["reason"] == "low_skin_ratio"]
+        best = max(c["skin_ratio"] for c in low)
+        others = len(candidates) - len(low)
         exc = FaceNotFoundError(
             f"no skin region looks like a face: the best ellipse is {best:.0%} skin, below "
-            f"{p.min_skin_ratio:.0%} ({len(candidates)} tried); use a frontal, well-lit "
-            "photo or lower face.min_skin_ratio", reason="low_skin_ratio")
+            f"{p.min_skin_ratio:.0%} ({len(low)} tried"
+            + (f"; {others} more too small or the background" if others else "")
+            + "); use a frontal, well-lit photo or lower face.min_skin_ratio",
+            reason="low_skin_ratio")
     exc.candidates = candidates
     raise exc
 
@@ -612,7 +617,16 @@ def face_region_stage(a) -> None:
                                                target=a.info.get("face_target"))
     except FaceNotFoundError as exc:
         a.info["face_candidates"] = getattr(exc, "candidates", [])
-        raise
+        if prior is None or not p.prior_check:
+            raise
+        # skin regions, none of them a face (a grey or washed-out face, only a hand or the
+        # neck skin-coloured): the detector's face stands in, as when there is no skin
+        a.info["face_region_from"] = "prior"
+        a.info["face_region_refused"] = exc.reason
+        region = region_from_box(prior, skin, params=p)
+        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
+        _set_region(a, region, comp, p)
+        return
     a.info["face_candidates"] = cands
     if prior is not None and p.prior_check and not agrees_with_box(region, prior):
         # the skin component is not this face (a hand, hair, a broken-up face): the region

@@ -293,3 +293,39 @@ def test_hard_set_gives_a_region_or_a_reason():
         assert a.maps["face_mask"].any()
         found += 1
     assert found > 0
+
+
+def test_the_message_names_the_ratio_that_refused():
+    # a small, fully skin component (too small) beside a large one mostly not skin: the
+    # message quotes the large one's ratio, not the small one's 100 %
+    skin = np.zeros((200, 200), bool)
+    skin[5:15, 5:15] = True
+    comp = np.zeros_like(skin)
+    comp[60:190, 40:160] = True
+    skin[60:190, 40:160] = np.random.default_rng(0).random((130, 120)) < 0.3
+    labels, comps = label_components(comp | skin)
+    with pytest.raises(FaceNotFoundError) as info:
+        find_face_region(skin, labels, comps, params=FaceRegionParams(min_face_width=20))
+    exc = info.value
+    assert exc.reason == "low_skin_ratio"
+    quoted = int(str(exc).split("ellipse is ")[1].split("%")[0])
+    assert quoted < 55 and "too small" in str(exc)
+
+
+def test_robust_takes_the_detected_face_when_no_skin_region_is_one():
+    # a grey, desaturated face: the paper's rules find a few skin pixels, no face
+    path = SYNTHETIC_DIR / "hard" / "hard_0004.png"
+    if not path.exists():
+        pytest.skip("data_synthetic/hard is absent")
+    img = facegen.load_image(path)
+    with pytest.raises(FaceNotFoundError) as info:
+        facegen.analyze(img, Params())
+    assert info.value.reason == "low_skin_ratio"
+    a = facegen.analyze(img, Params.robust())
+    assert a.info["face_region_from"] == "prior"
+    assert a.info["face_region_refused"] == "low_skin_ratio"
+    truth = facegen.FeaturePoints.from_json(path.with_suffix(".json"))
+    d = np.linalg.norm(np.subtract(truth["eye_l_outer"], truth["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], truth[n])) for n in truth
+                   if n in a.points])
+    assert not a.points.missing() and err < 0.12 * d, err / d
