@@ -158,33 +158,38 @@ def _pool(faces, params):
 
 
 def test_robust_mode_on_the_dev_faces(dev_faces):
-    """Real photos (measured: robust finds every point on 12 of 12, 9 of them with a mean
-    error <= 10 %, 6.6 % on average over those; the default mode 4 of 12)."""
+    """Real photos, the issue's target (measured: robust finds every point on 12 of 12, 11
+    of them with a mean error <= 10 %, 7.0 % on average over those; the default mode 4 of
+    12)."""
     faces = [(load_image(p), FeaturePoints.from_ibug68(r)) for p, r in dev_faces]
     robust = _mode_scores(faces, facegen.Params.robust())
     default = _mode_scores(faces, facegen.Params())
     found = [nme for ok, nme, _ in robust if ok]
     good = [nme for nme in found if nme <= 10]
     assert len(found) == len(faces)
-    assert len(good) >= 9, [round(n, 1) for n in found]
+    assert len(good) >= 11, [round(n, 1) for n in found]
     assert np.mean(good) <= 8.0
     assert len(good) > sum(ok and nme <= 10 for ok, nme, _ in default)
     assert np.mean(found) < np.mean([n for ok, n, _ in default if ok])
 
 
 def test_robust_mode_on_the_synthetic_sets():
-    """Hard set (measured: every point on 19 of 20; per group 5-7.3 %, the chin 12.7 %); the
-    easy set no worse overall than the default mode."""
+    """The issue's targets. Hard set: every point on >= 95 % of the faces, each group
+    <= 6 % (measured: 20 of 20; 3.9-5.4 %). Easy set: no group worse than the default
+    mode's (measured: robust 2.05 / 1.89 / 1.20 / 0.59 / 0.79 against 2.42 / 2.26 / 1.21 /
+    0.63 / 1.35 for brows / eyes / nose / mouth / chin)."""
     hard = [(f.image, f.points) for f in _synthetic("hard")]
     rows = _mode_scores(hard, facegen.Params.robust())
     assert sum(ok for ok, _, _ in rows) >= 0.95 * len(rows)
     s = _pool(hard, facegen.Params.robust())
-    for g in ("brows", "eyes", "nose", "mouth"):
-        assert s.loc[g, "nme"] <= 7.5, (g, s.loc[g, "nme"])
+    for g in ("brows", "eyes", "nose", "mouth", "face"):
+        assert s.loc[g, "nme"] <= 6.0, (g, s.loc[g, "nme"])
     easy = [(f.image, f.points) for f in _synthetic("easy")]
     r_easy = _pool(easy, facegen.Params.robust())
     d_easy = _pool(easy, facegen.Params())
-    assert r_easy.loc["all", "nme"] <= d_easy.loc["all", "nme"] + 0.05
+    for g in ("brows", "eyes", "nose", "mouth", "face", "all"):
+        assert r_easy.loc[g, "nme"] <= d_easy.loc[g, "nme"] + 0.005, \
+            (g, r_easy.loc[g, "nme"], d_easy.loc[g, "nme"])
     assert r_easy.loc["all", "failure_rate"] == 0
 
 
@@ -192,5 +197,5 @@ def test_robust_mode_on_the_astronaut(astronaut, astronaut_ref68):
     ref = FeaturePoints.from_ibug68(astronaut_ref68)
     a = facegen.analyze(astronaut, facegen.Params.robust())
     sc = evaluate.score(a.points, ref)["groups"]
-    for g in ("brows", "eyes", "nose", "mouth"):
+    for g in ("brows", "eyes", "nose", "mouth", "face"):
         assert sc[g]["nme"] <= 6.0, (g, sc[g]["nme"])
