@@ -1253,7 +1253,7 @@ skin-coloured background is the opposite failure: most of the *background* is sk
 `facegen.Params.paper()` is the paper as printed (and corrected where the print is wrong): it
 turns facegen's named departures off (fixed 3 × 3 element, 1.1 ellipse, neck cut at the
 ellipse, no margin, no backdrop test, the eye rules' 2/3 and 2.5). `facegen.Params()` keeps
-them. `facegen.Params.robust()` adds four steps that are not in the paper at all (step 4). For
+them. `facegen.Params.robust()` adds five steps that are not in the paper at all (step 4). For
 every hard face: did the analysis find a face, and how far are the points from the truth?"""),
     code('''\
 def run(params):
@@ -1369,15 +1369,16 @@ show(f.image, pa.maps["skin"], pic, titles=(f.name, "skin (Eq. 4-6)", "paper: it
      height=260, save="08_background")'''),
     md(r"""## Step 4: what the robust mode recovers, and how
 
-`Params.robust()` is `Params()` plus four named steps, each one parameter you can switch off
+`Params.robust()` is `Params()` plus five named steps, each one parameter you can switch off
 (and each drawn on the workbench's stage pages beside the paper's result):
 
 | step | parameter | what it does |
 |---|---|---|
 | face prior | `detect.prior = "haar"` | OpenCV's bundled Viola–Jones cascades (frontal, profile, eyes) on a 320 px copy find the face; the skin component that holds it is the face, skin far outside its box is dropped (`detect.bound_search`), and when the skin finds no face-sized region the region comes from the box (`face.prior_check`) |
-| colour constancy | `skin.constancy = "shades_of_grey"` | the illuminant's colour is estimated (Finlayson & Trezzi's shades of grey, p = 6) and half of it removed before Eq. 1–6 (map `balanced`) |
+| colour constancy | `skin.constancy = "shades_of_grey"`, `skin.constancy_below = 0.85` | when the paper's rules find skin on less than 85 % of the centre of the cascade's box (a cast), the illuminant's colour is estimated (Finlayson & Trezzi's shades of grey, p = 6) and half of it removed before Eq. 1–6 (map `balanced`); colours the rules already accept are left alone |
 | per-image skin model | `skin.adaptive` | a Gaussian in r-g and in CbCr fitted to the centre of the prior's box; its pixels join the paper's skin (map `skin_model`) |
-| consistency | `points.consistency` | a mean face shape fitted to the points near the shape the box predicts; points far from it are replaced by its estimate, those a little off drawn towards it (`points.keep`), missing ones estimated; each change is in the trace |
+| chin contour | `mouth.chin = "arc"` | the chin is the brightness drop along a curve shaped like a chin (rising towards the jaw), less the drop along the opposite curve: a collar or a neckline bulges up, the chin down |
+| consistency | `points.consistency` | a mean face shape fitted to the points (Tukey-weighted least squares drawn towards the shape the box predicts, affine only where a face gives it); points far from it are replaced by its estimate, those a little off drawn towards it (`points.keep`), missing ones estimated, the chin searched again below the consistent mouth (`points.keep_chin`); each change is in the trace |
 
 Which faces does the robust mode rescue (fewer points missing than with the defaults)?"""),
     code('''\
@@ -1409,11 +1410,11 @@ pd.DataFrame([{"point": t.point, "from": t.before, "to": t.xy, "why": t.note}
 mouth differs from it by more than its tolerance and is pulled towards the average face; the
 cascade misses faces turned beyond about 30° and faces smaller than about 24 px on its 320 px
 copy; and an estimate is only as good as the box, several % of the eye distance, never the
-precision of a rule that found the right edge. On the easy faces the robust mode is about as
-good as the defaults (better on the brows and eyes, a little worse on the mouth and chin, whose
-synthetic proportions differ from the mean face's); on the hard ones it finds every point on
-all faces but one; on the real dev photos it finds every point on all twelve instead of ten,
-and the mean error falls from about 25 % to about 8 %."""),
+precision of a rule that found the right edge. On the easy faces the robust mode is as good as
+the defaults or better in every group (it leaves their colours alone, and the chin rule keeps
+their short synthetic chins); on the hard ones it finds every point on all twenty; on the
+real dev photos it finds every point on all twelve instead of ten, and the mean error falls
+from about 25 % to about 7 %."""),
     md(r"""## ▶ Try it: one face, one case, your parameters
 
 Pick a case, change the skin thresholds (or any stage parameter) and see whether the face comes
