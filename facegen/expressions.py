@@ -90,10 +90,12 @@ LOWER_LID_RAISE = 0.6
 #: fraction of their gap (brows of real faces are often closer than half a brow width: the
 #: dev faces' 68-point brow starts are 0.22-0.52 brow lengths apart, so the table's 2 x 1/4
 #: would cross them), the inward part is shortened to keep it (not in the paper; 0 disables
-#: the limit). It was 0.4, which kept only 0.47-0.84 of angry's brow moves on the dev faces
-#: where the mesh allowed nearly all (issue 13); at 0.1 the brow starts stop a little short
-#: of touching (the strip between them folds when they do).
-FROWN_KEEP_GAP = 0.1
+#: the limit). Issue 13 lowered it from 0.4 to 0.1 (0.4 kept only 0.47-0.84 of angry's brow
+#: moves on the dev faces); but the skin between the brows bunches, it does not shrink, and
+#: a piecewise-affine warp that squeezes the strip to a tenth shows a seam from the brow
+#: start down the side of the nose on every dev face (at 0.3 still a line); at half the gap
+#: the frown reads as one and the seam is a soft crease.
+FROWN_KEEP_GAP = 0.5
 
 #: corners up: the lip upper and lower points move towards the mouth centre by Table 4's
 #: amount but at most (1 - LIP_KEEP) of their distance to it, so a thin closed mouth does not

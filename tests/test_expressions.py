@@ -85,7 +85,8 @@ def test_frown_keeps_part_of_a_narrow_gap():
     d = EXPRESSIONS["frown"].displacements(pts)
     gap = (205 + d["brow_l_inner"][0]) - (195 + d["brow_r_inner"][0])
     assert gap == pytest.approx(FROWN_KEEP_GAP * 10)
-    assert 0 < FROWN_KEEP_GAP < 0.4
+    # the strip between the brows is squeezed to FROWN_KEEP_GAP at most: a tenth tore it
+    assert 0.3 < FROWN_KEEP_GAP < 1
 
 
 def test_table3_brow_raise(fp):
@@ -185,8 +186,10 @@ def test_without_limits_is_the_table(fp):
 def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     """benchmarks/expression_share.py: the share of each preset's table applied on each
     dev face; happy, sad, tired: at least 0.9 wherever the folds alone allow 0.9 (else
-    within 0.1 of what they allow); angry, whose brow starts cannot pass each other: within
-    0.12 of what the folds allow."""
+    within 0.1 of what they allow); angry, whose brow starts stop at FROWN_KEEP_GAP of
+    their gap (squeezed further, the strip between them shows a seam long before it
+    folds): within 0.2 of what the folds allow and at least 0.55 (measured 0.60-0.76
+    against 0.72-0.95)."""
     import importlib.util
     from pathlib import Path
 
@@ -198,7 +201,7 @@ def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     assert len(rows) == 4 * len(dev_faces)
     bad = []
     for name, preset, lim, free, _ in rows:
-        need = free - 0.12 if preset == "angry" else min(0.9, free - 0.1)
+        need = max(0.55, free - 0.2) if preset == "angry" else min(0.9, free - 0.1)
         if lim < need:
             bad.append((name, preset, round(lim, 2), round(free, 2)))
     assert not bad, bad
