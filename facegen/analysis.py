@@ -186,6 +186,12 @@ class Analysis:
         return (0, 0) if self.geometry is None else self.geometry.origin
 
     @property
+    def angle(self) -> float:
+        """Degrees the working copy is turned (counter-clockwise on screen) to stand a tilted
+        face upright (``work.derotate``; 0: not turned)."""
+        return 0.0 if self.geometry is None else float(self.geometry.angle)
+
+    @property
     def work_image(self) -> np.ndarray:
         """The RGB working copy the maps align with (``image`` itself at scale 1)."""
         return self.image if self.work is None else self.work.image
@@ -307,7 +313,7 @@ def start(image: Any, params: Params | None = None, *, face: Any = None) -> Anal
         elif chosen.source == "user":          # a box drawn around the face: a bound
             work.info["face_bound"] = work.info["face_target"]
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
-                             "scale": [geometry.sx, geometry.sy]}
+                             "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
     outer = _bare_start(rgb, p)
     outer.faces = list(faces)
     outer.face_index = None if chosen is None else chosen.index
@@ -337,11 +343,13 @@ def _wrap(outer: Analysis, work: Analysis) -> Analysis:
 def _xy_full(g, xy):
     if xy is None:
         return None
-    ox, oy = g.origin
-    return ((float(xy[0]) + 0.5) / g.sx - 0.5 + ox, (float(xy[1]) + 0.5) / g.sy - 0.5 + oy)
+    x, y = g.to_full((float(xy[0]), float(xy[1])))
+    return (float(x), float(y))
 
 
 def _face_to_full(f: FaceRegion, g) -> FaceRegion:
+    """The face region in full-image pixels; on a turned working copy its box holds the
+    turned ellipse and top/bottom are the rows of the top and bottom of its axis."""
     if g.identity:
         return f
     x0, y0, x1, y1 = g.box_to_full(f.bbox)
@@ -349,8 +357,8 @@ def _face_to_full(f: FaceRegion, g) -> FaceRegion:
     return dataclasses.replace(
         f, bbox=(int(np.floor(x0)), int(np.floor(y0)), int(np.ceil(x1)), int(np.ceil(y1))),
         center=c, axes=(f.axes[0] / g.sx, f.axes[1] / g.sy),
-        top=int(round(_xy_full(g, (0, f.top))[1])),
-        bottom=int(round(_xy_full(g, (0, f.bottom))[1])),
+        top=int(round(_xy_full(g, (f.center[0], f.top))[1])),
+        bottom=int(round(_xy_full(g, (f.center[0], f.bottom))[1])),
         width=f.width / g.sx, length=f.length / g.sy)
 
 

@@ -161,7 +161,7 @@ def _detect(cascade: cv2.CascadeClassifier, gray: np.ndarray, min_size: int,
 
 def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
                profile: bool = DetectParams.profile, eyes: bool = DetectParams.eyes,
-               ) -> list[dict[str, Any]]:
+               roll_step: float = DetectParams.roll_step) -> list[dict[str, Any]]:
     """Faces found by OpenCV's bundled Haar cascades on one (small) RGB image.
 
     Parameters
@@ -175,13 +175,19 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
         mirror (turned heads).
     eyes : bool, optional
         Count the eye (and eyeglasses) cascade's detections in the upper part of each face.
+    roll_step : float, optional
+        When the upright frontal cascade finds no face: the frontal cascade on the image
+        turned by +-1 and +-2 times this angle (degrees; 0: never), a tilted head.
 
     Returns
     -------
     list of dict
-        ``box`` (x0, y0, x1, y1), ``weight`` (the last stage's level weight: the cascade's
-        confidence), ``cascade`` ("frontal" or "profile"), ``eyes`` (0, 1 or 2), after
-        non-maximum suppression (IoU 0.3), most confident first.
+        ``box`` (x0, y0, x1, y1; for a turned detection the face's own box, upright in the
+        face's frame, centred on the face), ``weight`` (the last stage's level weight: the
+        cascade's confidence), ``cascade`` ("frontal" or "profile"), ``eyes`` (0, 1 or 2),
+        ``roll`` (degrees, the eye line's angle, positive when the image-right eye is lower;
+        from the two eyes when the eye cascades find both, else the turn it was found at),
+        after non-maximum suppression (IoU 0.3), most confident first.
 
     Notes
     -----
@@ -194,8 +200,11 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
     min_size = max(24, int(round(min_face * min(h, w))))
     if min(h, w) < min_size:
         return []
-    found = [{"box": b, "weight": wt, "cascade": "frontal"}
+    found = [{"box": b, "weight": wt, "cascade": "frontal", "turn": 0.0}
              for b, wt in _detect(_cascade("frontal"), gray, min_size)]
+    if roll_step > 0 and not found:
+        for k in (1, -1, 2, -2):
+            found += _turned_detections(gray, k * roll_step, min_size)
     if profile and not found:
         found += [{"box": b, "weight": wt - 1.0, "cascade": "profile"}
                   for b, wt in _detect(_cascade("profile"), gray, min_size)]
@@ -210,24 +219,105 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
                for k in kept):
             kept.append(f)
     for f in kept:
-        f["eyes"] = _count_eyes(gray, f["box"]) if eyes else 0
+        turn = f.pop("turn", 0.0)
+        f["roll"] = turn
+        if not eyes:
+            f["eyes"] = 0
+            continue
+        view = gray if turn == 0 else _turn(gray, turn)[0]
+        vbox = f["box"] if turn == 0 else f.pop("turned_box")
+        centres = _eye_centres(view, vbox)
+        f["eyes"] = min(2, len(centres))
+        f.pop("turned_box", None)
+        eye_roll = _eye_roll(centres)
+        if eye_roll is not None:
+            f["roll"] = turn + eye_roll
+        elif roll_step > 0 and f["cascade"] == "frontal":
+            # the eye cascades (upright, like the face cascade) miss a tilted face's eyes:
+            # look for them on the turned copies, keep the turn that leaves them most level
+            f["roll"] = _roll_from_turned_eyes(gray, f["box"], roll_step, default=turn)
     return kept
 
 
-def _count_eyes(gray: np.ndarray, box: Sequence[float]) -> int:
-    """Eye detections (0, 1, 2) in the upper 60 % of a face box, either eye cascade."""
+def _eye_roll(centres: list[tuple[float, float]]) -> float | None:
+    """The eye line's angle (degrees) of two eye centres, None unless two within 30 deg."""
+    if len(centres) != 2:
+        return None
+    (xa, ya), (xb, yb) = sorted(centres)
+    r = math.degrees(math.atan2(yb - ya, xb - xa))
+    return r if abs(r) <= 30.0 else None
+
+
+def _roll_from_turned_eyes(gray: np.ndarray, box: Sequence[float], step: float, *,
+                           default: float) -> float:
+    """A face's roll from the eye cascades on copies turned by +-1 and +-2 ``step`` (the
+    face's box turned with it): the turn plus the eye line's angle there, for the turn
+    where the two eyes lie most level; ``default`` when no turn shows two eyes."""
+    cx, cy = (box[0] + box[2]) / 2.0, (box[1] + box[3]) / 2.0
+    hw, hh = (box[2] - box[0]) / 2.0, (box[3] - box[1]) / 2.0
+    best, level = default, math.inf
+    for k in (1, -1, 2, -2):
+        t = k * step
+        view, back = _turn(gray, t)
+        tx, ty = cv2.invertAffineTransform(back) @ np.array([cx, cy, 1.0])
+        r = _eye_roll(_eye_centres(view, (tx - hw, ty - hh, tx + hw, ty + hh)))
+        if r is not None and abs(r) < level:
+            best, level = t + r, abs(r)
+    return best
+
+
+def _turn(gray: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """``gray`` turned by ``angle`` degrees about its centre (counter-clockwise on screen, so
+    a face whose roll is ``angle`` comes upright) and the 2x3 map from it back."""
+    h, w = gray.shape[:2]
+    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(angle), 1.0)
+    out = cv2.warpAffine(gray, m, (w, h), flags=cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+    return out, cv2.invertAffineTransform(m)
+
+
+def _turned_detections(gray: np.ndarray, angle: float, min_size: int) -> list[dict[str, Any]]:
+    """Frontal detections on ``gray`` turned by ``angle``: each box centred where the face
+    lies in ``gray``, its size kept (the face's own box), ``turn`` = ``angle``."""
+    view, back = _turn(gray, angle)
+    out = []
+    for (x0, y0, x1, y1), wt in _detect(_cascade("frontal"), view, min_size):
+        cx, cy = back @ np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0, 1.0])
+        hw, hh = (x1 - x0) / 2.0, (y1 - y0) / 2.0
+        out.append({"box": (cx - hw, cy - hh, cx + hw, cy + hh), "weight": wt - 0.5,
+                    "cascade": "frontal", "turn": float(angle),
+                    "turned_box": (x0, y0, x1, y1)})
+    return out
+
+
+def _eye_centres(gray: np.ndarray, box: Sequence[float]) -> list[tuple[float, float]]:
+    """Eye detections' centres (at most one per fifth of the box's width) in the upper 60 %
+    of a face box, either eye cascade; in ``gray``'s coordinates."""
     x0, y0, x1, y1 = (int(round(v)) for v in box)
-    roi = gray[max(0, y0):max(0, y0 + int(0.6 * (y1 - y0))), max(0, x0):max(0, x1)]
+    r0, c0 = max(0, y0), max(0, x0)
+    roi = gray[r0:max(0, y0 + int(0.6 * (y1 - y0))), c0:max(0, x1)]
     if roi.size == 0:
-        return 0
+        return []
     size = max(8, int(0.12 * (x1 - x0)))
-    centres = []
+    centres: list[tuple[float, float]] = []
     for name in ("eye", "eyeglasses"):
-        for (ex0, _, ex1, _), _wt in _detect(_cascade(name), roi, size, neighbours=2):
-            cx = (ex0 + ex1) / 2.0
-            if all(abs(cx - c) > 0.2 * (x1 - x0) for c in centres):
-                centres.append(cx)
-    return min(2, len(centres))
+        for (ex0, ey0, ex1, ey1), _wt in _detect(_cascade(name), roi, size, neighbours=2):
+            cx, cy = c0 + (ex0 + ex1) / 2.0, r0 + (ey0 + ey1) / 2.0
+            if all(abs(cx - c[0]) > 0.2 * (x1 - x0) for c in centres):
+                centres.append((cx, cy))
+    return centres[:2] if len(centres) <= 2 else _two_level_eyes(centres)
+
+
+def _two_level_eyes(centres: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Of three or more eye detections, the pair farthest apart across and most level."""
+    best, score = centres[:2], -math.inf
+    for i in range(len(centres)):
+        for j in range(i + 1, len(centres)):
+            (xa, ya), (xb, yb) = centres[i], centres[j]
+            sc = abs(xb - xa) - 2.0 * abs(yb - ya)
+            if sc > score:
+                best, score = [centres[i], centres[j]], sc
+    return best
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,13 +421,14 @@ def find_faces(image: Any, params: Params | None = None) -> list[FaceCandidate]:
         ps = min(1.0, d.prior_size / max(small.shape[:2]))
         tiny = _resize(small, ps)
         k = small.shape[1] / tiny.shape[1]
-        for f in haar_faces(tiny, min_face=d.min_face, profile=d.profile, eyes=d.eyes):
+        for f in haar_faces(tiny, min_face=d.min_face, profile=d.profile, eyes=d.eyes,
+                            roll_step=d.roll_step):
             box = tuple(v * k for v in f["box"])
             cover = _skin_cover(maps.get("skin"), box)
             conf = 1.0 - math.exp(-max(0.0, f["weight"]) / 2.0)
             score = 1.0 + 0.4 * conf + 0.3 * f["eyes"] / 2.0 + 0.3 * min(1.0, cover / 0.6)
             detail = {"cascade": f["cascade"], "weight": f["weight"], "eyes": f["eyes"],
-                      "skin_cover": cover}
+                      "skin_cover": cover, "roll": round(float(f["roll"]), 2)}
             # the skin component that holds this face, if any
             host = max((c for c in cands if c["source"] == "skin"),
                        key=lambda c: _overlap(box, c["box"]), default=None)
@@ -456,14 +547,18 @@ def select_face(faces: Sequence[FaceCandidate], face: Any,
 # the working geometry
 @dataclass(frozen=True)
 class WorkGeometry:
-    """Where the working copy lies in the full image and at what scale.
+    """Where the working copy lies in the full image, at what scale and turned how far.
 
     ``crop`` = (x0, y0, x1, y1) integer pixel edges of the full image; the working copy is that
     crop resized to ``size`` = (width, height); ``sx``, ``sy`` = working / full pixels per axis.
+    ``angle`` (degrees, ours, robust mode): the resized crop is then turned about its centre
+    by this much, counter-clockwise on screen, so that a face whose roll is ``angle`` (its
+    eye line falling to the image's right) stands upright in the working copy.
     """
 
     crop: tuple[int, int, int, int]
     size: tuple[int, int]
+    angle: float = 0.0
 
     @property
     def sx(self) -> float:
@@ -480,39 +575,74 @@ class WorkGeometry:
     @property
     def identity(self) -> bool:
         return self.size == (self.crop[2] - self.crop[0], self.crop[3] - self.crop[1]) and \
-            self.crop[:2] == (0, 0)
+            self.crop[:2] == (0, 0) and self.angle == 0
+
+    @property
+    def turn(self) -> np.ndarray:
+        """The 2x3 map from the resized crop to the working copy (the identity at angle 0)."""
+        w, h = self.size
+        return cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(self.angle), 1.0)
 
     def to_work(self, xy: Any) -> np.ndarray:
         """Full-image (x, y) points -> working-copy points (pixel centres kept)."""
         p = np.asarray(xy, np.float64)
         ox, oy = self.origin
-        return np.stack([(p[..., 0] - ox + 0.5) * self.sx - 0.5,
-                         (p[..., 1] - oy + 0.5) * self.sy - 0.5], axis=-1)
+        q = np.stack([(p[..., 0] - ox + 0.5) * self.sx - 0.5,
+                      (p[..., 1] - oy + 0.5) * self.sy - 0.5], axis=-1)
+        if self.angle == 0:
+            return q
+        m = self.turn
+        return q @ m[:, :2].T + m[:, 2]
 
     def to_full(self, xy: Any) -> np.ndarray:
         """Working-copy (x, y) points -> full-image points."""
         p = np.asarray(xy, np.float64)
+        if self.angle != 0:
+            m = cv2.invertAffineTransform(self.turn)
+            p = p @ m[:, :2].T + m[:, 2]
         ox, oy = self.origin
         return np.stack([(p[..., 0] + 0.5) / self.sx - 0.5 + ox,
                          (p[..., 1] + 0.5) / self.sy - 0.5 + oy], axis=-1)
 
     def box_to_work(self, box: Sequence[float]) -> tuple[float, float, float, float]:
+        """A face's box in the full image -> its box in the working copy: scaled and, turned,
+        centred where its centre goes (the face turns with the copy, its box with it)."""
         ox, oy = self.origin
-        return ((box[0] - ox) * self.sx, (box[1] - oy) * self.sy,
-                (box[2] - ox) * self.sx, (box[3] - oy) * self.sy)
+        b = ((box[0] - ox) * self.sx, (box[1] - oy) * self.sy,
+             (box[2] - ox) * self.sx, (box[3] - oy) * self.sy)
+        if self.angle == 0:
+            return b
+        cx, cy = self.turn @ np.array([(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0, 1.0])
+        hw, hh = (b[2] - b[0]) / 2.0, (b[3] - b[1]) / 2.0
+        return (float(cx - hw), float(cy - hh), float(cx + hw), float(cy + hh))
 
     def box_to_full(self, box: Sequence[float]) -> tuple[float, float, float, float]:
-        ox, oy = self.origin
-        return (box[0] / self.sx + ox, box[1] / self.sy + oy,
-                box[2] / self.sx + ox, box[3] / self.sy + oy)
+        """A box in the working copy -> the full image's box that holds it (turned: the
+        bounding box of its four corners)."""
+        if self.angle == 0:
+            ox, oy = self.origin
+            return (box[0] / self.sx + ox, box[1] / self.sy + oy,
+                    box[2] / self.sx + ox, box[3] / self.sy + oy)
+        corners = self.to_full([[box[0], box[1]], [box[2], box[1]], [box[0], box[3]],
+                                [box[2], box[3]]])
+        (x0, y0), (x1, y1) = corners.min(axis=0), corners.max(axis=0)
+        return (float(x0), float(y0), float(x1), float(y1))
 
     def apply(self, rgb: np.ndarray) -> np.ndarray:
         """The working copy of the full image ``rgb``."""
         x0, y0, x1, y1 = self.crop
         crop = rgb[y0:y1, x0:x1]
         if self.size == (x1 - x0, y1 - y0):
-            return crop if self.crop[:2] != (0, 0) or crop.shape[:2] != rgb.shape[:2] else rgb
-        return shrink(crop, self.size)
+            out = crop if self.crop[:2] != (0, 0) or crop.shape[:2] != rgb.shape[:2] else rgb
+        else:
+            out = shrink(crop, self.size)
+        if self.angle == 0:
+            return out
+        inter = cv2.INTER_NEAREST if out.dtype == np.bool_ else cv2.INTER_LINEAR
+        src = out.astype(np.uint8) if out.dtype == np.bool_ else np.ascontiguousarray(out)
+        turned = cv2.warpAffine(src, self.turn, self.size, flags=inter,
+                                borderMode=cv2.BORDER_REPLICATE)
+        return turned.astype(bool) if out.dtype == np.bool_ else turned
 
 
 def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
@@ -523,12 +653,16 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     are analysed whole at their own size. Otherwise, with a candidate: the crop is its box
     widened by ``context`` face widths on every side (clipped to the photo), scaled so that
     the face is ``face_width`` pixels wide (never enlarged beyond ``max_upscale``); without
-    one: the whole photo, scaled to a long side of ``max_size``.
+    one: the whole photo, scaled to a long side of ``max_size``. With ``derotate``, a
+    candidate whose roll (``detail["roll"]``) is at least ``min_roll`` degrees is turned
+    upright (``angle``).
     """
     p = params or WorkParams()
     h, w = int(shape[0]), int(shape[1])
+    roll = float(face.detail.get("roll", 0.0) or 0.0) if face is not None else 0.0
+    angle = roll if p.enabled and p.derotate and abs(roll) >= p.min_roll else 0.0
     if not p.enabled or max(h, w) <= p.max_size:
-        return WorkGeometry((0, 0, w, h), (w, h))
+        return WorkGeometry((0, 0, w, h), (w, h), angle)
     if face is None:
         s = p.max_size / max(h, w)
         return WorkGeometry((0, 0, w, h), (max(1, round(w * s)), max(1, round(h * s))))
@@ -542,4 +676,4 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     # never larger than the whole photo at max_size would be: a huge face is scaled down
     s = min(s, max(1.0, p.max_size / max(h, w)) if s > 1 else s)
     size = (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s)))
-    return WorkGeometry((x0, y0, x1, y1), size)
+    return WorkGeometry((x0, y0, x1, y1), size, angle)

@@ -286,6 +286,11 @@ class WorkParams(_Checked):
     face_width: float = _num(240.0, 16, 2000)  # the face's width at the working size, pixels
     context: float = _num(0.7, 0, 5)  # the crop: face box + this many face widths on every side
     max_upscale: float = _num(1.0, 1, 4)  # never enlarge (1) or at most this factor for small faces
+    # ours (robust): turn the working copy so that a tilted face's eyes lie level (the
+    # paper's rules search rows and columns of an upright face), when the candidate's roll
+    # is at least min_roll degrees
+    derotate: bool = _flag(False)
+    min_roll: float = _num(5.0, 0, 90)
 
 
 @dataclass(frozen=True)
@@ -301,6 +306,9 @@ class DetectParams(_Checked):
     profile: bool = _flag(True)  # no frontal face: the profile cascade (both ways), turned heads
     eyes: bool = _flag(True)     # confirm a candidate by the eye (and eyeglasses) cascades
     max_faces: int = _int(12, 1, 100)  # candidates kept
+    # no upright frontal face: the frontal cascade on the copy turned by +-1 and +-2 times
+    # this angle (degrees; a tilted head), before the profile cascade; 0: never
+    roll_step: float = _num(0.0, 0, 45)
     # with a prior: skin outside the prior's box (+ margins) is not face
     bound_search: bool = _flag(True)
     # ... left and right, in prior box widths (the ears, the jaw)
@@ -662,7 +670,8 @@ class Params:
         contour (``mouth.chin="arc"``) and the geometric consistency of the points
         (``points.consistency``)."""
         return cls().replace(
-            detect={"prior": "haar"},
+            work={"derotate": True},
+            detect={"prior": "haar", "roll_step": 15.0},
             face={"prior_check": True},
             skin={"constancy": "shades_of_grey", "constancy_strength": 0.5,
                   "constancy_below": 0.85, "adaptive": True},

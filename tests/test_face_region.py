@@ -321,7 +321,8 @@ def test_robust_takes_the_detected_face_when_no_skin_region_is_one():
     with pytest.raises(FaceNotFoundError) as info:
         facegen.analyze(img, Params())
     assert info.value.reason == "low_skin_ratio"
-    a = facegen.analyze(img, Params.robust())
+    # upright (the face is tilted 9 degrees; turned, its few skin pixels make no region)
+    a = facegen.analyze(img, Params.robust().replace(work={"derotate": False}))
     assert a.info["face_region_from"] == "prior"
     assert a.info["face_region_refused"] == "low_skin_ratio"
     truth = facegen.FeaturePoints.from_json(path.with_suffix(".json"))

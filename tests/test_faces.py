@@ -32,6 +32,19 @@ def two_faces():
 
 
 @pytest.fixture(scope="module")
+def tilted():
+    """A synthetic face turned by 20 degrees (its eye line falls to the image's right)."""
+    import cv2
+
+    f = render_face(9, width=600, height=600)
+    m = cv2.getRotationMatrix2D((299.5, 299.5), -20.0, 1.0)
+    img = cv2.warpAffine(f.image, m, (600, 600), flags=cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+    pts = f.points.mapped(lambda xy: tuple(m @ np.array([xy[0], xy[1], 1.0])))
+    return img, pts, 20.0
+
+
+@pytest.fixture(scope="module")
 def big_face():
     """One synthetic face at 2400x3000 px (above work.max_size): cropped and scaled."""
     return render_face(5, width=2400, height=3000)
@@ -57,7 +70,8 @@ def test_paper_mode_turns_every_departure_off():
     r = Params.robust()
     assert r.detect.prior == "haar" and r.points.consistency and r.skin.adaptive
     # the robust mode is today's defaults plus its own steps only
-    assert r.replace(detect={"prior": "none"}, skin={"constancy": "none", "adaptive": False,
+    assert r.replace(detect={"prior": "none", "roll_step": 0.0}, work={"derotate": False},
+                     skin={"constancy": "none", "adaptive": False,
                                                      "constancy_strength": 1.0,
                                                      "constancy_below": 0.0},
                      points={"consistency": False}, face={"prior_check": False},
@@ -163,6 +177,44 @@ def test_working_geometry_rules():
     # pixel centres: the full image's pixel centre maps to the working pixel's centre
     g = WorkGeometry((10, 20, 110, 220), (50, 100))
     assert np.allclose(g.to_work([[11.5, 21.5]]), [[0.5, 0.5]])
+
+
+def test_a_turned_working_copy_maps_both_ways():
+    g = WorkGeometry((100, 50, 500, 450), (200, 200), 20.0)
+    pts = np.array([[150.0, 80.0], [420.0, 300.0], [300.0, 250.0]])
+    assert np.allclose(g.to_full(g.to_work(pts)), pts)
+    assert not g.identity
+    # the crop's centre stays put; a level line turns counter-clockwise on screen by 20 deg
+    assert np.allclose(g.to_work([[299.5, 249.5]]), [[99.5, 99.5]], atol=1e-9)
+    a, b = g.to_work([[200.0, 250.0], [400.0, 250.0]])
+    assert np.degrees(np.arctan2(b[1] - a[1], b[0] - a[0])) == pytest.approx(-20.0)
+    # a face's box keeps its size and follows its centre
+    x0, y0, x1, y1 = g.box_to_work((250, 200, 350, 300))
+    assert (x1 - x0, y1 - y0) == pytest.approx((50.0, 50.0))
+    assert ((x0 + x1) / 2, (y0 + y1) / 2) == pytest.approx((100.0, 100.0), abs=0.5)
+    x0, y0, x1, y1 = g.box_to_work((400, 200, 500, 300))   # off centre: it moves with the turn
+    cx, cy = g.to_work([449.5, 249.5])
+    assert ((x0 + x1) / 2, (y0 + y1) / 2) == pytest.approx((cx, cy), abs=1.0)
+    img = np.zeros((500, 600, 3), np.uint8)
+    img[240:260, 290:310] = 255                       # a bright square at the crop's centre
+    work = g.apply(img)
+    assert work.shape == (200, 200, 3) and work[100, 100].max() == 255
+
+
+def test_a_tilted_face_is_analysed_upright(tilted):
+    img, truth, roll = tilted
+    c = facegen.find_faces(img, Params.robust())[0]
+    assert abs(c.detail["roll"] - roll) < 6, c.detail
+    a = facegen.analyze(img, Params.robust())
+    assert abs(a.angle - roll) < 6
+    d = np.linalg.norm(np.subtract(truth["eye_l_outer"], truth["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], truth[n])) for n in MEAN_SHAPE])
+    up = facegen.analyze(img, Params.robust().replace(work={"derotate": False}), partial=True)
+    err_up = np.mean([np.linalg.norm(np.subtract(up.points[n], truth[n]))
+                      for n in MEAN_SHAPE if n in up.points])
+    assert err < 0.08 * d and err < 0.7 * err_up, (err / d, err_up / d)
+    # the paper's mode is not turned
+    assert facegen.analyze(img, Params.paper(), partial=True).angle == 0.0
 
 
 # --- robust steps ------------------------------------------------------------------------------

@@ -224,7 +224,8 @@ def test_frown_moves_on_the_slanted_brow_without_folding():
     from facegen.mesh import _brow_diagonals
 
     pts = _slanted_brow_centre()
-    disp = EXPRESSIONS["frown"].displacements(pts, intensity=1.0)
+    # angry's frown weight (1.5): the brow starts stop at FROWN_KEEP_GAP, the rest goes down
+    disp = EXPRESSIONS["frown"].displacements(pts, intensity=1.5)
     m = build_meshes(pts, (400, 400, 3))["face"]
     dst = m.target(disp)
     MeshTransform.from_mesh(m, dst)                      # no MeshError

@@ -116,9 +116,11 @@ def summary_lines(a, name: str) -> list[str]:
         which = "a box given" if k == -1 else f"candidate {k}"
         lines.append(f"faces: {len(faces)} candidate(s), analysed {which}"
                      + (f" ({faces[k].source})" if k is not None and k >= 0 else ""))
-    if a.scale != 1.0 or a.origin != (0, 0):
+    angle = float(getattr(a, "angle", 0.0))
+    if a.scale != 1.0 or a.origin != (0, 0) or angle:
         ww, wh = a.work_image.shape[1], a.work_image.shape[0]
-        lines.append(f"working copy: {ww}x{wh} at scale {a.scale:.3f}, origin {a.origin}")
+        lines.append(f"working copy: {ww}x{wh} at scale {a.scale:.3f}, origin {a.origin}"
+                     + (f", turned {angle:.1f} deg to stand the face upright" if angle else ""))
     if a.face is not None:
         x0, y0, x1, y1 = a.face.bbox
         lines.append(f"face box: x {x0}-{x1}, y {y0}-{y1} ({x1 - x0}x{y1 - y0} px), "
@@ -181,7 +183,8 @@ def analysis_dict(a, *, source: str | None = None) -> dict:
     data["faces"] = [c.to_dict() for c in getattr(a, "faces", [])]
     data["face_index"] = getattr(a, "face_index", None)
     data["working"] = {"scale": list(a.scale_xy), "origin": list(a.origin),
-                       "size": [a.work_image.shape[1], a.work_image.shape[0]]}
+                       "size": [a.work_image.shape[1], a.work_image.shape[0]],
+                       "angle": float(getattr(a, "angle", 0.0))}
     data["trace"] = [{"point": t.point, "rule": t.rule, "action": t.action,
                       "xy": t.xy, "before": t.before, "note": t.note} for t in a.trace]
     data["params"] = a.params.to_dict()
