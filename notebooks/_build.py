@@ -1253,7 +1253,7 @@ skin-coloured background is the opposite failure: most of the *background* is sk
 `facegen.Params.paper()` is the paper as printed (and corrected where the print is wrong): it
 turns facegen's named departures off (fixed 3 × 3 element, 1.1 ellipse, neck cut at the
 ellipse, no margin, no backdrop test, the eye rules' 2/3 and 2.5). `facegen.Params()` keeps
-them. `facegen.Params.robust()` adds five steps that are not in the paper at all (step 4). For
+them. `facegen.Params.robust()` adds six steps that are not in the paper at all (step 4). For
 every hard face: did the analysis find a face, and how far are the points from the truth?"""),
     code('''\
 def run(params):
@@ -1369,12 +1369,13 @@ show(f.image, pa.maps["skin"], pic, titles=(f.name, "skin (Eq. 4-6)", "paper: it
      height=260, save="08_background")'''),
     md(r"""## Step 4: what the robust mode recovers, and how
 
-`Params.robust()` is `Params()` plus five named steps, each one parameter you can switch off
+`Params.robust()` is `Params()` plus six named steps, each one parameter you can switch off
 (and each drawn on the workbench's stage pages beside the paper's result):
 
 | step | parameter | what it does |
 |---|---|---|
 | face prior | `detect.prior = "haar"` | OpenCV's bundled Viola–Jones cascades (frontal, profile, eyes) on a 320 px copy find the face; the skin component that holds it is the face, skin far outside its box is dropped (`detect.bound_search`), and when the skin finds no face-sized region the region comes from the box (`face.prior_check`) |
+| upright face | `detect.roll_step = 15`, `work.derotate` | the roll of a tilted head from the eye cascades' two eyes (on copies turned by ±15° and ±30° when the upright cascades miss them); the working copy is turned so that the eyes lie level, and the points come back turned the other way (`Analysis.angle`) |
 | colour constancy | `skin.constancy = "shades_of_grey"`, `skin.constancy_below = 0.85` | when the paper's rules find skin on less than 85 % of the centre of the cascade's box (a cast), the illuminant's colour is estimated (Finlayson & Trezzi's shades of grey, p = 6) and half of it removed before Eq. 1–6 (map `balanced`); colours the rules already accept are left alone |
 | per-image skin model | `skin.adaptive` | a Gaussian in r-g and in CbCr fitted to the centre of the prior's box; its pixels join the paper's skin (map `skin_model`) |
 | chin contour | `mouth.chin = "arc"` | the chin is the brightness drop along a curve shaped like a chin (rising towards the jaw), less the drop along the opposite curve: a collar or a neckline bulges up, the chin down |
