@@ -155,24 +155,6 @@ def plausible_affine(m: np.ndarray, *, aspect: tuple[float, float] = AFFINE_ASPE
     return aspect[0] <= sy / sx <= aspect[1] and off_square <= shear
 
 
-def _lstsq(c: np.ndarray, p: np.ndarray, affine: bool) -> np.ndarray:
-    if affine:
-        a = np.hstack([c, np.ones((len(c), 1))])
-        sol, *_ = np.linalg.lstsq(a, p, rcond=None)
-        m = sol.T
-        if plausible_affine(m):
-            return m
-        # not a face's shape: the similarity on the same points
-    # similarity: x' = a x - b y + tx, y' = b x + a y + ty
-    rows = []
-    rhs = []
-    for (x, y), (u, v) in zip(c, p, strict=True):
-        rows += [[x, -y, 1, 0], [y, x, 0, 1]]
-        rhs += [u, v]
-    (a, b, tx, ty), *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
-    return np.array([[a, -b, tx], [b, a, ty]])
-
-
 def _scale(m: np.ndarray) -> float:
     """The outer-eye-corner distance under ``m`` (pixels)."""
     return float(np.linalg.norm(m[:, :2] @ np.array([1.0, 0.0])))
@@ -443,13 +425,8 @@ def _relocate_chin(a, pts, steps, prior):
     fit = fit_shape(pts, tolerance=p.tolerance, prior=prior)
     if fit is None:
         return None
-    unit = None
-    if {"eye_r_inner", "eye_r_outer", "eye_l_inner", "eye_l_outer"} <= set(pts):
-        r = 0.5 * (np.asarray(pts["eye_r_inner"]) + np.asarray(pts["eye_r_outer"]))
-        l_ = 0.5 * (np.asarray(pts["eye_l_inner"]) + np.asarray(pts["eye_l_outer"]))
-        unit = float(np.hypot(*(l_ - r)))
     found = locate_chin(a, fit.estimate("face_bottom")[0], float(pts["mouth_bottom"][1]),
-                        unit=unit)
+                        points=pts)
     fit = fit_shape(pts.with_points({"face_bottom": found}), tolerance=p.tolerance,
                     prior=prior)
     if fit is None:

@@ -526,18 +526,20 @@ def mouth_stage(a) -> None:
     tr.place("face_bottom", locate_chin(a, cx, by, unit=unit), f"face bottom ({p.chin})")
 
 
-def locate_chin(a, x: float, y_from: float, *, unit: float | None = None) -> tuple[float, float]:
+def locate_chin(a, x: float, y_from: float, *, unit: float | None = None,
+                points=None) -> tuple[float, float]:
     """``face_bottom`` of the Analysis ``a`` below the lower lip at ``(x, y_from)``, by
     ``mouth.chin`` (:func:`chin_point` on the image's own grey; the "grey" map is zero below
     the face box). ``unit``: the length unit, pixels (default: the distance between the eye
-    centres of ``a.points``, else 0.45 face widths)."""
+    centres of ``points``, default ``a.points``; without the eyes 0.45 face widths)."""
     p = a.params.mouth
     face = a.face
     shape = a.image.shape
+    pts = a.points if points is None else points
     if unit is None:
-        if all(f"eye_{sd}_{k}" in a.points for sd in "rl" for k in ("inner", "outer")):
-            r, l_ = (0.5 * (np.array(a.points[f"eye_{sd}_inner"])
-                            + np.array(a.points[f"eye_{sd}_outer"])) for sd in "rl")
+        if all(f"eye_{sd}_{k}" in pts for sd in "rl" for k in ("inner", "outer")):
+            r, l_ = (0.5 * (np.array(pts[f"eye_{sd}_inner"])
+                            + np.array(pts[f"eye_{sd}_outer"])) for sd in "rl")
             unit = float(np.hypot(*(l_ - r)))
         else:
             unit = 0.45 * face.width
