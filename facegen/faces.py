@@ -220,15 +220,14 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
             kept.append(f)
     for f in kept:
         turn = f.pop("turn", 0.0)
+        vbox = f.pop("turned_box", f["box"])     # the box in the turned copy it was found on
         f["roll"] = turn
         if not eyes:
             f["eyes"] = 0
             continue
         view = gray if turn == 0 else _turn(gray, turn)[0]
-        vbox = f["box"] if turn == 0 else f.pop("turned_box")
         centres = _eye_centres(view, vbox)
         f["eyes"] = min(2, len(centres))
-        f.pop("turned_box", None)
         eye_roll = _eye_roll(centres)
         if eye_roll is not None:
             f["roll"] = turn + eye_roll

@@ -31,17 +31,19 @@ def two_faces():
     return img, a.points, pts_b
 
 
-@pytest.fixture(scope="module")
-def tilted():
-    """A synthetic face turned by 20 degrees (its eye line falls to the image's right)."""
+@pytest.fixture(scope="module", params=[20.0, -35.0])
+def tilted(request):
+    """A synthetic face tilted by 20 degrees (its eye line falls to the image's right) or
+    -35 (rising): the upright cascades find neither, the turned copies both."""
     import cv2
 
+    roll = request.param
     f = render_face(9, width=600, height=600)
-    m = cv2.getRotationMatrix2D((299.5, 299.5), -20.0, 1.0)
+    m = cv2.getRotationMatrix2D((299.5, 299.5), -roll, 1.0)
     img = cv2.warpAffine(f.image, m, (600, 600), flags=cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REPLICATE)
     pts = f.points.mapped(lambda xy: tuple(m @ np.array([xy[0], xy[1], 1.0])))
-    return img, pts, 20.0
+    return img, pts, roll
 
 
 @pytest.fixture(scope="module")
