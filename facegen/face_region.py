@@ -538,7 +538,7 @@ def find_face_region(skin: np.ndarray, labels: np.ndarray, components: list[dict
             reason="too_small")
     else:
         # the skin-ratio test is what refused the regions of a face's size
-        low = [c for c in candidates if c["reason"] == "low_skin_ratio"]
+        low = [c for c in candidates if c["reason"] == "low_skin_ratio"] or candidates
         best = max(c["skin_ratio"] for c in low)
         others = len(candidates) - len(low)
         exc = FaceNotFoundError(

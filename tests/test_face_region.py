@@ -310,6 +310,13 @@ def test_the_message_names_the_ratio_that_refused():
     assert exc.reason == "low_skin_ratio"
     quoted = int(str(exc).split("ellipse is ")[1].split("%")[0])
     assert quoted < 55 and "too small" in str(exc)
+    # one too small, one the backdrop: a FaceNotFoundError too (no ratio refused them)
+    back = np.zeros((200, 200), bool)
+    back[0:80, :] = True                                 # touches top, left and right
+    back[150:156, 100:106] = True
+    labels, comps = label_components(back)
+    with pytest.raises(FaceNotFoundError):
+        find_face_region(back, labels, comps, params=FaceRegionParams(min_face_width=20))
 
 
 def test_robust_takes_the_detected_face_when_no_skin_region_is_one():
