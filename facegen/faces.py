@@ -550,14 +550,18 @@ class WorkGeometry:
 
     ``crop`` = (x0, y0, x1, y1) integer pixel edges of the full image; the working copy is that
     crop resized to ``size`` = (width, height); ``sx``, ``sy`` = working / full pixels per axis.
-    ``angle`` (degrees, ours, robust mode): the resized crop is then turned about its centre
-    by this much, counter-clockwise on screen, so that a face whose roll is ``angle`` (its
-    eye line falling to the image's right) stands upright in the working copy.
+    ``angle`` (degrees, ours, robust mode): the resized crop is then turned about ``pivot``
+    (default its centre) by this much, counter-clockwise on screen, so that a face whose roll
+    is ``angle`` (its eye line falling to the image's right) stands upright in the working
+    copy.
     """
 
     crop: tuple[int, int, int, int]
     size: tuple[int, int]
     angle: float = 0.0
+    #: the point the turn is about, in the resized crop's pixels (None: its centre); the
+    #: face's centre, so that turning never moves the face out of the copy
+    pivot: tuple[float, float] | None = None
 
     @property
     def sx(self) -> float:
@@ -580,7 +584,8 @@ class WorkGeometry:
     def turn(self) -> np.ndarray:
         """The 2x3 map from the resized crop to the working copy (the identity at angle 0)."""
         w, h = self.size
-        return cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(self.angle), 1.0)
+        c = ((w - 1) / 2.0, (h - 1) / 2.0) if self.pivot is None else self.pivot
+        return cv2.getRotationMatrix2D((float(c[0]), float(c[1])), float(self.angle), 1.0)
 
     def to_work(self, xy: Any) -> np.ndarray:
         """Full-image (x, y) points -> working-copy points (pixel centres kept)."""
@@ -661,7 +666,10 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     roll = float(face.detail.get("roll", 0.0) or 0.0) if face is not None else 0.0
     angle = roll if p.enabled and p.derotate and abs(roll) >= p.min_roll else 0.0
     if not p.enabled or max(h, w) <= p.max_size:
-        return WorkGeometry((0, 0, w, h), (w, h), angle)
+        if not angle:
+            return WorkGeometry((0, 0, w, h), (w, h))
+        cx, cy = face.center
+        return WorkGeometry((0, 0, w, h), (w, h), angle, (cx - 0.5, cy - 0.5))
     if face is None:
         s = p.max_size / max(h, w)
         return WorkGeometry((0, 0, w, h), (max(1, round(w * s)), max(1, round(h * s))))
@@ -675,4 +683,8 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     # never larger than the whole photo at max_size would be: a huge face is scaled down
     s = min(s, max(1.0, p.max_size / max(h, w)) if s > 1 else s)
     size = (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s)))
-    return WorkGeometry((x0, y0, x1, y1), size, angle)
+    if not angle:
+        return WorkGeometry((x0, y0, x1, y1), size)
+    cx, cy = face.center
+    pivot = ((cx - x0) * size[0] / (x1 - x0) - 0.5, (cy - y0) * size[1] / (y1 - y0) - 0.5)
+    return WorkGeometry((x0, y0, x1, y1), size, angle, pivot)

@@ -203,6 +203,28 @@ def test_a_turned_working_copy_maps_both_ways():
     assert work.shape == (200, 200, 3) and work[100, 100].max() == 255
 
 
+def test_turning_keeps_room_around_a_face_in_a_corner():
+    import cv2
+
+    # a face tilted 35 degrees in the bottom-left corner of a 790x600 photo: turned about the
+    # photo's centre its chin would leave the copy; it is turned about its own centre
+    f = render_face(4, width=360, height=360)
+    m = cv2.getRotationMatrix2D((179.5, 179.5), -35.0, 1.0)
+    face = cv2.warpAffine(f.image, m, (360, 360), borderMode=cv2.BORDER_REPLICATE)
+    img = np.full((600, 790, 3), 90, np.uint8)
+    img[600 - 360:, :360] = face
+    pts = f.points.mapped(lambda xy: tuple(m @ np.array([xy[0], xy[1], 1.0]) + (0, 240)))
+    a = facegen.analyze(img, Params.robust())
+    assert abs(a.angle - 35) < 8
+    d = np.linalg.norm(np.subtract(pts["eye_l_outer"], pts["eye_r_outer"]))
+    q = a.to_work(np.array([pts[n] for n in MEAN_SHAPE]))
+    h, w = a.work_image.shape[:2]
+    margin = min(q[:, 0].min(), q[:, 1].min(), w - 1 - q[:, 0].max(), h - 1 - q[:, 1].max())
+    assert margin > 0.3 * d * a.scale, margin          # room below the chin, beside the ears
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], pts[n])) for n in MEAN_SHAPE])
+    assert err < 0.1 * d, err / d
+
+
 def test_a_tilted_face_is_analysed_upright(tilted):
     img, truth, roll = tilted
     c = facegen.find_faces(img, Params.robust())[0]
