@@ -705,3 +705,22 @@ def test_a_click_on_the_eyes_page_places_an_eye_point_and_the_choice_survives_pa
     assert not at.exception
     at.switch_page("app_pages/eyes.py").run()
     assert at.selectbox(key="fix.eyes.point").value == "eye_r_outer"
+
+
+def test_a_tilted_face_is_turned_upright_and_every_page_runs():
+    import cv2
+
+    from facegen.synthetic import render_face
+
+    f = render_face(9, width=600, height=600)
+    m = cv2.getRotationMatrix2D((299.5, 299.5), -20.0, 1.0)
+    tilted = cv2.warpAffine(f.image, m, (600, 600), borderMode=cv2.BORDER_REPLICATE)
+    at = open_page("input")
+    at.file_uploader(key="upload").upload("tilted.png", _png_bytes(tilted), "image/png").run()
+    at.run()
+    assert not at.exception
+    assert any("tilted +2" in c for c in captions(at)), captions(at)   # about +20 degrees
+    assert any("turns its working copy" in c.value for c in at.caption)
+    for page in ("skin", "face", "eyes", "mouth", "points", "expression"):
+        at.switch_page(f"app_pages/{page}.py").run()
+        assert not at.exception, (page, [e.value for e in at.exception])

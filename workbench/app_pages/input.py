@@ -260,7 +260,9 @@ with c2:
                                                 img.shape, margin=0.0)
                 thumb = cv2.resize(img[y0:y1, x0:x1], (200, 200), interpolation=cv2.INTER_AREA
                                    if max(x1 - x0, y1 - y0) > 200 else cv2.INTER_CUBIC)
-                ui.show(thumb, f"{i + 1}: {f.source} {f.score:.2f}", side=200)
+                roll = float(f.detail.get("roll") or 0.0)
+                ui.show(thumb, f"{i + 1}: {f.source} {f.score:.2f}"
+                        + (f", tilted {roll:+.0f}°" if abs(roll) >= 1 else ""), side=200)
                 now = chosen == i and user_box is None
                 if st.button("Analysed" if now else "Analyse", key=f"face.{i}",
                              disabled=now, width="stretch",
@@ -268,6 +270,11 @@ with c2:
                     state.set_face(i)
                     ss["notice"] = ("success", f"Analysing face {i + 1}.")
                     st.rerun()
+    turned = float(getattr(getattr(o, "a", None), "angle", 0.0) or 0.0)
+    if turned:
+        st.caption(f"The face is tilted {turned:+.0f}°: the analysis turns its working copy "
+                   "so that the eyes lie level (Robust mode, `work.derotate`); the map pages "
+                   "show the turned copy, the points come back on the photo.")
     if user_box is not None:
         st.info(f"Analysing the box you gave: x {user_box[0]:.0f}-{user_box[2]:.0f}, "
                 f"y {user_box[1]:.0f}-{user_box[3]:.0f}.")
