@@ -284,11 +284,13 @@ def _bare_start(rgb: np.ndarray, params: Params) -> Analysis:
                     points=FeaturePoints(image={"width": rgb.shape[1], "height": rgb.shape[0]}))
 
 
-def start(image: Any, params: Params | None = None, *, face: Any = None) -> Analysis:
+def start(image: Any, params: Params | None = None, *, face: Any = None,
+          faces: Any = None) -> Analysis:
     """An empty Analysis of ``image``, with its candidate faces and its working copy.
 
     ``image`` is loaded with :func:`load_image` unless it is an RGB uint8 array already
-    (InvalidImageError for grayscale input). :func:`facegen.find_faces` lists the candidates;
+    (InvalidImageError for grayscale input). :func:`facegen.find_faces` lists the candidates
+    (``faces``: a list it gave for this image and these parameters, not found again);
     ``face`` (None: the best; an index; an ``(x0, y0, x1, y1)`` box) chooses the one to
     analyse, and :func:`facegen.faces.working_geometry` the working copy the stages run on.
     """
@@ -296,7 +298,7 @@ def start(image: Any, params: Params | None = None, *, face: Any = None) -> Anal
 
     rgb = _as_rgb(image)
     p = params or Params()
-    faces = find_faces(rgb, p)
+    faces = find_faces(rgb, p) if faces is None else list(faces)
     chosen = select_face(faces, face, rgb.shape)
     geometry = working_geometry(rgb.shape, chosen, p.work)
     work = _bare_start(geometry.apply(rgb), p)
@@ -411,7 +413,7 @@ def run_stage(a: Analysis, name: str, params: Params | None = None) -> Analysis:
 
 
 def analyze(image: Any, params: Params | None = None, *, face: Any = None,
-            partial: bool = False, until: str | None = None) -> Analysis:
+            partial: bool = False, until: str | None = None, faces: Any = None) -> Analysis:
     """Run the analysis of the paper on one face photo.
 
     Parameters
@@ -430,6 +432,10 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
         raises (nothing after it can run).
     until : str, optional
         Stop after this stage.
+    faces : list of FaceCandidate, optional
+        The candidates :func:`facegen.find_faces` gave for this image with these
+        parameters, so that analysing several faces of one photo finds them once
+        (``face`` then indexes this list).
 
     Returns
     -------
@@ -444,7 +450,7 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
     FeatureNotFoundError
         A feature could not be located (unless ``partial``).
     """
-    a = start(image, params, face=face)
+    a = start(image, params, face=face, faces=faces)
     names = STAGES if until is None else STAGES[:STAGES.index(until) + 1]
     # with points.consistency a feature that gives up is estimated from the others (at the
     # corrections stage); its error is raised only when that fails too

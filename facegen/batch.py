@@ -360,13 +360,15 @@ class FaceGenPipeline:
         if self.points_dir is None:
             if self.faces == "best":
                 return [analyze(image, self.params).points]
-            chosen = faces_to_use(find_faces(image, self.params), self.faces)
+            found = find_faces(image, self.params)
+            chosen = faces_to_use(found, self.faces)
             if not chosen:
-                return [analyze(image, self.params).points]   # raises why there is none
+                return [analyze(image, self.params, faces=found).points]   # raises why not
             sets, first_error = [], None
             for c in chosen:
                 try:
-                    sets.append(analyze(image, self.params, face=c.box).points)
+                    # the candidate itself (its cascade box is the face prior), found once
+                    sets.append(analyze(image, self.params, face=c.index, faces=found).points)
                 except FaceGenError as exc:
                     first_error = first_error or exc
             if not sets:

@@ -380,6 +380,23 @@ def test_robust_analysis_traces_its_corrections():
         assert any(t.rule == "consistency" and t.point == s["point"] for t in a.trace)
 
 
+def test_analysing_each_face_finds_the_faces_once(two_faces, monkeypatch):
+    import facegen.faces as faces_mod
+
+    img, _, _ = two_faces
+    p = Params.robust()
+    found = facegen.find_faces(img, p)
+    calls = []
+    real = faces_mod.find_faces
+    monkeypatch.setattr(faces_mod, "find_faces", lambda *a, **k: calls.append(1) or real(*a, **k))
+    for c in faces_to_use(found, "all"):
+        a = facegen.analyze(img, p, face=c.index, faces=found)
+        assert a.face_index == c.index and a.faces == found
+        if "haar" in c.source:                     # the candidate's own box is the prior
+            assert "face_prior" in a.info
+    assert calls == []
+
+
 def test_batch_faces_all_changes_every_face(two_faces, tmp_path):
     from facegen.batch import run_batch
 
