@@ -675,6 +675,8 @@ class Params:
             face={"prior_check": True},
             skin={"constancy": "shades_of_grey", "constancy_strength": 0.5,
                   "constancy_below": 0.85, "adaptive": True},
+            # the chin 0.4 outer-corner distances below the lip, searched from 0.1 to 0.85:
+            # real chins lie 0.43-0.64 below, the synthetic faces' 0.18-0.38
             mouth={"chin": "arc", "chin_expected": 0.57, "chin_search": (0.15, 1.2)},
             points={"consistency": True})
 

@@ -340,9 +340,10 @@ def chin_arc_profile(grey: np.ndarray, x: float, rows: np.ndarray, *, unit: floa
     brightness drop (lit chin above, shaded neck below; grey smoothed by a Gaussian of
     sigma 1 px); the mean drop along it, less ``against`` x the (positive) mean along the
     arc curved the other way (a collar or shoulder line bulges up, the chin down). The
-    defaults: the chin's curve on real faces (a 68-point detector's jaw points 7 to 9:
-    0.05 eye distances of rise at 0.25 of half width; 1 eye-centre distance is about 0.7
-    outer-corner distances).
+    defaults follow the chin of real faces: the arc is 0.72 eye-centre distances wide
+    (about half an outer-corner distance) and its ends lie 0.07 eye-centre distances
+    (0.05 outer-corner distances) above its middle, as a 68-point detector's jaw points 7
+    and 9 lie above point 8.
 
     Parameters
     ----------
