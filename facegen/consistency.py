@@ -330,6 +330,21 @@ def kept_share(residual: float, tol: float, keep: float) -> float:
     return (tol - residual) / (tol - keep * tol)
 
 
+def _blend(fit: ShapeFit, name: str, xy, tolerance: float, keep: float):
+    """``name``'s position drawn towards the fit's estimate by its residual
+    (:func:`kept_share`): (x, y) and the share of its own position kept."""
+    w = kept_share(fit.residual[name], tolerance * _tolerance(name), keep)
+    est = np.array(fit.estimate(name))
+    out = est + w * (np.asarray(xy, np.float64) - est)
+    return (float(out[0]), float(out[1])), w
+
+
+def _frontal_prior(a):
+    """The face prior's box (working pixels) when a frontal cascade gave it, else None: the
+    mean shape is a frontal face's."""
+    return a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
+
+
 def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = True,
                       prior: tuple[float, float, float, float] | None = None,
                       keep: float = 1.0):
@@ -362,15 +377,13 @@ def consistent_points(points, *, tolerance: float = 1.0, fill_missing: bool = Tr
         return points, []
     updates, steps = {}, []
     for n in fit.names:
-        r = fit.residual[n]
-        w = kept_share(r, tolerance * _tolerance(n), keep)
+        xy, w = _blend(fit, n, points[n], tolerance, keep)
         if w >= 1.0:
             continue
-        est = np.array(fit.estimate(n))
-        xy = est + w * (np.asarray(points[n], np.float64) - est)
-        updates[n] = (float(xy[0]), float(xy[1]))
-        steps.append({"point": n, "xy": updates[n], "before": tuple(points[n]),
-                      "residual": r, "inliers": len(fit.inliers), "kept_share": w})
+        updates[n] = xy
+        steps.append({"point": n, "xy": xy, "before": tuple(points[n]),
+                      "residual": fit.residual[n], "inliers": len(fit.inliers),
+                      "kept_share": w})
     if fill_missing:
         for n in MEAN_SHAPE:
             if n not in points:
@@ -389,7 +402,7 @@ def consistency_stage(a) -> None:
     from .analysis import TraceStep
 
     p = a.params.points
-    prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
+    prior = _frontal_prior(a)
     pts, steps = consistent_points(a.points, tolerance=p.tolerance, prior=prior, keep=p.keep)
     chin = _relocate_chin(a, pts, steps, prior)
     if chin is not None:
@@ -432,10 +445,7 @@ def _relocate_chin(a, pts, steps, prior):
     if fit is None:
         return None
     res = fit.residual["face_bottom"]
-    w = kept_share(res, p.tolerance * _tolerance("face_bottom"), p.keep_chin)
-    est = np.array(fit.estimate("face_bottom"))
-    xy = est + w * (np.asarray(found, np.float64) - est)
-    xy = (float(xy[0]), float(xy[1]))
+    xy, w = _blend(fit, "face_bottom", found, p.tolerance, p.keep_chin)
     before = a.points.get("face_bottom")
     step = {"point": "face_bottom", "xy": xy,
             "before": tuple(before) if before is not None else None, "residual": res,
@@ -469,7 +479,7 @@ def make_deformable(a) -> None:
     if holds(a.points):
         a.info["deformable"] = 1.0
         return
-    prior = a.info.get("face_prior") if a.info.get("face_prior_cascade") == "frontal" else None
+    prior = _frontal_prior(a)
     fit = fit_shape(a.points, tolerance=a.params.points.tolerance, prior=prior)
     if fit is None:
         a.info["deformable"] = None

@@ -603,13 +603,11 @@ def face_region_stage(a) -> None:
     p: FaceRegionParams = a.params.face
     skin = a.maps["skin"]
     prior = a.info.get("face_prior")
-    if prior is not None and p.prior_check and not a.info.get("components"):
+    use_prior = prior is not None and p.prior_check
+    if use_prior and not a.info.get("components"):
         # no skin region at all (very dark or very light skin, weak light): the prior's box
         a.info["face_candidates"] = []
-        a.info["face_region_from"] = "prior"
-        region = region_from_box(prior, skin, params=p)
-        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
-        _set_region(a, region, comp, p)
+        _region_from_prior(a, prior, p)
         return
     try:
         region, comp, cands = find_face_region(skin, a.maps["labels"],
@@ -617,26 +615,28 @@ def face_region_stage(a) -> None:
                                                target=a.info.get("face_target"))
     except FaceNotFoundError as exc:
         a.info["face_candidates"] = getattr(exc, "candidates", [])
-        if prior is None or not p.prior_check:
+        if not use_prior:
             raise
         # skin regions, none of them a face (a grey or washed-out face, only a hand or the
         # neck skin-coloured): the detector's face stands in, as when there is no skin
-        a.info["face_region_from"] = "prior"
         a.info["face_region_refused"] = exc.reason
-        region = region_from_box(prior, skin, params=p)
-        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
-        _set_region(a, region, comp, p)
+        _region_from_prior(a, prior, p)
         return
     a.info["face_candidates"] = cands
-    if prior is not None and p.prior_check and not agrees_with_box(region, prior):
-        # the skin component is not this face (a hand, hair, a broken-up face): the region
-        # comes from the prior's box, the "component" is the skin inside it
-        a.info["face_region_from"] = "prior"
-        region = region_from_box(prior, skin, params=p)
-        comp = fill_holes(a.maps["closed"] & region.mask(skin.shape))
-    else:
-        a.info["face_region_from"] = "skin"
+    if use_prior and not agrees_with_box(region, prior):
+        # the skin component is not this face (a hand, hair, a broken-up face)
+        _region_from_prior(a, prior, p)
+        return
+    a.info["face_region_from"] = "skin"
     _set_region(a, region, comp, p)
+
+
+def _region_from_prior(a, prior, p: FaceRegionParams) -> None:
+    """The face region from the prior's box; its "component" is the skin inside it."""
+    skin = a.maps["skin"]
+    a.info["face_region_from"] = "prior"
+    region = region_from_box(prior, skin, params=p)
+    _set_region(a, region, fill_holes(a.maps["closed"] & region.mask(skin.shape)), p)
 
 
 def _set_region(a, region: FaceRegion, comp: np.ndarray, p: FaceRegionParams) -> None:

@@ -35,7 +35,7 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, cached_property
 from typing import Any
 
 import cv2
@@ -202,9 +202,10 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
         return []
     found = [{"box": b, "weight": wt, "cascade": "frontal", "turn": 0.0}
              for b, wt in _detect(_cascade("frontal"), gray, min_size)]
+    turned = _Turns(gray)        # each turned copy made once, for faces and for eyes
     if roll_step > 0 and not found:
         for k in (1, -1, 2, -2):
-            found += _turned_detections(gray, k * roll_step, min_size)
+            found += _turned_detections(turned, k * roll_step, min_size)
     if profile and not found:
         found += [{"box": b, "weight": wt - 1.0, "cascade": "profile"}
                   for b, wt in _detect(_cascade("profile"), gray, min_size)]
@@ -225,8 +226,7 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
         if not eyes:
             f["eyes"] = 0
             continue
-        view = gray if turn == 0 else _turn(gray, turn)[0]
-        centres = _eye_centres(view, vbox)
+        centres = _eye_centres(turned.view(turn), vbox)
         f["eyes"] = min(2, len(centres))
         eye_roll = _eye_roll(centres)
         if eye_roll is not None:
@@ -234,7 +234,7 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
         elif roll_step > 0 and f["cascade"] == "frontal":
             # the eye cascades (upright, like the face cascade) miss a tilted face's eyes:
             # look for them on the turned copies, keep the turn that leaves them most level
-            f["roll"] = _roll_from_turned_eyes(gray, f["box"], roll_step, default=turn)
+            f["roll"] = _roll_from_turned_eyes(turned, f["box"], roll_step, default=turn)
     return kept
 
 
@@ -247,7 +247,7 @@ def _eye_roll(centres: list[tuple[float, float]]) -> float | None:
     return r if abs(r) <= 30.0 else None
 
 
-def _roll_from_turned_eyes(gray: np.ndarray, box: Sequence[float], step: float, *,
+def _roll_from_turned_eyes(turned: _Turns, box: Sequence[float], step: float, *,
                            default: float) -> float:
     """A face's roll from the eye cascades on copies turned by +-1 and +-2 ``step`` (the
     face's box turned with it): the turn plus the eye line's angle there, for the turn
@@ -257,30 +257,42 @@ def _roll_from_turned_eyes(gray: np.ndarray, box: Sequence[float], step: float, 
     best, level = default, math.inf
     for k in (1, -1, 2, -2):
         t = k * step
-        view, back = _turn(gray, t)
-        tx, ty = cv2.invertAffineTransform(back) @ np.array([cx, cy, 1.0])
-        r = _eye_roll(_eye_centres(view, (tx - hw, ty - hh, tx + hw, ty + hh)))
+        tx, ty = turned.forward(t) @ np.array([cx, cy, 1.0])
+        r = _eye_roll(_eye_centres(turned.view(t), (tx - hw, ty - hh, tx + hw, ty + hh)))
         if r is not None and abs(r) < level:
             best, level = t + r, abs(r)
     return best
 
 
-def _turn(gray: np.ndarray, angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """``gray`` turned by ``angle`` degrees about its centre (counter-clockwise on screen, so
-    a face whose roll is ``angle`` comes upright) and the 2x3 map from it back."""
-    h, w = gray.shape[:2]
-    m = cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(angle), 1.0)
-    out = cv2.warpAffine(gray, m, (w, h), flags=cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
-    return out, cv2.invertAffineTransform(m)
+class _Turns:
+    """Copies of a grey image turned about its centre (counter-clockwise on screen by the
+    angle, so that a face whose roll is that angle comes upright), each made once."""
+
+    def __init__(self, gray: np.ndarray):
+        self.gray = gray
+        self._views: dict[float, np.ndarray] = {0.0: gray}
+
+    def forward(self, angle: float) -> np.ndarray:
+        """The 2x3 map from the image to its copy turned by ``angle``."""
+        h, w = self.gray.shape[:2]
+        return cv2.getRotationMatrix2D(((w - 1) / 2.0, (h - 1) / 2.0), float(angle), 1.0)
+
+    def view(self, angle: float) -> np.ndarray:
+        angle = float(angle)
+        if angle not in self._views:
+            h, w = self.gray.shape[:2]
+            self._views[angle] = cv2.warpAffine(self.gray, self.forward(angle), (w, h),
+                                                flags=cv2.INTER_LINEAR,
+                                                borderMode=cv2.BORDER_REPLICATE)
+        return self._views[angle]
 
 
-def _turned_detections(gray: np.ndarray, angle: float, min_size: int) -> list[dict[str, Any]]:
-    """Frontal detections on ``gray`` turned by ``angle``: each box centred where the face
-    lies in ``gray``, its size kept (the face's own box), ``turn`` = ``angle``."""
-    view, back = _turn(gray, angle)
+def _turned_detections(turned: _Turns, angle: float, min_size: int) -> list[dict[str, Any]]:
+    """Frontal detections on the copy turned by ``angle``: each box centred where the face
+    lies in the image, its size kept (the face's own box), ``turn`` = ``angle``."""
+    back = cv2.invertAffineTransform(turned.forward(angle))
     out = []
-    for (x0, y0, x1, y1), wt in _detect(_cascade("frontal"), view, min_size):
+    for (x0, y0, x1, y1), wt in _detect(_cascade("frontal"), turned.view(angle), min_size):
         cx, cy = back @ np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0, 1.0])
         hw, hh = (x1 - x0) / 2.0, (y1 - y0) / 2.0
         out.append({"box": (cx - hw, cy - hh, cx + hw, cy + hh), "weight": wt - 0.5,
@@ -580,12 +592,16 @@ class WorkGeometry:
         return self.size == (self.crop[2] - self.crop[0], self.crop[3] - self.crop[1]) and \
             self.crop[:2] == (0, 0) and self.angle == 0
 
-    @property
+    @cached_property
     def turn(self) -> np.ndarray:
         """The 2x3 map from the resized crop to the working copy (the identity at angle 0)."""
         w, h = self.size
         c = ((w - 1) / 2.0, (h - 1) / 2.0) if self.pivot is None else self.pivot
         return cv2.getRotationMatrix2D((float(c[0]), float(c[1])), float(self.angle), 1.0)
+
+    @cached_property
+    def _turn_back(self) -> np.ndarray:
+        return cv2.invertAffineTransform(self.turn)
 
     def to_work(self, xy: Any) -> np.ndarray:
         """Full-image (x, y) points -> working-copy points (pixel centres kept)."""
@@ -602,7 +618,7 @@ class WorkGeometry:
         """Working-copy (x, y) points -> full-image points."""
         p = np.asarray(xy, np.float64)
         if self.angle != 0:
-            m = cv2.invertAffineTransform(self.turn)
+            m = self._turn_back
             p = p @ m[:, :2].T + m[:, 2]
         ox, oy = self.origin
         return np.stack([(p[..., 0] + 0.5) / self.sx - 0.5 + ox,

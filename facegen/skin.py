@@ -604,6 +604,19 @@ def adaptive_skin_mask(rgb: np.ndarray, model: dict[str, Any], *,
     return m
 
 
+def _centre_slices(shape, box, columns: tuple[float, float] = (0.25, 0.75),
+                   rows: tuple[float, float] = (0.3, 0.8)) -> tuple[slice, slice] | None:
+    """Rows and columns of the centre of ``box`` inside an image of ``shape`` (None: empty)."""
+    h, w = shape[:2]
+    x0, y0, x1, y1 = (float(v) for v in box)
+    bw, bh = x1 - x0, y1 - y0
+    c0, c1 = int(max(0, x0 + columns[0] * bw)), int(min(w, x0 + columns[1] * bw))
+    r0, r1 = int(max(0, y0 + rows[0] * bh)), int(min(h, y0 + rows[1] * bh))
+    if c1 <= c0 or r1 <= r0:
+        return None
+    return slice(r0, r1), slice(c0, c1)
+
+
 def prior_centre_share(mask: np.ndarray, box, *, columns: tuple[float, float] = (0.25, 0.75),
                        rows: tuple[float, float] = (0.3, 0.8)) -> float:
     """The share of ``mask`` in the centre of a face detector's box (ours, robust mode).
@@ -612,14 +625,8 @@ def prior_centre_share(mask: np.ndarray, box, *, columns: tuple[float, float] = 
     mouth, below the brows and inside the hairline) is skin on a face; when the paper's
     rules accept most of it the colours need no balancing (``skin.constancy_below``).
     """
-    h, w = mask.shape[:2]
-    x0, y0, x1, y1 = (float(v) for v in box)
-    bw, bh = x1 - x0, y1 - y0
-    c0, c1 = int(max(0, x0 + columns[0] * bw)), int(min(w, x0 + columns[1] * bw))
-    r0, r1 = int(max(0, y0 + rows[0] * bh)), int(min(h, y0 + rows[1] * bh))
-    if c1 <= c0 or r1 <= r0:
-        return 0.0
-    return float(mask[r0:r1, c0:c1].mean())
+    sl = _centre_slices(mask.shape, box, columns, rows)
+    return 0.0 if sl is None else float(mask[sl].mean())
 
 
 def skin_stage(a) -> None:
@@ -644,20 +651,19 @@ def skin_stage(a) -> None:
     p: SkinParams = a.params.skin
     rgb = a.image
     prior = a.info.get("face_prior")
-    masks = None
-    if p.constancy != "none" and p.constancy_below > 0 and prior is not None:
-        masks = skin_masks(rgb, p)
-        share = prior_centre_share(masks["skin"], prior)
+    balance = p.constancy != "none"
+    if balance and p.constancy_below > 0 and prior is not None:
+        # the rules are per pixel: the centre's own skin is the whole mask's there
+        sl = _centre_slices(rgb.shape, prior)
+        share = 0.0 if sl is None else float(skin_masks(rgb[sl], p)["skin"].mean())
         a.info["constancy_skin_share"] = share
-        if share < p.constancy_below:
-            masks = None                 # a cast: balance, then the rules again
-    if p.constancy != "none" and masks is None:
+        balance = share < p.constancy_below          # a cast: balance, then the rules
+    if balance:
         rgb, gains = color_constancy(rgb, method=p.constancy, power=p.constancy_power,
                                      strength=p.constancy_strength)
         a.maps["balanced"] = rgb
         a.info["constancy_gains"] = gains
-    if masks is None:
-        masks = skin_masks(rgb, p)
+    masks = skin_masks(rgb, p)
     if p.adaptive and prior is not None:
         model = fit_skin_model(rgb, prior, seed=p.adaptive_seed, params=p)
         if model is not None:
