@@ -257,7 +257,9 @@ class SkinParams(_Checked):
     constancy_power: float = _num(6.0, 1, 32)
     constancy_strength: float = _num(1.0, 0, 1)  # 0..1: how far to the neutral (1: full correction)
     # with a face prior, balance only when the paper's rules find less than this share of
-    # skin in the prior's centre (0: always; colours the rules already accept need no change)
+    # skin in the prior's centre (0: always; colours the rules already accept need no change).
+    # The robust 0.85 lies between the synthetic faces' 0.89-0.96 and a cast's < 0.5; the
+    # dev photos spread over 0.61-0.95
     constancy_below: float = _num(0.0, 0, 1)
     # robust: a per-image skin model seeded from the centre of the face prior, fitted in r-g
     # and CbCr (facegen.skin.adaptive_skin_mask); the skin mask is the paper's OR the model's
