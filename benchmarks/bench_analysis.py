@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import facegen
-from facegen import cleanup, face_region, skin
+from facegen.analysis import cleanup, face_region, skin
 
 SIZES = ((640, 480), (1920, 1080))
 TARGET_MS = 15.0  # all three stages together at 640x480

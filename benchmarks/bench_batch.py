@@ -32,7 +32,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from facegen.batch import FaceGenPipeline, run_batch  # noqa: E402
+from facegen.tools.batch import FaceGenPipeline, run_batch  # noqa: E402
 
 SYNTH = REPO / "data_synthetic"
 
@@ -141,7 +141,7 @@ def one_run(in_dir: Path, pipeline, exprs: str, workers: int) -> dict:
 
 def _import_everything(_=None) -> int:
     import facegen.analysis
-    import facegen.generate  # noqa: F401
+    import facegen.deformation.generate  # noqa: F401
 
     return os.getpid()
 
@@ -151,7 +151,7 @@ def pool_startup(workers: int) -> float:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from facegen.batch import _worker_init
+    from facegen.tools.batch import _worker_init
 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),

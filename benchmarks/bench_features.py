@@ -28,8 +28,8 @@ sys.path.insert(0, str(REPO))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from facegen.analysis import run_stage, start  # noqa: E402
-from facegen.features import maps as fmaps  # noqa: E402
+from facegen.analysis.features import maps as fmaps  # noqa: E402
+from facegen.analysis.pipeline import run_stage, start  # noqa: E402
 
 STAGES = ("maps", "eyes", "brows", "mouth", "nose")
 
@@ -76,7 +76,7 @@ def main() -> None:
     cv2.setNumThreads(1)
 
     from facegen.data import default_face
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     faces = {"synthetic easy 0": (render_face(seed=0).image, 0.9),
              "astronaut": (default_face(), 1.0)}

@@ -77,7 +77,7 @@ def run_case(case: str, path: str = "-", points: str = "-", mode: str = "default
 
 def make_photo(folder: Path, size: tuple[int, int]) -> Path:
     from facegen.io import save_image
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     w, h = size
     small_w = 1000

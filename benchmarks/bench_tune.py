@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import facegen  # noqa: E402
-from facegen.tune import first_stage, sweep_values  # noqa: E402
+from facegen.tools.tune import first_stage, sweep_values  # noqa: E402
 
 SYNTH = REPO / "data_synthetic"
 

@@ -6,7 +6,7 @@ On one thread (cv2.setNumThreads(1)), for the same image, triangles and displace
 "happy" preset on a face resized to 640x800 and 1280x1600), it prints the time of
 
 - ``facegen.generate`` (everything: points, correction points, mesh, checks, warp), and of
-  ``facegen.warp.warp_mesh`` alone (kernel a = -1, the paper's Eq. 13, and a = -0.75);
+  ``facegen.deformation.warp.warp_mesh`` alone (kernel a = -1, the paper's Eq. 13, and a = -0.75);
 - (a) ``skimage.transform.PiecewiseAffineTransform`` + ``skimage.transform.warp(order=3)``
   with the same source and target points (scikit-image triangulates them itself);
 - (b) the common OpenCV recipe: per moved triangle, ``cv2.warpAffine`` of its bounding box
@@ -18,7 +18,8 @@ and the ratios; then ``warp_mesh`` a = -1 with the numpy/scipy exact sampler (th
 without numba) beside the numba one, and the first call's time (numba's import and compile)
 in a fresh process, without and with numba's disk cache; last, ``WarpParams.mode="smooth"``
 (the C1 deformation) beside ``"triangles"`` in the same run (generate and the warp alone,
-"happy" and "sad", with the ratio) and the crease of each (:func:`facegen.mesh.crease`). The face is
+"happy" and "sad", with the ratio) and the crease of each
+(:func:`facegen.deformation.mesh.crease`). The face is
 ``../shared/dev_faces/df_img13.jpg`` with its 68 points when present, else the synthetic face
 ``facegen.synthetic.render_face(0)``.
 """
@@ -38,8 +39,8 @@ import cv2
 import numpy as np
 
 import facegen
+from facegen.deformation.warp import warp_mesh
 from facegen.points import FeaturePoints
-from facegen.warp import warp_mesh
 
 REPO = Path(__file__).resolve().parent.parent
 DEV = REPO.parent / "shared" / "dev_faces" / "df_img13"
@@ -50,7 +51,7 @@ def face() -> tuple[np.ndarray, FeaturePoints, str]:
     if jpg.exists() and ref.exists():
         img = facegen.load_image(jpg)
         return img, np.asarray(json.loads(ref.read_text())["points68"], float), jpg.name
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     f = render_face(0)
     return f.image, f.points, "synthetic seed 0"
@@ -97,7 +98,7 @@ def opencv_recipe(img, src, dst, tris):
 _FIRST_CALL = """
 import time
 import numpy as np
-from facegen.warp import sample
+from facegen.deformation.warp import sample
 t = time.perf_counter()
 import numba
 t1 = time.perf_counter()
@@ -126,8 +127,8 @@ def smooth_rows(img0, pts0, repeat) -> None:
     """WarpParams.mode = "smooth" (C1 Clough-Tocher deformation) beside "triangles" (the
     paper's piecewise-affine map), same run: generate and the warp alone, with the ratio;
     and the crease (largest Jacobian jump across an interior edge) of each."""
-    from facegen.mesh import SmoothTransform, crease
-    from facegen.warp import warp_smooth
+    from facegen.deformation.mesh.smooth import SmoothTransform, crease
+    from facegen.deformation.warp import warp_smooth
 
     smooth = facegen.Params().replace(warp={"mode": "smooth"})
     facegen.generate(img0, pts0, expression="happy", params=smooth)   # compile / load

@@ -9,7 +9,7 @@ synthetic easy faces' true points when that folder is absent) and each preset of
 
 ``limits``  the share of the tables' displacement :func:`facegen.generate` applies with
             ``clamp=True`` (the safety limits FROWN_KEEP_GAP, LIP_KEEP, CHEEK_KEEP,
-            CHIN_KEEP, LID_KEEP of :mod:`facegen.expressions`, then the fold clamp);
+            CHIN_KEEP, LID_KEEP of :mod:`facegen.deformation.expressions`, then the fold clamp);
 ``folds``   the share applied with the limits off and only the fold clamp (what the mesh
             itself allows: the most any limit could leave);
 ``ok``      whether ``limits >= min(0.9, folds)`` (the target: 0.9 wherever no fold forces
@@ -17,7 +17,7 @@ synthetic easy faces' true points when that folder is absent) and each preset of
 ``most cut``  the three points shortened most by the limits (their share).
 
 The share is the applied displacement projected on the table's, summed over the points,
-over the sum of the table's lengths (:func:`facegen.generate.applied_share`).
+over the sum of the table's lengths (:func:`facegen.deformation.generate.applied_share`).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import facegen
-from facegen.expressions import Expression, get_expression
+from facegen.deformation.expressions import Expression, get_expression
 
 REPO = Path(__file__).resolve().parent.parent
 DEV = REPO.parent / "shared" / "dev_faces"
@@ -53,7 +53,7 @@ def faces(folder: Path):
             img = facegen.load_image(ref.with_name(ref.name.replace(".ibug68.json", ".jpg")))
             yield ref.name.split(".")[0], img, np.asarray(d["points68"], float)
         return
-    from facegen.synthetic import load_set
+    from facegen.tools.synthetic import load_set
 
     for f in list(load_set("easy"))[:12]:
         yield f.name, f.image, f.points

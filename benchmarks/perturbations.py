@@ -25,8 +25,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import facegen
-from facegen import evaluate
 from facegen.points import FeaturePoints
+from facegen.tools import evaluate
 
 DEV = Path(__file__).resolve().parent.parent.parent / "shared" / "dev_faces"
 

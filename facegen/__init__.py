@@ -18,8 +18,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .analysis import STAGES, Analysis, FaceRegion, TraceStep, analyze, run_stage, start
-from .errors import (
+from facegen.analysis.candidates import FaceCandidate, find_faces
+from facegen.analysis.pipeline import analyze, run_stage, start
+from facegen.analysis.records import STAGES, Analysis, FaceRegion, TraceStep
+from facegen.deformation.expressions import EXPRESSIONS, Expression
+from facegen.deformation.generate import GenerateResult, generate
+from facegen.deformation.transfer import TransferResult, transfer
+from facegen.errors import (
     FaceGenError,
     FaceNotFoundError,
     FeatureNotFoundError,
@@ -27,11 +32,8 @@ from .errors import (
     InvalidParamsError,
     MeshError,
 )
-from .expressions import EXPRESSIONS, Expression
-from .faces import FaceCandidate, find_faces
-from .generate import GenerateResult, generate  # binds the function over the submodule
-from .io import ImageInfo, is_grayscale, load_image, save_image
-from .params import (
+from facegen.io import ImageInfo, is_grayscale, load_image, save_image
+from facegen.params import (
     MODES,
     BrowParams,
     CleanupParams,
@@ -47,7 +49,7 @@ from .params import (
     WorkParams,
     params_for_mode,
 )
-from .points import (
+from facegen.points import (
     CORRECTION_POINTS,
     LOCATED_POINTS,
     POINT_SPECS,
@@ -56,16 +58,15 @@ from .points import (
     correction_points,
     read_points,
 )
-from .transfer import TransferResult, transfer  # binds the function over the submodule
-from .tune import TuneResult, tune  # the function over the submodule (light: pandas on use)
+from facegen.tools.tune import TuneResult, tune
 
 __version__ = "0.1.0"
 
 # name -> module that defines it, imported on first access
 _LAZY = {
     "default_face": "facegen.data",
-    "synthetic": "facegen.synthetic",
-    "evaluate": "facegen.evaluate",
+    "synthetic": "facegen.tools.synthetic",
+    "evaluate": "facegen.tools.evaluate",
 }
 
 

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .errors import InvalidParamsError
+from facegen.errors import InvalidParamsError
 
 
 def dump_json(data: Any, path: str | Path | None = None, *, indent: int = 2) -> str:

@@ -13,8 +13,8 @@ import argparse
 import importlib
 import sys
 
-from . import __version__
-from .errors import FaceGenError
+from facegen import __version__
+from facegen.errors import FaceGenError
 
 COMMANDS = ("analyze", "generate", "batch", "evaluate", "synth", "tune", "workbench")
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
-from .errors import InvalidImageError
+from facegen.errors import InvalidImageError
 
 __all__ = ["DEFAULT_MAX_PIXELS", "ImageInfo", "is_grayscale", "load_image", "save_image",
            "require_color"]

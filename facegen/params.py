@@ -21,8 +21,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ._jsonio import dump_json, load_json
-from .errors import InvalidParamsError
+from facegen._jsonio import dump_json, load_json
+from facegen.errors import InvalidParamsError
 
 __all__ = [
     "MODES",
@@ -250,7 +250,8 @@ class SkinParams(_Checked):
     ycbcr_matrix: tuple[tuple[float, float, float], ...] = _vec((
         (0.257, 0.504, 0.098), (-0.148, -0.291, 0.439), (0.439, -0.368, -0.071)), -2, 2)
     ycbcr_offset: tuple[float, float, float] = _vec((16.0, 128.0, 128.0), -255, 255)
-    # robust (not the paper): colour constancy before the rules (facegen.skin.color_constancy)
+    # robust (not the paper): colour constancy before the rules
+    # (facegen.analysis.skin.color_constancy)
     # "none" (paper), "grey_world", "shades_of_grey", "max_rgb"
     constancy: str = _one_of("none", "none", "grey_world", "shades_of_grey", "max_rgb")
     # Minkowski p of shades-of-grey (1: grey world, inf: max-RGB)
@@ -262,7 +263,8 @@ class SkinParams(_Checked):
     # dev photos spread over 0.61-0.95
     constancy_below: float = _num(0.0, 0, 1)
     # robust: a per-image skin model seeded from the centre of the face prior, fitted in r-g
-    # and CbCr (facegen.skin.adaptive_skin_mask); the skin mask is the paper's OR the model's
+    # and CbCr (facegen.analysis.skin.adaptive_skin_mask); the skin mask is the paper's OR the
+    # model's
     adaptive: bool = _flag(False)
     adaptive_radius: float = _num(3.0, 0.1, 20)  # Mahalanobis radius of the fitted Gaussians
     # the seed: the prior box's centre, this share of its size
@@ -297,7 +299,8 @@ class WorkParams(_Checked):
 
 @dataclass(frozen=True)
 class DetectParams(_Checked):
-    """Face candidates (facegen.faces.find_faces): the skin components of section 2.2/2.3
+    """Face candidates (facegen.analysis.candidates.find_faces): the skin components of section
+    2.2/2.3
     and, in the robust mode, a face prior from OpenCV's bundled Haar cascades."""
 
     # "none" (the paper: skin components only) or "haar"
@@ -321,7 +324,7 @@ class DetectParams(_Checked):
 
 @dataclass(frozen=True)
 class PointsParams(_Checked):
-    """Geometric consistency of the located points (robust mode; facegen.consistency)."""
+    """Geometric consistency of the located points (robust mode; facegen.analysis.consistency)."""
 
     consistency: bool = _flag(False)  # replace points that break face proportions by estimates
     # how far a point may be from its estimate, x the usual spread
@@ -365,7 +368,7 @@ class FaceRegionParams(_Checked):
     min_face_fraction: float = _num(0.002, 0, 1)
     # pixels; narrower "faces" are noise (ours, not the paper's)
     min_face_width: int = _int(12, 1, 10_000)
-    # ours, where the paper's construction fails (see facegen.face_region's Notes):
+    # ours, where the paper's construction fails (see facegen.analysis.face_region's Notes):
     # top edge to chin, clamped; "ratio": aspect x width (paper)
     length_mode: str = _one_of("measured", "measured", "ratio")
     # "measured": length clamped to [min, max] x width,
@@ -521,7 +524,8 @@ class WarpParams(_Checked):
     # Eq. 13 is cubic convolution with a = -1; Keys: -0.5; OpenCV -0.75
     cubic_a: float = _num(-1.0, -2, 0)
     clamp: bool = _flag(False)  # limit unsafe displacements instead of raising MeshError
-    # Not in the paper (see facegen/mesh.py): a ring of fixed anchor points around each organ
+    # Not in the paper (see facegen/deformation/mesh.py): a ring of fixed anchor points around each
+    # organ
     # mesh, so that points on the paper's outer boundary (brow top, mouth corners) can move
     # without folding a triangle and the displacement fades to zero with no seam.
     ring_scale: float = _num(1.35, 1, 5)  # ring = ellipse this many times the organ's extent
@@ -529,12 +533,13 @@ class WarpParams(_Checked):
     ring_points: int = _int(24, 6, 256)  # anchors on the ring
     # upper brow correction points at least this x brow length above
     brow_headroom: float = _num(0.3, 0, 5)
-    # fixed cheek points beside the mouth corners (facegen/mesh.py)
+    # fixed cheek points beside the mouth corners (facegen/deformation/mesh.py)
     cheek_reach: float = _num(1.0, 0, 5)
     # points below the mouth at least this x lip length below corners
     chin_headroom: float = _num(1.0, 0, 5)
     # beside and below the mouth the ring stays inside this x the face contour estimated from
-    # the points (facegen.mesh.face_contour), the cheek points and the points below the mouth
+    # the points (facegen.deformation.mesh.face_contour), the cheek points and the points below the
+    # mouth
     # inside (contour_scale - contour_band): the jaw line and the background do not move
     # (inf: off, the ring of ring_scale/ring_pad alone)
     contour_scale: float = _num(0.97, 0.5, math.inf)
@@ -542,7 +547,8 @@ class WarpParams(_Checked):
     # a target triangle smaller than this x its source "folds"
     min_area_fraction: float = _num(0.01, 0, 1)
     # "triangles": the paper's piecewise-affine map (a crease along every edge); "smooth"
-    # (ours): a C1 Clough-Tocher deformation over the same points (facegen.mesh.SmoothTransform)
+    # (ours): a C1 Clough-Tocher deformation over the same points
+    # (facegen.deformation.mesh.SmoothTransform)
     mode: str = _one_of("triangles", "triangles", "smooth")
 
 

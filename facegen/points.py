@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from ._jsonio import dump_json, load_json
-from .errors import InvalidParamsError
+from facegen._jsonio import dump_json, load_json
+from facegen.errors import InvalidParamsError
 
 __all__ = [
     "CORRECTION_POINTS",

@@ -277,7 +277,7 @@ $$r = \frac{R}{R+G+B},\qquad g = \frac{G}{R+G+B},\qquad r+g+b = 1 .$$
 A black pixel (R+G+B = 0) has no colour; facegen gives it r = g = 0, which is never skin."""),
     code(SETUP),
     code('''\
-from facegen import skin
+from facegen.analysis import skin
 from facegen.params import SkinParams
 
 img = facegen.default_face()
@@ -433,7 +433,7 @@ fills small gaps. Then **connected-component labelling** with 8-adjacency finds 
 largest one is kept, small blocks are removed and the holes inside are filled."""),
     code(SETUP),
     code('''\
-from facegen import cleanup
+from facegen.analysis import cleanup
 from facegen.params import CleanupParams
 
 img = facegen.default_face()
@@ -523,7 +523,7 @@ Then, from the Conclusions: when the largest blob is a skin-coloured backdrop, t
 inside its ellipse is low, so the next-largest blobs are tried in order of size."""),
     code(SETUP),
     code('''\
-from facegen import face_region
+from facegen.analysis import face_region
 from facegen.params import FaceRegionParams
 
 img = facegen.default_face()
@@ -569,7 +569,7 @@ face. That is what facegen's `neck_mode="junction"` departure (below) is for."""
     md(r"""## What facegen changes, and why
 
 The paper's construction is reachable as `face_region.paper_params()`. The defaults depart from
-it in named parameters (see `facegen.face_region`'s docstring), each because the paper's rule
+it in named parameters (see `facegen.analysis.face_region`'s docstring), each because the paper's rule
 failed on the bundled faces:
 
 | parameter | paper | default | why |
@@ -657,7 +657,7 @@ eye; the top between start and end; top at most 3 eye heights above the eye; sta
 above the top."""),
     code(SETUP),
     code('''\
-from facegen.features import maps as fmaps
+from facegen.analysis.features import maps as fmaps
 from facegen.params import EyeParams
 
 print("the structuring element of Eq. 7:")
@@ -786,7 +786,7 @@ The MouthMap is binarised, joined with the lip-colour pixels, and the mouth poin
 the resulting blob (corners = leftmost/rightmost, top/bottom at the centre column...)."""),
     code(SETUP),
     code('''\
-from facegen.features import maps as fmaps
+from facegen.analysis.features import maps as fmaps
 
 img = facegen.default_face()
 a = facegen.analyze(img, partial=True)
@@ -911,7 +911,8 @@ eye corner and eye upper point), under which the white of the eye shrinks as the
 rather than Figure 7's."""),
     code(SETUP),
     code('''\
-from facegen import mesh, warp
+from facegen import mesh
+from facegen.deformation import warp
 
 face = next(iter(facegen.synthetic.load_set("easy")))   # exact points: the mesh is not blurred by detection errors
 img, pts = face.image, face.points
@@ -924,14 +925,14 @@ show(crop(draw_triangles(img, r.source_mesh), fbox), titles=("the predefined tri
      height=380, save="06_mesh")'''),
     md(r"""## Which triangles are the paper's
 
-The one mesh is the paper's organ meshes joined: `facegen.explain.organ_of_triangles` reads
-each triangle's point names against `facegen.mesh`'s name tables: the **brows** of Figure 6,
+The one mesh is the paper's organ meshes joined: `facegen.deformation.explain.organ_of_triangles` reads
+each triangle's point names against `facegen.deformation.mesh`'s name tables: the **brows** of Figure 6,
 the **eyes and eyelids** of Figure 9 and the **mouth** of Figure 4b are the paper's; the
 **nose** and **cheek** triangles that join them, the triangles **above the brows** (to a fixed
 point, `WarpParams.brow_headroom`) and the **anchor ring**'s stitching are ours. White dots are
 the paper's points (feature points and Table 1 correction points), hollow squares ours."""),
     code('''\
-from facegen import explain
+from facegen.deformation import explain
 
 print(pd.Series(explain.organ_of_triangles(m)).value_counts().to_string())
 show(crop(explain.draw_organs(img, m, legend=False), fbox),
@@ -941,7 +942,7 @@ show(crop(explain.draw_organs(img, m, legend=False), fbox),
 r_happy = facegen.generate(img, pts, "happy")
 explain.organ_table(m, r_happy.transforms["face"].dst)   # happy: which organs move, how much'''),
     md(r"""The outer points named `face_ring_NN` are fixed **anchors** (not in the paper, see
-`facegen.mesh`): without them the brow top and the mouth corners, which lie on the paper's
+`facegen.deformation.mesh`): without them the brow top and the mouth corners, which lie on the paper's
 outer boundary, could not move outwards without folding a triangle, and the moved skin would
 meet the unmoved skin along a visible seam. With the ring the displacement fades to zero.
 Likewise `mouth_r_cheek` and `mouth_l_cheek`, fixed points beside the mouth corners
@@ -994,7 +995,7 @@ ids[rows_, cols_] = tri_ + 1
 show(crop(ids, mbox), titles=("triangle of each pixel",), height=220, save="06_ids")'''),
     md(r"""## ▶ One pixel, step by step
 
-`facegen.explain.explain_pixel` takes one output pixel of a moved triangle and redoes what
+`facegen.deformation.explain.explain_pixel` takes one output pixel of a moved triangle and redoes what
 `generate` did: the triangle ABC that holds it (Eq. 11's areas), its $(t, s)$, the source
 $A' + t\,\vec{A'B'} + s\,\vec{A'C'}$ in the original triangle, the 4 × 4 taps there with their
 Eq. 13 weights, and their sum, which is the pixel `generate` wrote. Change `PIXEL` (it must be
@@ -1045,10 +1046,10 @@ over the same triangles with **Clough–Tocher** patches (each triangle split at
 into three cubic Bézier pieces; value and gradient given at every corner): continuous in its
 first derivatives, zero slope at every fixed point and at the anchor ring, so exactly the same
 triangles move and every other pixel is still the input's. It is sampled with the same
-Eq. 12–13 kernel. `facegen.mesh.crease` measures the largest jump of the Jacobian across an
+Eq. 12–13 kernel. `facegen.deformation.mesh.crease` measures the largest jump of the Jacobian across an
 edge."""),
     code('''\
-from facegen.mesh import SmoothTransform, crease
+from facegen.deformation.mesh.smooth import SmoothTransform, crease
 
 smooth_p = facegen.Params().replace(warp={"mode": "smooth"})
 r_tri = facegen.generate(img, pts, "sad")
@@ -1116,10 +1117,10 @@ $$\Delta p = k\,L\,\big(\text{out}\;\vec u + \text{down}\;\vec v\big),$$
 so "corner up and out by $L/4$" is $\text{out} = \tfrac{1}{4\sqrt2}$, $\text{down} = -\tfrac{1}{4\sqrt2}$ (along the 45° diagonal).
 
 "Slightly" and "lightly" have no number in the paper; facegen names its choices
-(`facegen.expressions.SLIGHTLY`, `LIGHTLY`, ...) so you can see and change them."""),
+(`facegen.deformation.expressions.SLIGHTLY`, `LIGHTLY`, ...) so you can see and change them."""),
     code(SETUP),
     code('''\
-from facegen import expressions
+from facegen.deformation import expressions
 
 print({k: getattr(expressions, k) for k in ("SLIGHTLY", "LIGHTLY", "TIRED_LIDS", "EYE_CLOSE", "LOWER_LID_RAISE")})
 face = next(iter(facegen.synthetic.load_set("easy")))
@@ -1219,7 +1220,8 @@ $$\text{NME} = \frac{100\,\%}{N}\sum_{i=1}^{N}\frac{\lVert \hat p_i - p_i\rVert}
 \qquad \text{missing} = 100\,\% \cdot \frac{\#\text{true points not found}}{\#\text{true points}} .$$"""),
     code(SETUP),
     code('''\
-from facegen import evaluate, skin
+from facegen.tools import evaluate
+from facegen.analysis import skin
 
 MODES = {m: facegen.params_for_mode(m) for m in ("paper", "default", "robust")}
 
@@ -1475,7 +1477,7 @@ is high* (section 3.1), on the **hard** synthetic set, starting from the paper's
     code(SETUP),
     code('''\
 from facegen.data import SYNTHETIC_DIR
-from facegen.tune import first_stage
+from facegen.tools.tune import first_stage
 
 HARD, EASY = SYNTHETIC_DIR / "hard", SYNTHETIC_DIR / "easy"
 NAME = "eyes.max_width_to_height"          # eye rule 3; the paper: 2.5

@@ -17,16 +17,17 @@ import numpy as np
 import pytest
 
 import facegen
-from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints, evaluate
+from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints
 from facegen.io import load_image
 from facegen.points import LOCATED_POINTS
+from facegen.tools import evaluate
 
 GROUPS = ("brows", "eyes", "nose", "mouth")
 SYNTH = Path(__file__).resolve().parent.parent / "data_synthetic"
 
 
 def _synthetic(name):
-    from facegen.synthetic import load_set
+    from facegen.tools.synthetic import load_set
 
     if not (SYNTH / name).is_dir():
         pytest.skip(f"data_synthetic/{name} is absent")

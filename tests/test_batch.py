@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from facegen import FaceNotFoundError, InvalidParamsError, load_image, save_image
-from facegen.batch import (
+from facegen.tools.batch import (
     MANIFEST_FIELDS,
     FaceGenError,
     Job,
@@ -328,7 +328,7 @@ KILL_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
 from test_batch import FakePipeline
-from facegen.batch import run_batch
+from facegen.tools.batch import run_batch
 run_batch({in_dir!r}, {out!r}, "happy,sad", workers={workers}, progress=False,
           pipeline=FakePipeline(delay=0.12))
 """
@@ -371,7 +371,7 @@ def test_batch_killed_midway_then_rerun_has_no_duplicate_missing_or_half_written
 INTERRUPT_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-import facegen.batch
+import facegen.tools.batch
 from facegen.cli import main
 from test_batch import FakePipeline
 
@@ -381,7 +381,7 @@ def fake(**kw):
 
 
 if __name__ == "__main__":
-    facegen.batch.FaceGenPipeline = fake
+    facegen.tools.batch.FaceGenPipeline = fake
     sys.exit(main(["batch", {in_dir!r}, {out!r}, "-e", "happy,sad", "-j", "{workers}"]))
 """
 
@@ -475,7 +475,7 @@ def test_same_tasks_on_a_dask_local_cluster(tmp_path):
 @pytest.mark.slow
 def test_unreachable_scheduler_is_one_clear_error(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr("facegen.batch.DASK_CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("facegen.tools.batch.DASK_CONNECT_TIMEOUT", "1s")
     make_inputs(tmp_path / "in", 1)
     with pytest.raises(FaceGenError, match="cannot reach the Dask scheduler"):
         run_batch(tmp_path / "in", tmp_path / "out", "happy", scheduler="tcp://127.0.0.1:9",
@@ -489,7 +489,7 @@ def _real_inputs(tmp_path: Path, n: int) -> Path:
                    if not p.stem.endswith("_mask"))[:n]
     if len(faces) < n:
         pytest.skip("data_synthetic/easy is absent")
-    pytest.importorskip("facegen.generate")
+    pytest.importorskip("facegen.deformation.generate")
     in_dir = tmp_path / "in"
     in_dir.mkdir()
     for f in faces:

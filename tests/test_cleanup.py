@@ -7,7 +7,7 @@ import pytest
 
 import facegen
 from facegen import FaceNotFoundError, Params
-from facegen.cleanup import (
+from facegen.analysis.cleanup import (
     closing,
     component_mask,
     fill_holes,

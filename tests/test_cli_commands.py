@@ -36,22 +36,11 @@ def one_line_error(out: subprocess.CompletedProcess, *needles: str) -> str:
     return lines[0]
 
 
-def _has_generate() -> bool:
-    try:
-        from facegen.generate import generate  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def _synthetic_faces(n: int, subset: str = "easy") -> list[Path]:
     faces = sorted(p for p in (SYNTH / subset).glob("*.png") if not p.stem.endswith("_mask"))
     if len(faces) < n:
         pytest.skip(f"data_synthetic/{subset} has fewer than {n} faces")
     return faces[:n]
-
-
-needs_generate = pytest.mark.skipif(not _has_generate(), reason="facegen.generate not built yet")
 
 
 # --- help and usage ----------------------------------------------------------------------
@@ -65,7 +54,7 @@ def test_help_exits_0_and_shows_an_example(command):
 
 
 def test_help_and_the_batch_engine_import_no_heavy_extras():
-    code = ("import sys, facegen.batch, facegen.commands.batch, facegen.commands.analyze, "
+    code = ("import sys, facegen.tools.batch, facegen.commands.batch, facegen.commands.analyze, "
             "facegen.commands.generate; print(*[m in sys.modules for m in ('dask', "
             "'distributed', 'tqdm', 'pandas')])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -185,7 +174,7 @@ def test_summary_lines_name_the_face_box_points_and_timings():
 
 def test_batch_command_prints_a_summary_and_fails_when_anything_failed(tmp_path, monkeypatch,
                                                                         capsys):
-    monkeypatch.setattr("facegen.batch.FaceGenPipeline", lambda **kw: FakePipeline())
+    monkeypatch.setattr("facegen.tools.batch.FaceGenPipeline", lambda **kw: FakePipeline())
     in_dir, out = tmp_path / "in", tmp_path / "out"
     imgs = make_inputs(in_dir, 2)
     (in_dir / "broken.jpg").write_bytes(b"\xff\xd8\xff not really")
@@ -205,7 +194,7 @@ def test_batch_command_prints_a_summary_and_fails_when_anything_failed(tmp_path,
 
 
 def test_batch_command_shows_a_progress_bar_on_stderr(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("facegen.batch.FaceGenPipeline", lambda **kw: FakePipeline())
+    monkeypatch.setattr("facegen.tools.batch.FaceGenPipeline", lambda **kw: FakePipeline())
     make_inputs(tmp_path / "in", 2)
     assert main(["batch", str(tmp_path / "in"), str(tmp_path / "out"), "-e", "happy"]) == 0
     o = capsys.readouterr()
@@ -233,7 +222,6 @@ def _working_case() -> tuple[Path, str]:
     pytest.skip("facegen.generate fails on the first synthetic faces")
 
 
-@needs_generate
 def test_generate_command_writes_the_expression(tmp_path):
     face, expr = _working_case()
     points = face.with_suffix(".json")
@@ -250,14 +238,12 @@ def test_generate_command_writes_the_expression(tmp_path):
     np.testing.assert_array_equal(facegen.load_image(zero), src)
 
 
-@needs_generate
 def test_generate_command_unknown_expression_is_one_line(tmp_path):
     face = _synthetic_faces(1)[0]
     one_line_error(cli("generate", face, "-e", "giggle", "--points", face.with_suffix(".json"),
                        "-o", tmp_path / "x.png"), "giggle")
 
 
-@needs_generate
 def test_analyze_command_on_a_synthetic_face(tmp_path):
     face = _synthetic_faces(1)[0]
     res = cli("analyze", face, "--json", tmp_path / "a.json", "--maps-dir", tmp_path / "maps")
@@ -275,7 +261,6 @@ def test_analyze_command_on_a_synthetic_face(tmp_path):
     assert set(np.unique(skin).tolist()) <= {0, 255}
 
 
-@needs_generate
 @pytest.mark.slow
 def test_batch_command_on_synthetic_faces_with_points(tmp_path):
     """Two workers, truth points: every output is what the library makes in this process,

@@ -10,11 +10,11 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-from facegen import evaluate as ev
 from facegen.cli import main
 from facegen.errors import FaceNotFoundError, InvalidParamsError
 from facegen.points import LOCATED_POINTS, FeaturePoints
-from facegen.synthetic import render_face, write_face
+from facegen.tools import evaluate as ev
+from facegen.tools.synthetic import render_face, write_face
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""facegen.explain: the organs of the face mesh, and one pixel of the warp step by step."""
+"""facegen.deformation.explain: the organs of the face mesh, and one pixel of the warp step by
+step."""
 
 from __future__ import annotations
 
@@ -6,9 +7,10 @@ import numpy as np
 import pytest
 
 import facegen
-from facegen import explain
+from facegen.deformation import explain
+from facegen.deformation.mesh.build import build_meshes
+from facegen.deformation.mesh.triangles import EYE_TRIANGLES, MOUTH_TRIANGLES, NOSE_TRIANGLES
 from facegen.errors import InvalidParamsError
-from facegen.mesh import EYE_TRIANGLES, MOUTH_TRIANGLES, NOSE_TRIANGLES, build_meshes
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +81,7 @@ def test_organ_table_counts_moved_and_folded(easy):
     assert t["folded"].sum() == 0
     # the largest area change of the mouth is that of one of its triangles
     organs = np.array(explain.organ_of_triangles(m))
-    from facegen.mesh import signed_areas
+    from facegen.deformation.mesh.transform import signed_areas
 
     ratio = signed_areas(tr.dst, m.triangles) / signed_areas(m.xy, m.triangles) - 1
     assert t.loc["mouth", "largest_area_change"] == pytest.approx(

@@ -1,4 +1,4 @@
-"""Expressions of Tables 2-5 (facegen.expressions)."""
+"""Expressions of Tables 2-5 (facegen.deformation.expressions)."""
 
 from __future__ import annotations
 
@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from test_mesh import face_points
 
-from facegen.errors import InvalidParamsError
-from facegen.expressions import (
+from facegen.deformation.expressions import (
     EXPRESSIONS,
     FROWN_KEEP_GAP,
     SLIGHTLY,
     Expression,
     organ_units,
 )
+from facegen.errors import InvalidParamsError
 
 D = 1 / np.sqrt(2)
 
@@ -148,7 +148,7 @@ def test_lids_stop_short_of_the_corner_line_at_any_intensity(fp):
 # --- issue 13: presets that read as their names ---------------------------------------------
 
 def test_angry_brows_down_and_in_lids_narrowed_lips_pressed(fp):
-    from facegen.expressions import ANGRY_FROWN, ANGRY_LOWER_LIDS
+    from facegen.deformation.expressions import ANGRY_FROWN, ANGRY_LOWER_LIDS
 
     d = EXPRESSIONS["angry"].displacements(fp)
     frown = EXPRESSIONS["frown"].displacements(fp, intensity=1.0)
@@ -174,7 +174,7 @@ def test_without_limits_is_the_table(fp):
     e = EXPRESSIONS["angry"]
     free = e.displacements(fp, limits=False)
     w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
-    from facegen.expressions import ANGRY_FROWN
+    from facegen.deformation.expressions import ANGRY_FROWN
 
     np.testing.assert_allclose(free["brow_r_inner"], ANGRY_FROWN * np.array([w / 4, w / 7]))
     lim = e.displacements(fp)

@@ -7,9 +7,8 @@ import pytest
 
 import facegen
 from facegen import FaceNotFoundError, FaceRegion, FaceRegionParams, Params
-from facegen.cleanup import label_components
-from facegen.data import SYNTHETIC_DIR
-from facegen.face_region import (
+from facegen.analysis.cleanup import label_components
+from facegen.analysis.face_region import (
     ellipse_mask,
     face_ellipse,
     face_width,
@@ -21,6 +20,7 @@ from facegen.face_region import (
     row_extents,
     skin_ratio,
 )
+from facegen.data import SYNTHETIC_DIR
 
 SKIN = (205, 176, 149)      # passes Eq. 4 and Eq. 6
 BACKGROUND = (40, 60, 160)  # blue: not skin
@@ -256,7 +256,7 @@ def test_dev_faces_regions(dev_faces):
 def synthetic_set(name):
     if not (SYNTHETIC_DIR / name).is_dir():
         pytest.skip(f"data_synthetic/{name} is absent")
-    from facegen.synthetic import load_set
+    from facegen.tools.synthetic import load_set
 
     faces = list(load_set(name))
     if not faces:

@@ -1,4 +1,4 @@
-"""facegen.faces (candidates, working resolution), the modes and the robust steps."""
+"""facegen.analysis.candidates (candidates, working resolution), the modes and the robust steps."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import pytest
 
 import facegen
 from facegen import FaceNotFoundError, InvalidParamsError
-from facegen.consistency import (
+from facegen.analysis.candidates import FaceCandidate, faces_to_use
+from facegen.analysis.consistency import (
     BOX_EYE_DISTANCE,
     BOX_EYE_LINE,
     MEAN_SHAPE,
@@ -15,10 +16,10 @@ from facegen.consistency import (
     fit_shape,
     plausible_affine,
 )
-from facegen.faces import FaceCandidate, WorkGeometry, faces_to_use, working_geometry
+from facegen.analysis.skin import color_constancy, prior_centre_share
+from facegen.analysis.working import WorkGeometry, working_geometry
 from facegen.params import Params, WorkParams
-from facegen.skin import color_constancy, prior_centre_share
-from facegen.synthetic import render_face
+from facegen.tools.synthetic import render_face
 
 
 @pytest.fixture(scope="module")
@@ -381,7 +382,7 @@ def test_robust_analysis_traces_its_corrections():
 
 
 def test_analysing_each_face_finds_the_faces_once(two_faces, monkeypatch):
-    import facegen.faces as faces_mod
+    import facegen.analysis.candidates as faces_mod
 
     img, _, _ = two_faces
     p = Params.robust()
@@ -398,7 +399,7 @@ def test_analysing_each_face_finds_the_faces_once(two_faces, monkeypatch):
 
 
 def test_batch_faces_all_changes_every_face(two_faces, tmp_path):
-    from facegen.batch import run_batch
+    from facegen.tools.batch import run_batch
 
     img, pa, pb = two_faces
     src = tmp_path / "in"

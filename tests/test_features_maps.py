@@ -1,4 +1,5 @@
-"""The feature maps of facegen.features.maps against hand-computed values and brute force."""
+"""The feature maps of facegen.analysis.features.maps against hand-computed values and brute
+force."""
 
 from __future__ import annotations
 
@@ -6,8 +7,9 @@ import numpy as np
 import pytest
 
 from facegen import FaceNotFoundError, InvalidImageError
-from facegen.analysis import FaceRegion, start
-from facegen.features import maps as M
+from facegen.analysis.features import maps as M
+from facegen.analysis.pipeline import start
+from facegen.analysis.records import FaceRegion
 
 
 def brute_dilate(img, se, erode=False):
@@ -86,7 +88,7 @@ def test_eyemap_peaks_at_a_dark_pupil_on_white():
 
 def test_ycbcr_studio_swing():
     rgb = np.array([[[255, 255, 255], [0, 0, 0], [255, 0, 0]]], np.uint8)
-    y, cb, cr = M.ycbcr(rgb)        # facegen.skin's Eq. 5 (3-decimal BT.601 matrix)
+    y, cb, cr = M.ycbcr(rgb)        # facegen.analysis.skin's Eq. 5 (3-decimal BT.601 matrix)
     np.testing.assert_allclose(y[0], [235, 16, 16 + 65.481], atol=0.1)
     np.testing.assert_allclose(cb[0], [128, 128, 128 - 37.797], atol=0.1)
     np.testing.assert_allclose(cr[0], [128, 128, 240], atol=0.1)

@@ -1,4 +1,4 @@
-"""The point rules of facegen.features on hand-made masks, and the stages on one face."""
+"""The point rules of facegen.analysis.features on hand-made masks, and the stages on one face."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import pytest
 
 import facegen
 from facegen import FeatureNotFoundError
-from facegen.features import brows as B
-from facegen.features import eyes as E
-from facegen.features import mouth as Mo
-from facegen.features import nose as N
+from facegen.analysis.features import brows as B
+from facegen.analysis.features import eyes as E
+from facegen.analysis.features import mouth as Mo
+from facegen.analysis.features import nose as N
 from facegen.points import LOCATED_POINTS
 
 
@@ -198,7 +198,7 @@ def test_bridge_points_are_the_outermost_strong_edges():
 # --- the stages on a synthetic face ------------------------------------------------------
 @pytest.fixture(scope="module")
 def easy_face():
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     return render_face(seed=3)
 

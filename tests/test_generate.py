@@ -7,8 +7,8 @@ import pytest
 from test_mesh import face68, face_points
 
 import facegen
+from facegen.deformation.generate import generate
 from facegen.errors import MeshError
-from facegen.generate import generate
 
 
 def face_image(seed=0):
@@ -92,7 +92,7 @@ def test_fold_names_the_point_and_clamp_limits():
     with pytest.raises(MeshError):
         generate(img, fp, displacements={"mouth_top": (0.0, 40.0 * (k + 0.01))})
     tr = r.transforms["face"]
-    from facegen.mesh import signed_areas
+    from facegen.deformation.mesh.transform import signed_areas
     assert (signed_areas(tr.dst, tr.triangles) > 0).all()      # never torn
     # a point off the image
     with pytest.raises(MeshError, match="off the") as e:
@@ -143,7 +143,7 @@ TABLES = {
 
 @pytest.mark.parametrize("expression", sorted(TABLES))
 def test_synthetic_face_points_land_where_the_tables_say(expression):
-    synthetic = pytest.importorskip("facegen.synthetic")
+    synthetic = pytest.importorskip("facegen.tools.synthetic")
     face = synthetic.render_face(0)
     fp = face.points
     eye_r = (fp.xy("eye_r_inner") + fp.xy("eye_r_outer")) / 2
@@ -165,7 +165,7 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
             if expression == "frown":
                 # the documented limit: the brow start points keep FROWN_KEEP_GAP of their
                 # gap (0.4 until issue 13)
-                from facegen.expressions import FROWN_KEEP_GAP
+                from facegen.deformation.expressions import FROWN_KEEP_GAP
 
                 gap = np.dot(fp.xy("brow_l_inner") - fp.xy("brow_r_inner"), u)
                 out = -min(-out, (1 - FROWN_KEEP_GAP) / 2 * gap / unit)
@@ -181,8 +181,8 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
                 # the documented limit binds on this face (a third of the lip length down
                 # and out reaches the jaw line): the move keeps the table's direction and
                 # is shortened to keep the corner inside the face contour
-                from facegen.expressions import CHEEK_KEEP
-                from facegen.mesh import contour_radius, face_contour
+                from facegen.deformation.expressions import CHEEK_KEEP
+                from facegen.deformation.mesh.frame import contour_radius, face_contour
 
                 move, table = got - src, want - src
                 k = np.dot(move, table) / np.dot(table, table)
@@ -225,7 +225,7 @@ def _outside_change(face, expression):
 def test_face_outline_and_background_do_not_move(expression):
     """Issue 6: the mouth's displacement reached past the cheek, the jaw bulged and the
     background beside it moved (up to 115 grey levels outside the face on render_face(0))."""
-    synthetic = pytest.importorskip("facegen.synthetic")
+    synthetic = pytest.importorskip("facegen.tools.synthetic")
     for seed in (0, 1, 2):
         face = synthetic.render_face(seed)
         outside, inside = _outside_change(face, expression)
@@ -249,8 +249,8 @@ def test_dev_faces_jaw_contour_does_not_move(dev_faces, expression):
 def test_every_expression_on_every_easy_face_with_its_true_points():
     """With the plain Table 1 brow centre (well out from under the brow upper point) the
     frown folded triangle (top, inner_upper, centre) on 7 of the 20 committed easy faces,
-    brow raise on 3 (the brow-diagonal choice of facegen.mesh fixes it)."""
-    synthetic = pytest.importorskip("facegen.synthetic")
+    brow raise on 3 (the brow-diagonal choice of facegen.deformation.mesh fixes it)."""
+    synthetic = pytest.importorskip("facegen.tools.synthetic")
     faces = list(synthetic.load_set("easy"))
     assert len(faces) >= 20
     failed = []
@@ -272,8 +272,8 @@ def _check_case(case, expressions, intensities, *, clamp=True, params=None):
     and at intensity 0 bit-identical; returns {(expression, intensity): share applied}."""
     from face_cases import texture
 
-    from facegen.mesh import signed_areas
-    from facegen.warp import triangle_ids
+    from facegen.deformation.mesh.transform import signed_areas
+    from facegen.deformation.warp import triangle_ids
 
     img = texture(case.shape, seed=len(case.name))
     zero = generate(img, case.points, expression="happy", intensity=0, params=params)
@@ -370,7 +370,7 @@ def test_applied_share_is_reported_and_strict_still_raises():
     full = generate(img, fp, expression="corners_up", intensity=0.5)
     assert full.share == pytest.approx(1.0) and full.summary().startswith("applied 100%")
     # the safety limits count as shortening too: happy's lip points stop short of the centre
-    from facegen.generate import applied_share
+    from facegen.deformation.generate import applied_share
     per, share = applied_share({"a": (3.0, 4.0), "b": (0.0, 1.0)},
                                {"a": (1.5, 2.0), "b": (0.0, 0.0)})
     assert per == pytest.approx({"a": 0.5, "b": 0.0}) and share == pytest.approx(2.5 / 6)

@@ -1,4 +1,4 @@
-"""Organ meshes and the mesh transform (facegen.mesh)."""
+"""Organ meshes and the mesh transform (facegen.deformation.mesh)."""
 
 from __future__ import annotations
 
@@ -6,17 +6,11 @@ import cv2
 import numpy as np
 import pytest
 
+from facegen.deformation.mesh.build import build_meshes
+from facegen.deformation.mesh.frame import contour_radius, face_contour, face_frame
+from facegen.deformation.mesh.transform import MeshTransform, signed_areas
+from facegen.deformation.mesh.triangles import EYE_TRIANGLES, MOUTH_TRIANGLES
 from facegen.errors import MeshError
-from facegen.mesh import (
-    EYE_TRIANGLES,
-    MOUTH_TRIANGLES,
-    MeshTransform,
-    build_meshes,
-    contour_radius,
-    face_contour,
-    face_frame,
-    signed_areas,
-)
 from facegen.params import WarpParams
 from facegen.points import FeaturePoints
 
@@ -220,8 +214,8 @@ def test_brow_diagonal_avoids_the_sliver_that_folds_when_frowning():
 
 
 def test_frown_moves_on_the_slanted_brow_without_folding():
-    from facegen.expressions import EXPRESSIONS
-    from facegen.mesh import _brow_diagonals
+    from facegen.deformation.expressions import EXPRESSIONS
+    from facegen.deformation.mesh.build import _brow_diagonals
 
     pts = _slanted_brow_centre()
     # angry's frown weight (1.5): the brow starts stop at FROWN_KEEP_GAP, the rest goes down
@@ -250,7 +244,7 @@ def _rotate(xy, deg, c=(200.0, 200.0)):
 def test_correction_points_turn_with_a_rolled_face(deg):
     """Table 1 in image axes put a 45-degree face's brow upper points beside the eyes (the
     mesh overlapped itself); in the face frame they turn with the face."""
-    from facegen.mesh import frame_corrections
+    from facegen.deformation.mesh.build import frame_corrections
     from facegen.points import CORRECTION_POINTS
 
     fp0 = face_points()
@@ -304,7 +298,7 @@ def test_anchors_may_lie_beyond_a_tight_crop():
 
 
 def test_a_bridge_point_beyond_the_eye_corner_is_moved_inside():
-    from facegen.mesh import _bridge_inside
+    from facegen.deformation.mesh.build import _bridge_inside
 
     fp = {n: np.asarray(p, float) for n, p in face_points().items()}
     u, _ = face_frame(fp)

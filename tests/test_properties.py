@@ -107,7 +107,7 @@ def raw_arrays(draw, max_side: int = 64, big: bool = True):
 
 @lru_cache(maxsize=1)
 def _faces() -> tuple[np.ndarray, ...]:
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     return (facegen.default_face(), render_face(3, width=240).image,
             render_face(5, preset="hard", width=240).image)
@@ -361,7 +361,7 @@ def test_sample_any_positions(h, w, c, xy, kernel, a, backend):
     img = rng.integers(0, 256, (h, w) if c is None else (h, w, c), dtype=np.uint8)
     x = np.array([p[0] for p in xy], np.float64)
     y = np.array([p[1] for p in xy], np.float64)
-    out = _outcome(facegen.warp.sample, img, x, y, kernel=kernel, a=a, backend=backend)
+    out = _outcome(facegen.deformation.warp.sample, img, x, y, kernel=kernel, a=a, backend=backend)
     if np.isnan(x).any() or np.isnan(y).any():
         assert isinstance(out, InvalidParamsError)      # a NaN position has no pixel
         return
@@ -369,7 +369,7 @@ def test_sample_any_positions(h, w, c, xy, kernel, a, backend):
     assert out.dtype == np.uint8 and out.shape == (len(xy),) + img.shape[2:]
     if backend in ("numpy", "numba"):                    # the two exact samplers agree
         other = "numba" if backend == "numpy" else "numpy"
-        assert np.array_equal(out, facegen.warp.sample(img, x, y, kernel=kernel, a=a,
+        assert np.array_equal(out, facegen.deformation.warp.sample(img, x, y, kernel=kernel, a=a,
                                                        backend=other))
 
 
@@ -377,8 +377,8 @@ def test_sample_any_positions(h, w, c, xy, kernel, a, backend):
        st.sampled_from(["triangles", "smooth"]))
 def test_mesh_warp_any_targets(moves, mode):
     """A small mesh moved anywhere: the warped image (same size) or a MeshError."""
-    from facegen.mesh import MeshTransform
-    from facegen.warp import warp_mesh
+    from facegen.deformation.mesh.transform import MeshTransform
+    from facegen.deformation.warp import warp_mesh
 
     img = facegen.default_face()[200:300, 200:300].copy()
     src = np.array([[10, 10], [90, 10], [90, 90], [10, 90], [50, 50]], np.float64)
@@ -390,8 +390,8 @@ def test_mesh_warp_any_targets(moves, mode):
         try:
             t = MeshTransform(src, dst, tri)
             if mode == "smooth":
-                from facegen.mesh import SmoothTransform
-                from facegen.warp import warp_smooth
+                from facegen.deformation.mesh.smooth import SmoothTransform
+                from facegen.deformation.warp import warp_smooth
                 out = warp_smooth(img, SmoothTransform(t))
             else:
                 out = warp_mesh(img, t)

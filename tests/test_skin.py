@@ -7,7 +7,7 @@ import pytest
 
 import facegen
 from facegen import FaceNotFoundError, InvalidImageError, Params, SkinParams
-from facegen.skin import (
+from facegen.analysis.skin import (
     PRINTED_LOCUS_UPPER,
     PRINTED_YCBCR_MATRIX,
     cbcr_mask,

@@ -13,7 +13,7 @@ from facegen.data import SYNTHETIC_DIR as SYNTHETIC
 from facegen.errors import InvalidParamsError
 from facegen.params import MouthParams, SkinParams
 from facegen.points import CORRECTION_POINTS, LOCATED_POINTS, correction_points
-from facegen.synthetic import (
+from facegen.tools.synthetic import (
     MONK_TONES,
     kelvin_gains,
     load_face,

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import facegen
+from facegen.deformation.mesh.transform import signed_areas
+from facegen.deformation.transfer import ORGAN_KEYS, organ_triangles, transfer, transfer_targets
+from facegen.deformation.warp import sample, triangle_ids
 from facegen.errors import InvalidParamsError, MeshError
-from facegen.mesh import signed_areas
-from facegen.transfer import ORGAN_KEYS, organ_triangles, transfer, transfer_targets
-from facegen.warp import sample, triangle_ids
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +149,7 @@ def _cli(*args):
 
 
 def test_parse_transfer():
-    from facegen.transfer import parse_transfer
+    from facegen.deformation.transfer import parse_transfer
 
     assert parse_transfer("eye_r:forehead") == ("eye_r", "forehead", 1.0)
     assert parse_transfer("mouth:250,90:0.8") == ("mouth", (250.0, 90.0), 0.8)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import facegen
-from facegen import evaluate as ev
 from facegen.errors import InvalidParamsError
 from facegen.params import Params
-from facegen.tune import CRITERIA, TUNE_GROUPS, first_stage, parse_name, sweep_values, tune
+from facegen.tools import evaluate as ev
+from facegen.tools.tune import CRITERIA, TUNE_GROUPS, first_stage, parse_name, sweep_values, tune
 
 SYN = Path(__file__).resolve().parent.parent / "data_synthetic"
 # two faces that analyse, one whose face is not found (hard_0004), one easy
@@ -105,7 +105,7 @@ def test_without_reuse_the_same_numbers(faces_dir):
 def test_the_stages_before_the_parameter_run_once_per_face(faces_dir, monkeypatch):
     import sys
 
-    tmod = sys.modules["facegen.tune"]   # facegen.tune is the function
+    tmod = sys.modules["facegen.tools.tune"]   # facegen.tune is the function
 
     calls: dict[str, int] = {}
     real_stage, real_start = tmod.run_stage, tmod.start
@@ -212,7 +212,8 @@ def test_first_stage_is_never_later_than_a_read_of_the_parameter(faces_dir, monk
     """Record which fields of which parameter stage each analysis step reads (on a face that
     analyses and on one whose face is not found): the step first_stage names may not come
     after any step that reads the field."""
-    from facegen.analysis import STAGES, run_stage, start
+    from facegen.analysis.pipeline import run_stage, start
+    from facegen.analysis.records import STAGES
 
     reads: set[tuple[str, str, str]] = set()
     step = {"now": None}
@@ -338,7 +339,7 @@ def test_a_zip_of_faces_unpacks_flat_and_tunes(faces_dir, tmp_path):
     import io
     import zipfile
 
-    from facegen.tune import extract_zip
+    from facegen.tools.tune import extract_zip
 
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as zf:
@@ -374,7 +375,7 @@ def test_another_criterion_on_the_same_sweep(faces_dir):
 
 
 def test_ties_keep_the_start_value():
-    from facegen.tune import _pick_best
+    from facegen.tools.tune import _pick_best
 
     assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [2]) == 2
     assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [0]) == 1

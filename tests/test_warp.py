@@ -1,4 +1,4 @@
-"""The warp of section 2.4 and the kernel of Eq. 12-13 (facegen.warp)."""
+"""The warp of section 2.4 and the kernel of Eq. 12-13 (facegen.deformation.warp)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from facegen.mesh import MeshTransform
-from facegen.warp import cubic_kernel, kernel_weights, sample, triangle_ids, warp_mesh
+from facegen.deformation.mesh.transform import MeshTransform
+from facegen.deformation.warp import cubic_kernel, kernel_weights, sample, triangle_ids, warp_mesh
 
 
 def test_kernel_is_eq13():
@@ -181,7 +181,7 @@ def _exact_backends():
 @pytest.mark.parametrize("backend", _exact_backends())
 @pytest.mark.parametrize("kw", [{"a": -1.0}, {"a": -0.5}, {"kernel": "bilinear"}])
 def test_exact_sampler_is_eq12(photo, kw, backend):
-    from facegen.warp import bilinear_kernel
+    from facegen.deformation.warp import bilinear_kernel
 
     rng = np.random.default_rng(7)
     # more positions than one chunk of the sampler, in raster-like order, some off the image
@@ -311,7 +311,7 @@ def test_numba_warp_is_the_numpy_warp(photo):
 
 
 def test_without_numba_auto_falls_back_to_numpy(photo, monkeypatch):
-    import facegen.warp as warp
+    import facegen.deformation.warp as warp
     from facegen.errors import InvalidParamsError
 
     rng = np.random.default_rng(12)
@@ -327,14 +327,14 @@ _SUBPROCESS = """
 import sys
 import numpy as np
 import facegen
-from facegen.warp import sample
+from facegen.deformation.warp import sample
 assert "numba" not in sys.modules, "import facegen imported numba"
 img = (np.arange(40 * 50 * 3) * 7 % 251).astype(np.uint8).reshape(40, 50, 3)
 rng = np.random.default_rng(0)
 x, y = rng.uniform(-2, 52, 500), rng.uniform(-2, 42, 500)
 assert np.array_equal(sample(img, x, y, backend="numba"), sample(img, x, y, backend="numpy"))
 assert "numba" in sys.modules
-print("ok", facegen.warp.__file__)
+print("ok", facegen.deformation.warp.__file__)
 """
 
 
@@ -382,12 +382,13 @@ def test_numba_disk_cache_and_read_only_install(tmp_path):
 # --- WarpParams.mode = "smooth" (issue 13) --------------------------------------------------
 
 def test_clough_tocher_is_scipys_with_the_same_gradients():
-    """The element of facegen.mesh is scipy's CloughTocher2DInterpolator's, given the same
+    """The element of facegen.deformation.mesh is scipy's CloughTocher2DInterpolator's, given the
+    same
     triangulation and vertex gradients (ours come from the mesh, scipy's from a global fit)."""
     from scipy.interpolate import CloughTocher2DInterpolator
     from scipy.spatial import Delaunay
 
-    from facegen.mesh import clough_tocher_coefficients, clough_tocher_eval
+    from facegen.deformation.mesh.smooth import clough_tocher_coefficients, clough_tocher_eval
 
     rng = np.random.default_rng(3)
     pts = rng.uniform(0, 50, (40, 2))
@@ -407,7 +408,7 @@ def _face_transform(expression="sad"):
     from test_generate import face_image
     from test_mesh import face_points
 
-    from facegen.generate import generate
+    from facegen.deformation.generate import generate
 
     img = face_image()
     r = generate(img, face_points(), expression=expression, clamp=True)
@@ -416,7 +417,7 @@ def _face_transform(expression="sad"):
 
 @pytest.mark.parametrize("expression", ["sad", "happy", "angry"])
 def test_smooth_has_no_crease_and_keeps_the_control_points(expression):
-    from facegen.mesh import SmoothTransform, crease
+    from facegen.deformation.mesh.smooth import SmoothTransform, crease
 
     _, tr = _face_transform(expression)
     tri = crease(tr)
@@ -434,8 +435,9 @@ def test_smooth_has_no_crease_and_keeps_the_control_points(expression):
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
 def test_smooth_warp_exact_outside_and_identity(backend):
-    from facegen.mesh import MeshTransform, SmoothTransform
-    from facegen.warp import warp_smooth
+    from facegen.deformation.mesh.smooth import SmoothTransform
+    from facegen.deformation.mesh.transform import MeshTransform
+    from facegen.deformation.warp import warp_smooth
 
     if backend == "numba":
         pytest.importorskip("numba")
@@ -455,8 +457,8 @@ def test_smooth_warp_exact_outside_and_identity(backend):
 
 def test_smooth_numba_and_numpy_agree():
     pytest.importorskip("numba")
-    from facegen.mesh import SmoothTransform
-    from facegen.warp import warp_smooth
+    from facegen.deformation.mesh.smooth import SmoothTransform
+    from facegen.deformation.warp import warp_smooth
 
     img, tr = _face_transform("happy")
     st = SmoothTransform(tr)

@@ -23,19 +23,6 @@ TITLES = {"input": "Input", "skin": "Skin colour segmentation", "cleanup": "Nois
           "export": "Export"}
 
 
-def _has(module: str) -> bool:
-    import importlib
-
-    try:
-        importlib.import_module(module)
-    except ImportError:
-        return False
-    return True
-
-
-needs_deformation = pytest.mark.skipif(
-    not (_has("facegen.generate") and _has("facegen.expressions")),
-    reason="the deformation (facegen.generate, facegen.expressions) is not in this build")
 
 
 def open_page(name: str, **session) -> AppTest:
@@ -325,7 +312,6 @@ def changed_pixels(at: AppTest) -> list[str]:
     return [m.value for m in at.metric if m.label == "Pixels changed"]
 
 
-@needs_deformation
 def test_expression_intensity_changes_the_result_and_reset_restores_it():
     at = open_with_truth("expression")
     assert at.selectbox(key="w.expression").value == "happy"
@@ -346,7 +332,6 @@ def test_expression_intensity_changes_the_result_and_reset_restores_it():
     assert any("identical to the original" in s.value for s in at.success)
 
 
-@needs_deformation
 def test_expression_point_slider_moves_the_mouth():
     at = open_with_truth("expression")
     at.slider(key="w.d.mouth_r_corner.y").set_value(-4).run()
@@ -359,7 +344,6 @@ def test_expression_point_slider_moves_the_mouth():
     assert changed_pixels(at) == ["0"]
 
 
-@needs_deformation
 def test_expression_gif_is_an_animation():
     import imageio.v3 as iio
 
@@ -372,7 +356,6 @@ def test_expression_gif_is_an_animation():
     assert not np.array_equal(frames[0], frames[8])
 
 
-@needs_deformation
 def test_triangles_follow_the_expression():
     at = open_with_truth("triangles")
     before = main_images(at)
@@ -710,7 +693,7 @@ def test_a_click_on_the_eyes_page_places_an_eye_point_and_the_choice_survives_pa
 def test_a_tilted_face_is_turned_upright_and_every_page_runs():
     import cv2
 
-    from facegen.synthetic import render_face
+    from facegen.tools.synthetic import render_face
 
     f = render_face(9, width=600, height=600)
     m = cv2.getRotationMatrix2D((299.5, 299.5), -20.0, 1.0)

@@ -48,7 +48,7 @@ def test_params_from_deps_json_round_trips_the_stage_values():
 
 
 def test_every_stage_has_deps():
-    from facegen.analysis import STAGES
+    from facegen.analysis.records import STAGES
 
     assert tuple(logic.STAGE_DEPS) == STAGES
     with pytest.raises(ValueError, match="unknown stage"):

@@ -123,7 +123,8 @@ import numpy as np
 import streamlit as st
 
 import facegen
-from facegen.analysis import STAGES, Analysis, run_stage, start
+from facegen.analysis.pipeline import run_stage, start
+from facegen.analysis.records import STAGES, Analysis
 from facegen.errors import FaceGenError, FaceNotFoundError, FeatureNotFoundError
 from facegen.params import Params
 from facegen.points import FeaturePoints

@@ -47,7 +47,7 @@ def section(img: np.ndarray, pts, result) -> None:
                           "two triangles."):
         return
     import facegen
-    from facegen.transfer import ORGAN_KEYS
+    from facegen.deformation.transfer import ORGAN_KEYS
 
     st.caption("Each target triangle ABC takes its colours from the organ's own triangle "
                "A'B'C' in the photo: P = A + t AB + s AC is sampled at A' + t A'B' + s A'C' "

@@ -2,7 +2,8 @@
 
 The paper's piecewise-affine warp (``WarpParams.mode = "triangles"``) creases along every
 triangle edge: its Jacobian jumps there. ``"smooth"`` is a C1 Clough-Tocher deformation over
-the same points and anchors (facegen.mesh.SmoothTransform). The section shows the two side by
+the same points and anchors (facegen.deformation.mesh.SmoothTransform). The section shows the two
+side by
 side for the current expression, with the crease of each and the share of the tables'
 displacement applied. Off (no work) until its toggle.
 """
@@ -32,7 +33,7 @@ def section(img, pts, result, expr, intensity, disp, zoom) -> None:
         st.caption("This result: " + result.summary() + ".")
     if not st.toggle("Show the paper's warp beside the smooth (C1) one", key="w.smooth_cmp"):
         return
-    from facegen.mesh import crease
+    from facegen.deformation.mesh.smooth import crease
 
     try:
         tri = _one(img, pts, expr, intensity, disp, "triangles")

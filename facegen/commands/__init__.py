@@ -16,9 +16,9 @@ def params_from_args(args):
     """The Params of ``--mode``/``--params`` (robust when neither is given)."""
     from pathlib import Path
 
-    from .._jsonio import load_json
-    from ..errors import InvalidParamsError
-    from ..params import Params, params_for_mode
+    from facegen._jsonio import load_json
+    from facegen.errors import InvalidParamsError
+    from facegen.params import Params, params_for_mode
 
     mode = getattr(args, "mode", None)
     path = getattr(args, "params", None)

@@ -29,7 +29,7 @@ def register(sub) -> argparse.ArgumentParser:
                     "a summary: face box, points found, timings.",
         epilog=EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("image", metavar="IMG", help="a colour photo of a frontal face")
-    from . import add_mode_arguments
+    from facegen.commands import add_mode_arguments
 
     add_mode_arguments(p)
     p.add_argument("--face", metavar="K|x0,y0,x1,y1", default=None,
@@ -48,11 +48,11 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from pathlib import Path
 
-    from ..analysis import analyze
-    from ..errors import FaceGenError
-    from ..faces import find_faces
-    from ..io import load_image
-    from . import params_from_args
+    from facegen.analysis.candidates import find_faces
+    from facegen.analysis.pipeline import analyze
+    from facegen.commands import params_from_args
+    from facegen.errors import FaceGenError
+    from facegen.io import load_image
 
     params = params_from_args(args)
     face = parse_face(args.face)
@@ -88,7 +88,7 @@ def run(args) -> int:
 
 def parse_face(text: str | None):
     """``--face``: None, an index, or four comma-separated numbers (a box)."""
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     if text is None:
         return None
@@ -106,7 +106,7 @@ def parse_face(text: str | None):
 
 def summary_lines(a, name: str) -> list[str]:
     """A few lines a person reads: size, face box, points, timings."""
-    from ..points import CORRECTION_POINTS, LOCATED_POINTS
+    from facegen.points import CORRECTION_POINTS, LOCATED_POINTS
 
     h, w = a.image.shape[:2]
     lines = [f"{name}: {w}x{h}"]
@@ -253,7 +253,7 @@ def write_maps(maps: dict, folder) -> int:
     import re
     from pathlib import Path
 
-    from ..io import save_image
+    from facegen.io import save_image
 
     folder = Path(folder)
     n = 0

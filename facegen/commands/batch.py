@@ -36,7 +36,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask cluster, e.g. tcp://host:8786 (needs facegen[dask]; "
                         "workers must see IN_DIR and OUT_DIR at the same paths)")
-    from . import add_mode_arguments
+    from facegen.commands import add_mode_arguments
 
     add_mode_arguments(p)
     p.add_argument("--faces", choices=("best", "largest", "all"), default="best",
@@ -55,12 +55,12 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from ..batch import run_batch
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
+    from facegen.tools.batch import run_batch
 
     if args.scheduler is not None and args.workers is not None:
         raise InvalidParamsError("give --workers or --scheduler, not both")
-    from . import params_from_args
+    from facegen.commands import params_from_args
 
     params = params_from_args(args)
     if args.clamp:
@@ -86,7 +86,7 @@ def run(args) -> int:
 def _as_path(value: str):
     from pathlib import Path
 
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     path = Path(value)
     if not path.is_file():

@@ -29,7 +29,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--pred-dir", help="folder of predicted point files")
     p.add_argument("--images", help="folder of images to analyse first (facegen.analyze)")
     p.add_argument("--refs", help="folder of reference point files")
-    from . import add_mode_arguments
+    from facegen.commands import add_mode_arguments
 
     add_mode_arguments(p)
     p.add_argument("--csv", metavar="FILE", help="write the per-image, per-point table here")
@@ -44,8 +44,8 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from pathlib import Path
 
-    from .. import evaluate as ev
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
+    from facegen.tools import evaluate as ev
 
     kwargs = {"include_corrections": args.corrections}
     pair = args.pred is not None or args.ref is not None
@@ -60,7 +60,7 @@ def run(args) -> int:
     elif many:
         if args.refs is None:
             raise InvalidParamsError("--pred-dir/--images need --refs DIR")
-        from . import params_from_args
+        from facegen.commands import params_from_args
 
         params = params_from_args(args) if args.images else None
         table = ev.evaluate_dirs(refs=args.refs, pred_dir=args.pred_dir, images=args.images,
@@ -93,7 +93,7 @@ def _write_csv(table, path) -> None:
     import tempfile
     from pathlib import Path
 
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     path = Path(path)
     try:

@@ -64,8 +64,8 @@ def parse_displacements(items: list[str]) -> dict[str, tuple[float, float]]:
     """
     import math
 
-    from ..errors import InvalidParamsError
-    from ..points import POINT_SPECS
+    from facegen.errors import InvalidParamsError
+    from facegen.points import POINT_SPECS
 
     out: dict[str, tuple[float, float]] = {}
     for item in items:
@@ -94,10 +94,10 @@ def run(args) -> int:
     import time
     from pathlib import Path
 
-    from ..errors import InvalidParamsError
-    from ..io import load_image, save_image
-    from ..params import Params
-    from ..points import read_points
+    from facegen.errors import InvalidParamsError
+    from facegen.io import load_image, save_image
+    from facegen.params import Params
+    from facegen.points import read_points
 
     displacements = parse_displacements(args.displace)
     out = Path(args.output)
@@ -114,13 +114,13 @@ def run(args) -> int:
         raise InvalidParamsError(f"no such points file: {args.points}")
     image = load_image(src)
 
-    from ..generate import generate  # the deformation module loads only now
+    from facegen.deformation.generate import generate  # the deformation module loads only now
 
     t0 = time.perf_counter()
     if args.points:
         points, how = read_points(args.points), f"points from {Path(args.points).name}"
     else:
-        from ..analysis import analyze
+        from facegen.analysis.pipeline import analyze
 
         points = analyze(image, params).points
         how = f"points by analysis in {(time.perf_counter() - t0) * 1e3:.0f} ms"
@@ -129,7 +129,7 @@ def run(args) -> int:
                       displacements=displacements or None, params=params,
                       clamp=not args.strict)
     for item in args.transfer:  # the Conclusions' region transfer, over the expression
-        from ..transfer import parse_transfer, transfer
+        from facegen.deformation.transfer import parse_transfer, transfer
 
         organ, to, scale = parse_transfer(item)
         result.image = transfer(image, points, organ, to, scale, params=params,

@@ -31,7 +31,7 @@ def register(sub) -> argparse.ArgumentParser:
 def _parse_overrides(items: list[str]) -> dict:
     import json
 
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     out = {}
     for item in items:
@@ -46,8 +46,8 @@ def _parse_overrides(items: list[str]) -> dict:
 
 
 def run(args) -> int:
-    from ..errors import InvalidParamsError
-    from ..synthetic import render_face, write_face
+    from facegen.errors import InvalidParamsError
+    from facegen.tools.synthetic import render_face, write_face
 
     if args.n < 1:
         raise InvalidParamsError(f"--n must be at least 1, got {args.n}")

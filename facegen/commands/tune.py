@@ -67,7 +67,7 @@ def register(sub) -> argparse.ArgumentParser:
 
 def _values(name: str, raw, rng, count, flag: str):
     """The values of one axis from the command line (strings parsed by the field's type)."""
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     if raw is not None and (rng is not None or count is not None):
         raise InvalidParamsError(f"{name}: give --values{flag} or --range{flag} with "
@@ -85,7 +85,7 @@ def _parse(name: str, text: str):
     comma-separated list for a list parameter (``90,120``)."""
     import json
 
-    from ..errors import InvalidParamsError
+    from facegen.errors import InvalidParamsError
 
     low = text.strip().lower()
     if low in ("true", "false"):
@@ -105,9 +105,9 @@ def _parse(name: str, text: str):
 
 
 def run(args) -> int:
-    from ..errors import InvalidParamsError
-    from ..params import Params, params_for_mode
-    from ..tune import tune
+    from facegen.errors import InvalidParamsError
+    from facegen.params import Params, params_for_mode
+    from facegen.tools.tune import tune
 
     if args.scheduler is not None and args.workers is not None:
         raise InvalidParamsError("give --workers or --scheduler, not both")
@@ -130,7 +130,7 @@ def run(args) -> int:
             raise InvalidParamsError("--values2/--range2/--count2 need --param2")
         r = tune(args.images, refs, args.param, values, range=rng, count=count, **kw)
     else:
-        from ..tune import sweep_values
+        from facegen.tools.tune import sweep_values
 
         v2, rng2, count2 = _values(args.param2, args.values2, args.range2, args.count2, "2")
         if values is None:
@@ -148,9 +148,9 @@ def run(args) -> int:
         r.to_csv(args.csv)
         print(f"table: {args.csv}")
     if args.faces_csv:
-        from ..tune import _write_text
+        from facegen.tools.tune import write_text
 
-        _write_text(args.faces_csv, r.per_face.to_csv(index=False))
+        write_text(args.faces_csv, r.per_face.to_csv(index=False))
         print(f"per-face table: {args.faces_csv}")
     if args.plot:
         r.plot(args.plot)

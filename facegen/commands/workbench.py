@@ -34,7 +34,7 @@ def resolve_port(port: int | None, environ=None) -> int:
     FaceGenError
         When the port (given or from the environment) is not a whole number in 1-65535.
     """
-    from ..errors import FaceGenError
+    from facegen.errors import FaceGenError
 
     environ = os.environ if environ is None else environ
     where = "--port"
@@ -56,8 +56,8 @@ def resolve_port(port: int | None, environ=None) -> int:
 def app_path() -> Path:
     """The workbench's ``app.py``: the copy installed with the package
     (``facegen/_workbench``, see pyproject.toml) or, in a checkout, ``workbench/app.py``."""
-    from ..data import REPO_ROOT
-    from ..errors import FaceGenError
+    from facegen.data import REPO_ROOT
+    from facegen.errors import FaceGenError
 
     here = Path(__file__).resolve().parent.parent
     for app in (here / "_workbench" / "app.py", REPO_ROOT / "workbench" / "app.py"):
@@ -68,7 +68,7 @@ def app_path() -> Path:
 
 
 def run(args) -> int:
-    from ..io import load_image
+    from facegen.io import load_image
 
     port = resolve_port(args.port)
     env = dict(os.environ)

@@ -9,7 +9,7 @@ import state
 import streamlit as st
 import ui
 
-from facegen import explain
+from facegen.deformation import explain
 from facegen.errors import FaceGenError, MeshError
 
 t0 = ui.page(
@@ -64,7 +64,7 @@ except Exception as exc:  # a bug in the warp must not take the page down
 
 if not mesh_objs:
     try:
-        from facegen.mesh import build_meshes
+        from facegen.deformation.mesh.build import build_meshes
 
         wp = state.params().warp
         kw = {k: getattr(wp, k) for k in ("ring_scale", "ring_pad", "ring_points",

@@ -24,11 +24,11 @@ import ui
 import facegen
 from facegen.data import SYNTHETIC_DIR
 from facegen.errors import FaceGenError
-from facegen.evaluate import match_files
-from facegen.tune import (
+from facegen.tools.evaluate import match_files
+from facegen.tools.tune import (
     CRITERIA,
     MAX_ZIP_BYTES,
-    _Axis,
+    Axis,
     extract_zip,
     first_stage,
     parse_name,
@@ -191,7 +191,7 @@ def _numeric_range(ui_spec: dict, spec, v) -> dict:
 # --- the set of faces -----------------------------------------------------------------------
 @st.cache_resource(max_entries=4, show_spinner=False)
 def zip_folder(digest: str, data: bytes) -> tuple[str, list[str]]:
-    """An uploaded zip unpacked (facegen.tune.extract_zip) into a temporary folder, once per
+    """An uploaded zip unpacked (facegen.tools.tune.extract_zip) into a temporary folder, once per
     content; returns the folder and the entries left out."""
     folder = Path(tempfile.mkdtemp(prefix=f"facegen-tune-{digest[:8]}-"))
     return str(folder), extract_zip(data, folder)
@@ -248,7 +248,7 @@ with controls:
                          format_func=lambda nm: f"{by_name[nm]['label']} ({nm})")
     item = by_name[pname]
     st_, fld, idx = parse_name(pname, p)
-    current = _Axis(pname, st_, fld, idx, ()).current(p)
+    current = Axis(pname, st_, fld, idx, ()).current(p)
     values: list = []
     if item["kind"] in ("int", "float"):
         lo, hi = item["lo"], item["hi"]
@@ -322,7 +322,7 @@ with view:
             st.caption("These are the results of the last sweep; the settings have changed "
                        "since: press **Run the sweep** again.")
         stage_r, fld_r, idx_r = parse_name(name, state.params())
-        now = _Axis(name, stage_r, fld_r, idx_r, ()).current(state.params())
+        now = Axis(name, stage_r, fld_r, idx_r, ()).current(state.params())
         fig = r.figure()
         if now != r.current and isinstance(now, (int, float)) and not isinstance(now, bool):
             import plotly.graph_objects as go

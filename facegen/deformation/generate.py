@@ -1,0 +1,411 @@
+"""``facegen.generate``: a new expression from an image and its feature points.
+
+Points -> Table 1 correction points -> organ meshes (Figures 4b, 6, 9, with anchor rings) ->
+displacements (an expression of Tables 2-5 times ``intensity``, plus per-point moves) ->
+safety (MeshError, or clamp) -> the backward (t, s) warp with Eq. 12-13.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from facegen.deformation.expressions import Expression, get_expression
+from facegen.deformation.mesh.build import face_meshes
+from facegen.deformation.mesh.smooth import SmoothTransform
+from facegen.deformation.mesh.transform import MeshTransform, OrganMesh, signed_areas
+from facegen.deformation.warp import warp_mesh, warp_smooth
+from facegen.errors import InvalidParamsError, MeshError
+from facegen.io import load_image
+from facegen.params import Params, WarpParams
+from facegen.points import CORRECTION_POINTS, FeaturePoints, read_points
+
+__all__ = ["GenerateResult", "applied_share", "generate", "resolve_points", "safe_targets"]
+
+
+@dataclass
+class GenerateResult:
+    """What :func:`generate` made.
+
+    Attributes
+    ----------
+    image : uint8 ndarray (H, W, 3)
+        The new expression; same size as the input.
+    source_mesh, target_mesh : float ndarray (T, 3, 2)
+        Every triangle of every organ mesh as its three (x, y) points, before and after the
+        displacement (for drawing).
+    meshes : dict organ -> OrganMesh
+        The named meshes (points, names, triangles).
+    transforms : dict organ -> MeshTransform
+    points : FeaturePoints
+        The input points with the correction points.
+    displacements : dict name -> (dx, dy)
+        What was applied, in pixels (after clamping).
+    clamped : dict name -> float
+        Points whose displacement ``clamp=True`` shortened, with the factor kept.
+    timings : dict name -> seconds
+    table : dict name -> (dx, dy)
+        The displacement the expression's tables ask for (times ``intensity``, without the
+        safety limits of :mod:`facegen.deformation.expressions`), plus the per-point
+        ``displacements``.
+    applied : dict name -> float
+        Per point of ``table``: the share of its table displacement actually applied (the
+        applied vector projected on the table's, over the table's length) after the safety
+        limits and ``clamp``; 1 where nothing was shortened.
+    smooth : dict organ -> SmoothTransform
+        With ``WarpParams.mode = "smooth"``: the C1 deformation each organ was warped by
+        (its ``support`` are the triangles whose pixels can change); empty otherwise.
+    """
+
+    image: np.ndarray
+    source_mesh: np.ndarray
+    target_mesh: np.ndarray
+    meshes: dict[str, OrganMesh]
+    transforms: dict[str, MeshTransform]
+    points: FeaturePoints
+    displacements: dict[str, tuple[float, float]]
+    clamped: dict[str, float] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    table: dict[str, tuple[float, float]] = field(default_factory=dict)
+    applied: dict[str, float] = field(default_factory=dict)
+    smooth: dict[str, SmoothTransform] = field(default_factory=dict)
+
+    @property
+    def share(self) -> float:
+        """The share of the table's displacement applied, over all points: the sum over
+        points of the applied vector projected on the table's, over the sum of the table's
+        lengths (1: the whole table; 1 when nothing moves)."""
+        return applied_share(self.table, self.displacements)[1]
+
+    def summary(self) -> str:
+        """One line: the applied share and the points that were shortened most."""
+        share = self.share
+        if share >= 0.9995:
+            return "applied 100% of the table's displacement"
+        worst = sorted(self.applied.items(), key=lambda kv: kv[1])[:3]
+        pts = ", ".join(f"{n} {f:.0%}" for n, f in worst if f < 0.9995)
+        why = " (clamped to avoid a fold)" if self.clamped else " (safety limits)"
+        return f"applied {share:.0%} of the table's displacement{why}: {pts}"
+
+
+def applied_share(table: Mapping[str, Sequence[float]],
+                  applied: Mapping[str, Sequence[float]]) -> tuple[dict[str, float], float]:
+    """How much of a table displacement was applied, per point and overall.
+
+    Parameters
+    ----------
+    table : mapping name -> (dx, dy)
+        What the tables ask for.
+    applied : mapping name -> (dx, dy)
+        What was applied (missing: nothing).
+
+    Returns
+    -------
+    per_point : dict name -> float
+        ``applied . table / |table|^2`` for every point of ``table`` that moves.
+    overall : float
+        ``sum(applied . table / |table|) / sum(|table|)``; 1 when the table moves nothing.
+    """
+    per, num, den = {}, 0.0, 0.0
+    for n, t in table.items():
+        t = np.asarray(t, dtype=np.float64)
+        length = float(np.hypot(*t))
+        if length <= 1e-12:
+            continue
+        a = np.asarray(applied.get(n, (0.0, 0.0)), dtype=np.float64)
+        along = float(a @ t) / length
+        per[n] = along / length
+        num += along
+        den += length
+    return per, (num / den if den > 0 else 1.0)
+
+
+def resolve_points(points: Any) -> FeaturePoints:
+    """FeaturePoints from ``analyze``'s points, a mapping, a file path or a 68-point set,
+    with the Table 1 correction points added where missing."""
+    if isinstance(points, FeaturePoints):
+        fp = points
+    elif isinstance(points, (str, Path)):
+        fp = read_points(points)
+    elif isinstance(points, Mapping):
+        fp = FeaturePoints.from_dict(points) if ("points" in points or "points68" in points) \
+            else FeaturePoints(points, default_source="manual")
+    else:
+        arr = np.asarray(points, dtype=np.float64) if points is not None else np.zeros(0)
+        if arr.shape != (68, 2):
+            raise InvalidParamsError("points must be FeaturePoints, a {name: [x, y]} mapping, "
+                                     "a points file, or 68 [x, y] pairs")
+        fp = FeaturePoints.from_ibug68(arr)
+    if any(n not in fp for n in CORRECTION_POINTS):
+        fp = fp.with_corrections(overwrite=False)
+    return fp
+
+
+def safe_targets(mesh: OrganMesh, disp: np.ndarray, shape: Sequence[int], *,
+                 clamp: bool, min_area_fraction: float = WarpParams.min_area_fraction
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Target points of a mesh, checked (or clamped) for folds and points off the image.
+
+    Parameters
+    ----------
+    mesh : OrganMesh
+    disp : ndarray (N, 2)
+        Displacement of each mesh point, pixels.
+    shape : (H, W, ...)
+    clamp : bool
+        False: raise MeshError naming the point. True: shorten the displacement of the
+        offending points to the largest safe fraction (bisection), repeatedly, until no
+        triangle folds and every point is on the image.
+    min_area_fraction : float
+        A target triangle below this fraction of its source area counts as folded.
+
+    Returns
+    -------
+    dst : ndarray (N, 2)
+    keep : ndarray (N,)
+        The fraction of each point's displacement applied (1 where nothing was clamped).
+
+    Raises
+    ------
+    MeshError
+    """
+    h, w = int(shape[0]), int(shape[1])
+    src, tri = mesh.xy, mesh.triangles
+    a0 = signed_areas(src, tri)
+
+    moves = np.hypot(*np.asarray(disp, dtype=np.float64).T) > 0
+
+    def problems(k):
+        dst = src + k[:, None] * disp
+        off = np.flatnonzero(moves & ((dst[:, 0] < 0) | (dst[:, 0] > w - 1) | (dst[:, 1] < 0)
+                                      | (dst[:, 1] > h - 1)))
+        fold = np.flatnonzero(signed_areas(dst, tri) < min_area_fraction * a0)
+        return dst, off, fold
+
+    k = np.ones(len(src))
+    for _ in range(4 * len(src) + 1):
+        dst, off, fold = problems(k)
+        if off.size == 0 and fold.size == 0:
+            return dst, k
+        moved = np.hypot(*disp.T) * k > 0
+        if not clamp:
+            if off.size:
+                n = mesh.names[off[0]]
+                raise MeshError(f"moving {n!r} to ({dst[off[0], 0]:.1f}, {dst[off[0], 1]:.1f}) "
+                                f"puts it off the {w}x{h} image; use a smaller displacement "
+                                "or clamp=True", point=n)
+            t = tri[fold[0]]
+            culprit = int(t[np.argmax(np.hypot(*disp[t].T) * k[t])])
+            tname = tuple(mesh.names[i] for i in t)
+            raise MeshError(f"moving {mesh.names[culprit]!r} folds triangle {tname}; use a "
+                            "smaller displacement or intensity, or clamp=True",
+                            point=mesh.names[culprit], triangle=tname)
+        blame = set(off.tolist())
+        for t in tri[fold]:
+            blame.update(int(i) for i in t if moved[i])
+        blame_idx = np.array(sorted(blame), dtype=np.int64)
+        lo, hi = 0.0, 1.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            kk = k.copy()
+            kk[blame_idx] *= mid
+            _, o2, f2 = problems(kk)
+            bad = set(o2.tolist()) | {int(i) for t in tri[f2] for i in t}
+            if bad & blame:
+                hi = mid
+            else:
+                lo = mid
+        k[blame_idx] *= lo
+    dst, off, fold = problems(k)
+    if off.size or fold.size:
+        raise MeshError("could not find a safe displacement; move the points less",
+                        point=mesh.names[int(off[0] if off.size else tri[fold[0]][0])])
+    return dst, k
+
+
+def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, clamp: bool
+                 ) -> tuple[MeshTransform, SmoothTransform, np.ndarray]:
+    """The smooth deformation to ``dst``, or (``clamp``) with the displacements of the points
+    of the triangles where its C1 map folds (Jacobian determinant at or below
+    ``min_area_fraction`` where sampled, :meth:`SmoothTransform.jacobian_dets`) shortened to
+    the largest safe fraction, as :func:`safe_targets` does for the triangles; MeshError
+    without ``clamp``. Returns the transforms and each point's kept fraction."""
+    disp = dst - mesh.xy
+    moved = np.hypot(*disp.T) > 0
+
+    def build(k):
+        tr = MeshTransform.from_mesh(mesh, mesh.xy + k[:, None] * disp,
+                                     min_area_fraction=min_area_fraction)
+        st = SmoothTransform(tr)
+        return tr, st, np.flatnonzero(st.jacobian_dets() <= min_area_fraction)
+
+    k = np.ones(len(disp))
+    tr, st, bad = build(k)
+    if not bad.size:
+        return tr, st, k
+    if not clamp:
+        t = mesh.triangles[bad[0]]
+        n = mesh.names[int(t[np.argmax(np.hypot(*disp[t].T))])]
+        raise MeshError(f"the smooth deformation folds in triangle "
+                        f"{tuple(mesh.names[i] for i in t)} (moving {n!r}); use a smaller "
+                        "intensity, clamp=True, or mode='triangles'", point=n)
+    for _ in range(len(disp)):
+        blame = sorted({int(i) for t in mesh.triangles[bad] for i in t if moved[i]})
+        lo, hi = 0.0, 1.0
+        for _ in range(14):
+            mid = 0.5 * (lo + hi)
+            kk = k.copy()
+            kk[blame] *= mid
+            b2 = build(kk)[2]
+            if {int(i) for t in mesh.triangles[b2] for i in t} & set(blame):
+                hi = mid
+            else:
+                lo = mid
+        k[blame] *= lo
+        tr, st, bad = build(k)
+        if not bad.size:
+            break
+    return tr, st, k
+
+
+def generate(image: Any, points: Any, expression: str | Expression | Mapping | None = None,
+             intensity: float = 1.0, displacements: Mapping[str, Sequence[float]] | None = None,
+             params: Params | None = None, clamp: bool | None = None) -> GenerateResult:
+    """A new facial expression by triangular deformation (section 2.4).
+
+    Parameters
+    ----------
+    image : array, path or bytes
+        The neutral face (anything :func:`facegen.load_image` takes); RGB uint8 (H, W, 3).
+    points : FeaturePoints, mapping, path or (68, 2) array
+        Feature points from ``analyze``, a points file (``.json``, ``.pts``, ``.csv``), a
+        ``{name: (x, y)}`` mapping, or a 68-point set (iBUG order). Missing Table 1
+        correction points are added.
+    expression : str, Expression, dict or None
+        A name of :data:`facegen.EXPRESSIONS` (``"happy"``, ``"frown"``...), an Expression
+        (``EXPRESSIONS["happy"] + EXPRESSIONS["frown"]``), its JSON dict, or a ``.json`` path.
+        None: only ``displacements``.
+    intensity : float
+        Scales the expression continuously: 0 is the identity, 1 the paper's amounts, up to
+        1.5.
+    displacements : mapping name -> (dx, dy), optional
+        Per-point moves in pixels, added on top of the expression.
+    params : Params, optional
+        ``params.warp`` chooses the kernel (Eq. 13, ``cubic_a=-1``), the anchor ring and the
+        fold threshold.
+    clamp : bool, optional
+        Shorten unsafe displacements instead of raising (default ``params.warp.clamp``).
+
+    Returns
+    -------
+    GenerateResult
+
+    Raises
+    ------
+    InvalidImageError, InvalidParamsError
+        Bad image, points or expression.
+    MeshError
+        A displacement would fold a triangle or push a point off the image (names the point).
+
+    Notes
+    -----
+    Section 2.4 and Tables 1-5 of [1]_; the additions (anchor rings, brow headroom, the
+    numbers for "slightly"/"lightly") are described in :mod:`facegen.deformation.mesh` and
+    :mod:`facegen.deformation.expressions`.
+
+    References
+    ----------
+    .. [1] J.-S. Sheu, T.-S. Hsieh, H.-N. Shou, "Automatic Generation of Facial Expression
+       Using Triangular Geometric Deformation", J. Appl. Res. Technol. 12(6), 2014.
+    """
+    t_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    params = params or Params()
+    wp = params.warp
+    clamp = wp.clamp if clamp is None else bool(clamp)
+    if isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3 \
+            and image.shape[2] == 3:
+        img = np.ascontiguousarray(image)      # already RGB uint8: skip load_image's checks
+    else:
+        img = load_image(image)
+    fp = resolve_points(points)
+    h, w = img.shape[:2]
+    for n, (x, y) in fp.items():
+        if n in CORRECTION_POINTS and fp.meta[n].source == "correction":
+            continue            # derived by Table 1: the mesh takes them off the image too
+        if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+            raise MeshError(f"point {n!r} at ({x:.1f}, {y:.1f}) is outside the {w}x{h} image; "
+                            "check that the points belong to this image", point=n)
+    t0 = time.perf_counter()
+    timings["points"] = t0 - t_start
+    meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
+    expr = get_expression(expression)
+    disp = dict(expr.displacements(fp, intensity=intensity))
+    table = dict(expr.displacements(fp, intensity=intensity, limits=False))
+    names_in_mesh = {n for m in meshes.values() for n in m.names}
+    for n, d in (displacements or {}).items():
+        if n not in names_in_mesh:
+            raise InvalidParamsError(f"point {n!r} is in no organ mesh and cannot be moved; "
+                                     f"movable points: {', '.join(sorted(names_in_mesh))}")
+        try:
+            dx, dy = (float(v) for v in d)
+        except (TypeError, ValueError):
+            raise InvalidParamsError(f"displacement of {n!r} must be (dx, dy), got {d!r}") \
+                from None
+        if not (np.isfinite(dx) and np.isfinite(dy)):
+            raise InvalidParamsError(f"displacement of {n!r} is not finite: {d!r}")
+        old = disp.get(n, (0.0, 0.0))
+        disp[n] = (old[0] + dx, old[1] + dy)
+        old = table.get(n, (0.0, 0.0))
+        table[n] = (old[0] + dx, old[1] + dy)
+    transforms: dict[str, MeshTransform] = {}
+    smooth_cache: dict[str, SmoothTransform] = {}
+    applied: dict[str, tuple[float, float]] = {}
+    clamped: dict[str, float] = {}
+    for organ, mesh in meshes.items():
+        d = np.zeros_like(mesh.xy)
+        for i, n in enumerate(mesh.names):
+            if n in disp:
+                d[i] = disp[n]
+        dst, keep = safe_targets(mesh, d, img.shape, clamp=clamp,
+                                 min_area_fraction=wp.min_area_fraction)
+        transforms[organ] = MeshTransform.from_mesh(mesh, dst,
+                                                    min_area_fraction=wp.min_area_fraction)
+        if getattr(wp, "mode", "triangles") == "smooth" and transforms[organ].moved.any():
+            transforms[organ], smooth_tr, f = _smooth_safe(
+                mesh, dst, wp.min_area_fraction, clamp)
+            smooth_cache[organ] = smooth_tr
+            keep = keep * f
+        for i, n in enumerate(mesh.names):
+            if d[i].any():
+                applied[n] = (float(d[i, 0] * keep[i]), float(d[i, 1] * keep[i]))
+                if keep[i] < 1:
+                    clamped[n] = float(keep[i])
+    t1 = time.perf_counter()
+    timings["mesh"] = t1 - t0
+    out = img.copy()
+    smooth: dict[str, SmoothTransform] = {}
+    mode = getattr(wp, "mode", "triangles")
+    if mode not in ("triangles", "smooth"):
+        raise InvalidParamsError(f"unknown warp mode {mode!r}; choose triangles or smooth")
+    for organ, tr in transforms.items():
+        if not tr.moved.any():
+            continue
+        if mode == "smooth":
+            smooth[organ] = smooth_cache.get(organ) or SmoothTransform(tr)
+            warp_smooth(img, smooth[organ], kernel=wp.kernel, a=wp.cubic_a, out=out,
+                        timings=timings)
+        else:
+            warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
+    timings["total"] = time.perf_counter() - t_start
+    src_tris = np.concatenate([m.xy[m.triangles] for m in meshes.values()])
+    dst_tris = np.concatenate([tr.dst[tr.triangles] for tr in transforms.values()])
+    per_point, _ = applied_share(table, applied)
+    return GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
+                          timings, table, per_point, smooth)
+

@@ -1,0 +1,503 @@
+"""Scoring predicted feature points against references.
+
+A reference is any point set :func:`facegen.read_points` reads: our JSON (e.g. the synthetic
+truth), a 68-point set (iBUG ``.pts``, a JSON list of 68 ``[x, y]``, ``{"points68": [...]}``)
+mapped through FEATURE_POINTS.md, or a points CSV. Per group (brows, eyes, nose, mouth and the
+face's lower edge) we report
+
+* the **normalised mean error** (NME): the mean Euclidean distance between predicted and
+  reference points, divided by the distance between the reference's two outer eye corners
+  (``eye_r_outer``-``eye_l_outer``), in percent; only points present in both sets count;
+* the **failure rate**: the share of reference points the prediction does not have, in percent.
+
+Reference points whose source is ``"estimated"`` (the nose bridge points of a 68-point set,
+which that scheme does not have) are left out of both. By default only the located points are
+scored; the Table 1 correction points are derived from them and would count their errors twice
+(``include_corrections=True`` scores them too).
+
+Examples
+--------
+>>> from facegen import evaluate                                    # doctest: +SKIP
+>>> evaluate.score("pred.json", "truth.json")["groups"]["eyes"]     # doctest: +SKIP
+{'nme': 2.1, 'failure_rate': 0.0, 'n_ref': 8, 'n_found': 8, 'max': 3.4}
+>>> table = evaluate.evaluate_dirs(images="data_synthetic/easy",
+...                                refs="data_synthetic/easy")     # doctest: +SKIP
+>>> evaluate.summarize(table)                                       # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from facegen.errors import FaceGenError, InvalidParamsError
+from facegen.points import LOCATED_POINTS, POINT_SPECS, FeaturePoints, read_points
+
+__all__ = [
+    "EVAL_GROUPS",
+    "POINT_COLUMNS",
+    "by_image",
+    "evaluate_dirs",
+    "evaluate_pairs",
+    "format_summary",
+    "match_files",
+    "normalizer",
+    "plot_summary",
+    "point_table",
+    "score",
+    "summarize",
+]
+
+#: The groups reported, in order ("face" is the lower edge of the face, face_bottom).
+EVAL_GROUPS: tuple[str, ...] = ("brows", "eyes", "nose", "mouth", "face")
+
+#: Columns of the per-point table.
+POINT_COLUMNS = ["image", "name", "group", "ref_x", "ref_y", "pred_x", "pred_y", "found",
+                 "error_px", "error_pct", "ref_source", "pred_source", "normalizer", "status"]
+
+_IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+_POINT_EXTS = (".json", ".pts", ".csv")
+# parts of a file name that are not part of the face's id
+_STEM_SUFFIXES = (".ibug68", ".points", "_points", ".truth", ".pred")
+_SKIP_SUFFIXES = ("_mask", "_params")
+
+
+def as_points(points: Any, what: str) -> FeaturePoints:
+    if isinstance(points, FeaturePoints):
+        return points
+    if isinstance(points, (str, Path)):
+        return read_points(points)
+    if isinstance(points, Mapping):
+        if "points" in points or "points68" in points:
+            return FeaturePoints.from_dict(points)
+        return FeaturePoints(points)
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is not None and arr.shape == (68, 2):
+        return FeaturePoints.from_ibug68(arr)
+    raise InvalidParamsError(
+        f"the {what} must be FeaturePoints, a points file, a dict name -> [x, y] or 68 [x, y]; "
+        f"got {type(points).__name__}")
+
+
+def normalizer(ref: Any) -> float:
+    """Distance between the outer eye corners of the reference, pixels.
+
+    Parameters
+    ----------
+    ref : FeaturePoints, path or mapping
+        Must hold ``eye_r_outer`` and ``eye_l_outer``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InvalidParamsError
+        The reference lacks an outer eye corner, or the two coincide.
+    """
+    ref = as_points(ref, "reference")
+    missing = [n for n in ("eye_r_outer", "eye_l_outer") if n not in ref]
+    if missing:
+        raise InvalidParamsError(
+            f"the reference has no {' and '.join(missing)}; the error is normalised by the "
+            "distance between the outer eye corners, so give a reference that has both")
+    d = float(np.hypot(*(ref.xy("eye_r_outer") - ref.xy("eye_l_outer"))))
+    if not d > 0:
+        raise InvalidParamsError("the reference's outer eye corners coincide; check the file")
+    return d
+
+
+def point_names(include_corrections: bool, names: Iterable[str] | None) -> list[str]:
+    if names is not None:
+        out = list(names)
+        unknown = [n for n in out if n not in POINT_SPECS]
+        if unknown:
+            raise InvalidParamsError(f"unknown point name(s) {', '.join(unknown)}")
+        return out
+    out = list(LOCATED_POINTS)
+    if include_corrections:
+        out += [n for n, s in POINT_SPECS.items() if s.correction]
+    return out
+
+
+def point_table(pred: Any, ref: Any, *, image: str = "", include_corrections: bool = False,
+                names: Iterable[str] | None = None,
+                exclude_sources: Iterable[str] = ("estimated",)):
+    """Per-point comparison of one prediction with one reference.
+
+    Parameters
+    ----------
+    pred, ref : FeaturePoints, path, mapping name -> (x, y) or (68, 2) array
+        The prediction may be empty (nothing found: every reference point is a failure).
+    image : str
+        Label for the ``image`` column.
+    include_corrections : bool
+        Also score the Table 1 correction points.
+    names : iterable of str, optional
+        Exactly these points (overrides ``include_corrections``).
+    exclude_sources : iterable of str
+        Reference points with these sources are not scored (``"estimated"``: the 68-point
+        scheme has no nose bridge points).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per reference point scored, columns :data:`POINT_COLUMNS`; ``error_pct`` is
+        the distance in percent of the outer-eye-corner distance, NaN where not found.
+    """
+    import pandas as pd
+
+    pred = as_points(pred, "prediction")
+    ref = as_points(ref, "reference")
+    norm = normalizer(ref)
+    skip = set(exclude_sources)
+    rmeta, pmeta = ref.meta, pred.meta
+    rows = []
+    for n in point_names(include_corrections, names):
+        if n not in ref or rmeta[n].source in skip:
+            continue
+        rx, ry = ref[n]
+        found = n in pred
+        px, py = pred[n] if found else (math.nan, math.nan)
+        err = math.hypot(px - rx, py - ry) if found else math.nan
+        rows.append({"image": image, "name": n, "group": POINT_SPECS[n].group,
+                     "ref_x": rx, "ref_y": ry, "pred_x": px, "pred_y": py, "found": found,
+                     "error_px": err, "error_pct": 100.0 * err / norm,
+                     "ref_source": rmeta[n].source,
+                     "pred_source": pmeta[n].source if found else "",
+                     "normalizer": norm, "status": "ok"})
+    return pd.DataFrame(rows, columns=POINT_COLUMNS)
+
+
+def summarize(table) -> Any:
+    """Per-group NME and failure rate of a point table (one image or many).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`point_table`, :func:`evaluate_pairs` or :func:`evaluate_dirs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: the groups present (in :data:`EVAL_GROUPS` order) and ``"all"``; columns
+        ``nme`` (mean of ``error_pct`` over found points, %), ``median``, ``max``,
+        ``failure_rate`` (% of reference points not found), ``n_ref``, ``n_found``,
+        ``n_images``.
+    """
+    import pandas as pd
+
+    def one(df) -> dict[str, float]:
+        found = df[df["found"]]
+        n_ref = len(df)
+        return {"nme": float(found["error_pct"].mean()) if len(found) else math.nan,
+                "median": float(found["error_pct"].median()) if len(found) else math.nan,
+                "max": float(found["error_pct"].max()) if len(found) else math.nan,
+                "failure_rate": 100.0 * (n_ref - len(found)) / n_ref if n_ref else math.nan,
+                "n_ref": n_ref, "n_found": int(len(found)),
+                "n_images": int(df["image"].nunique())}
+
+    rows, index = [], []
+    for g in EVAL_GROUPS:
+        part = table[table["group"] == g]
+        if len(part):
+            rows.append(one(part))
+            index.append(g)
+    rows.append(one(table))
+    index.append("all")
+    return pd.DataFrame(rows, index=pd.Index(index, name="group"),
+                        columns=["nme", "median", "max", "failure_rate", "n_ref", "n_found",
+                                 "n_images"])
+
+
+def by_image(table) -> Any:
+    """Per-image NME and failure rate of each group (wide table, for finding the bad faces).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`evaluate_pairs` or :func:`evaluate_dirs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index: image; columns ``nme_<group>``, ``fail_<group>`` (percent) for the groups
+        present, then ``nme_all``, ``fail_all`` and ``status``.
+    """
+    import pandas as pd
+
+    rows = []
+    for image, df in table.groupby("image", sort=True):
+        s = summarize(df)
+        row: dict[str, Any] = {"image": image}
+        for g in s.index:
+            row[f"nme_{g}"] = s.loc[g, "nme"]
+            row[f"fail_{g}"] = s.loc[g, "failure_rate"]
+        row["status"] = df["status"].iloc[0]
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    return out.set_index("image") if len(out) else out
+
+
+def score(pred: Any, ref: Any, **kwargs: Any) -> dict[str, Any]:
+    """Score one prediction against one reference.
+
+    Parameters
+    ----------
+    pred, ref
+        As :func:`point_table`.
+    **kwargs
+        Passed to :func:`point_table` (``include_corrections``, ``names``,
+        ``exclude_sources``).
+
+    Returns
+    -------
+    dict
+        ``{"normalizer": px, "groups": {group: {"nme", "median", "max", "failure_rate",
+        "n_ref", "n_found"}}, "all": {...}}``; NME and failure rate in percent.
+    """
+    table = point_table(pred, ref, **kwargs)
+    summary = summarize(table)
+    rows = {g: {k: (int(v) if k.startswith("n_") else float(v))
+                for k, v in summary.loc[g].items() if k != "n_images"}
+            for g in summary.index}
+    norm = float(table["normalizer"].iloc[0]) if len(table) else normalizer(ref)
+    return {"normalizer": norm, "groups": {g: v for g, v in rows.items() if g != "all"},
+            "all": rows["all"]}
+
+
+def reference_stem(path: Path) -> str | None:
+    name = path.name
+    low = name.lower()
+    for ext in _IMAGE_EXTS + _POINT_EXTS:
+        if low.endswith(ext):
+            name = name[:-len(ext)]
+            break
+    else:
+        return None
+    for suf in _SKIP_SUFFIXES:
+        if name.endswith(suf):
+            return None
+    for suf in _STEM_SUFFIXES:
+        if name.endswith(suf):
+            name = name[:-len(suf)]
+    return name
+
+
+def match_files(folder: str | Path, kind: str) -> dict[str, Path]:
+    """Files of one kind (``"images"`` or ``"points"``) in ``folder`` by face id.
+
+    The id is the file name without its extension and without ``.ibug68``, ``.points``,
+    ``_points``, ``.truth`` or ``.pred``; ``*_mask.*`` and ``*_params.json`` are skipped (so a
+    ``facegen synth`` folder serves as both images and references). When one id has several
+    point files, ``.json`` wins over ``.pts`` over ``.csv``.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InvalidParamsError(f"{folder} is not a folder")
+    exts = _IMAGE_EXTS if kind == "images" else _POINT_EXTS
+    out: dict[str, Path] = {}
+    for p in sorted(folder.iterdir()):
+        if not p.is_file() or p.suffix.lower() not in exts:
+            continue
+        stem = reference_stem(p)
+        if stem is None:
+            continue
+        if stem in out and exts.index(out[stem].suffix.lower()) <= exts.index(p.suffix.lower()):
+            continue
+        out[stem] = p
+    return out
+
+
+def _failure_rows(ref: FeaturePoints, image: str, status: str, kwargs) -> Any:
+    t = point_table(FeaturePoints(), ref, image=image, **kwargs)
+    t["status"] = status
+    return t
+
+
+def evaluate_pairs(pairs: Iterable[tuple[str, Any, Any]], **kwargs: Any):
+    """Point tables of many ``(image_id, pred, ref)`` triples, concatenated.
+
+    A prediction that cannot be read counts as all points missing (``status`` says why).
+    """
+    import pandas as pd
+
+    tables = []
+    for image, pred, ref in pairs:
+        ref_pts = as_points(ref, "reference")
+        try:
+            pred_pts = as_points(pred, "prediction")
+        except FaceGenError as exc:
+            tables.append(_failure_rows(ref_pts, image, f"unreadable: {exc}", kwargs))
+            continue
+        tables.append(point_table(pred_pts, ref_pts, image=image, **kwargs))
+    if not tables:
+        return pd.DataFrame(columns=POINT_COLUMNS)
+    return pd.concat(tables, ignore_index=True)
+
+
+def evaluate_dirs(*, refs: str | Path, pred_dir: str | Path | None = None,
+                  images: str | Path | None = None, params: Any = None,
+                  analyze: Callable[..., Any] | None = None, progress: bool = False,
+                  **kwargs: Any):
+    """Score a folder of predictions, or run the analysis on a folder of images first.
+
+    Parameters
+    ----------
+    refs : path
+        Folder of reference point files (matched to predictions/images by face id, see
+        :func:`match_files`).
+    pred_dir : path, optional
+        Folder of predicted point files (e.g. ``facegen analyze --json`` or ``batch`` output).
+    images : path, optional
+        Folder of images: each is analysed with ``analyze(image, params, partial=True)``;
+        a face or feature that is not found is recorded as missing points, never raised.
+    params : Params, optional
+        For the analysis.
+    analyze : callable, optional
+        Replaces :func:`facegen.analyze` (for tests or other detectors); it returns an
+        object with ``.points`` or a FeaturePoints.
+    progress : bool
+        Print one line per image.
+    **kwargs
+        Passed to :func:`point_table`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The per-image, per-point table (:data:`POINT_COLUMNS`); ``status`` is ``"ok"``,
+        ``"no prediction"``, ``"unreadable: ..."`` or ``"analysis failed: ..."``.
+    """
+    import pandas as pd
+
+    if (pred_dir is None) == (images is None):
+        raise InvalidParamsError("give exactly one of pred_dir (point files) or images "
+                                 "(images to analyse)")
+    ref_files = match_files(refs, "points")
+    if not ref_files:
+        raise InvalidParamsError(f"no reference point files (.json, .pts, .csv) in {refs}")
+    src = match_files(pred_dir if pred_dir is not None else images,
+                      "points" if pred_dir is not None else "images")
+    if images is not None and analyze is None:
+        from facegen.analysis.pipeline import analyze as analyze_fn
+    else:
+        analyze_fn = analyze
+    tables = []
+    for stem, ref_path in ref_files.items():
+        try:
+            ref = read_points(ref_path)
+            normalizer(ref)
+        except FaceGenError as exc:
+            if progress:
+                print(f"{stem}: skipped, reference unusable: {exc}")
+            continue
+        path = src.get(stem)
+        if path is None:
+            t = _failure_rows(ref, stem, "no prediction", kwargs)
+        elif pred_dir is not None:
+            t = evaluate_pairs([(stem, path, ref)], **kwargs)
+        else:
+            try:
+                a = analyze_fn(path, params, partial=True)
+                pts = a if isinstance(a, FeaturePoints) else a.points
+                t = point_table(pts, ref, image=stem, **kwargs)
+            except Exception as exc:
+                t = _failure_rows(ref, stem, f"analysis failed: {type(exc).__name__}: "
+                                             f"{str(exc).splitlines()[0] if str(exc) else ''}",
+                                  kwargs)
+        if progress:
+            found = int(t["found"].sum())
+            nme = t["error_pct"].mean()
+            print(f"{stem}: {found}/{len(t)} points, NME {nme:.2f} %  [{t['status'].iloc[0]}]"
+                  if len(t) else f"{stem}: no scorable reference points")
+        tables.append(t)
+    if not tables:
+        return pd.DataFrame(columns=POINT_COLUMNS)
+    return pd.concat(tables, ignore_index=True)
+
+
+def format_summary(summary) -> str:
+    """The summary as a small fixed-width text table (for the terminal)."""
+    lines = [f"{'group':<8}{'NME %':>9}{'median %':>10}{'max %':>9}{'fail %':>9}"
+             f"{'found':>10}{'images':>8}"]
+    for g, row in summary.iterrows():
+        def f(v):
+            return f"{v:9.2f}" if not math.isnan(v) else f"{'-':>9}"
+        lines.append(f"{g:<8}{f(row['nme'])}{f(row['median'])[-10:]:>10}{f(row['max'])}"
+                     f"{f(row['failure_rate'])}{int(row['n_found']):>5}/{int(row['n_ref']):<4}"
+                     f"{int(row['n_images']):>8}")
+    return "\n".join(lines)
+
+
+def plot_summary(summary, path: str | Path | None = None, *, title: str = "") -> np.ndarray:
+    """A bar chart of the per-group NME and failure rate, drawn with OpenCV.
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        From :func:`summarize`.
+    path : path, optional
+        Write the chart here (PNG).
+    title : str
+        Drawn above the bars.
+
+    Returns
+    -------
+    ndarray, uint8 (H, W, 3)
+        The chart (RGB).
+    """
+    import cv2
+
+    groups = list(summary.index)
+    nme = [float(summary.loc[g, "nme"]) for g in groups]
+    fail = [float(summary.loc[g, "failure_rate"]) for g in groups]
+    finite = [v for v in nme + fail if not math.isnan(v)]
+    top = max(5.0, max(finite) if finite else 5.0)
+    step = next(s for s in (1, 2, 5, 10, 20, 25, 50, 100) if top / s <= 8)
+    top = math.ceil(top / step) * step
+    W, H = 120 + 110 * len(groups), 420
+    x0, y0, y1 = 70, 60, H - 60      # plot area: x from x0, y from y0 (top) to y1 (0 %)
+    img = np.full((H, W, 3), 255, np.uint8)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    black, grey = (30, 30, 30), (200, 200, 200)
+    blue, orange = (31, 119, 180), (255, 127, 14)
+
+    def ypos(v: float) -> int:
+        return int(round(y1 - (y1 - y0) * v / top))
+
+    for k in range(0, int(top / step) + 1):
+        v = k * step
+        y = ypos(v)
+        cv2.line(img, (x0, y), (W - 20, y), grey, 1)
+        cv2.putText(img, f"{v:g}", (x0 - 40, y + 5), font, 0.45, black, 1, cv2.LINE_AA)
+    cv2.line(img, (x0, y0), (x0, y1), black, 1)
+    for i, g in enumerate(groups):
+        cx = x0 + 30 + 110 * i
+        for j, (v, col) in enumerate(((nme[i], blue), (fail[i], orange))):
+            bx = cx + 40 * j
+            if math.isnan(v):
+                cv2.putText(img, "n/a", (bx, y1 - 6), font, 0.4, black, 1, cv2.LINE_AA)
+                continue
+            cv2.rectangle(img, (bx, ypos(v)), (bx + 34, y1), col, -1)
+            cv2.putText(img, f"{v:.1f}", (bx, ypos(v) - 6), font, 0.42, black, 1, cv2.LINE_AA)
+        cv2.putText(img, g, (cx + 4, y1 + 22), font, 0.55, black, 1, cv2.LINE_AA)
+    cv2.rectangle(img, (x0 + 10, 18), (x0 + 24, 32), blue, -1)
+    cv2.putText(img, "NME (% of outer-eye distance)", (x0 + 30, 31), font, 0.45, black, 1,
+                cv2.LINE_AA)
+    cv2.rectangle(img, (x0 + 290, 18), (x0 + 304, 32), orange, -1)
+    cv2.putText(img, "failure rate (%)", (x0 + 310, 31), font, 0.45, black, 1, cv2.LINE_AA)
+    if title:
+        cv2.putText(img, title, (x0, H - 14), font, 0.45, black, 1, cv2.LINE_AA)
+    if path is not None:
+        from facegen.io import save_image
+
+        save_image(path, img)
+    return img
