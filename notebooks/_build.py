@@ -911,7 +911,7 @@ eye corner and eye upper point), under which the white of the eye shrinks as the
 rather than Figure 7's."""),
     code(SETUP),
     code('''\
-from facegen import mesh
+from facegen.deformation import mesh
 from facegen.deformation import warp
 
 face = next(iter(facegen.synthetic.load_set("easy")))   # exact points: the mesh is not blurred by detection errors
