@@ -151,11 +151,11 @@ def pool_startup(workers: int) -> float:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from facegen.tools.batch import _worker_init
+    from facegen.tools.batch.engine import worker_init
 
     t0 = time.perf_counter()
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_worker_init) as ex:
+                             initializer=worker_init) as ex:
         list(ex.map(_import_everything, range(workers)))
     return time.perf_counter() - t0
 

@@ -20,12 +20,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from facegen import FaceNotFoundError, InvalidParamsError, load_image, save_image
+from facegen import FaceGenError, FaceNotFoundError, InvalidParamsError, load_image, save_image
 from facegen.tools.batch import (
     MANIFEST_FIELDS,
-    FaceGenError,
     Job,
-    _locked,
     discover_inputs,
     output_name,
     plan_output_names,
@@ -33,6 +31,7 @@ from facegen.tools.batch import (
     run_batch,
     safe_output_path,
 )
+from facegen.tools.batch.manifest import lock_out_dir
 
 SHIFTS = {"happy": 3, "sad": 7, "angry": 11}
 TESTS = Path(__file__).resolve().parent
@@ -303,7 +302,7 @@ def test_a_second_batch_on_the_same_out_dir_is_refused_while_one_runs(tmp_path):
     in_dir, out = tmp_path / "in", tmp_path / "out"
     make_inputs(in_dir, 1)
     out.mkdir()
-    with _locked(out), pytest.raises(FaceGenError, match="another facegen batch"):
+    with lock_out_dir(out), pytest.raises(FaceGenError, match="another facegen batch"):
         run_batch(in_dir, out, "happy", pipeline=FakePipeline(), progress=False)
     assert run_batch(in_dir, out, "happy", pipeline=FakePipeline(), progress=False).ok == 1
 
@@ -371,7 +370,7 @@ def test_batch_killed_midway_then_rerun_has_no_duplicate_missing_or_half_written
 INTERRUPT_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-import facegen.tools.batch
+import facegen.tools.batch.driver
 from facegen.cli import main
 from test_batch import FakePipeline
 
@@ -381,7 +380,7 @@ def fake(**kw):
 
 
 if __name__ == "__main__":
-    facegen.tools.batch.FaceGenPipeline = fake
+    facegen.tools.batch.driver.FaceGenPipeline = fake
     sys.exit(main(["batch", {in_dir!r}, {out!r}, "-e", "happy,sad", "-j", "{workers}"]))
 """
 
@@ -475,7 +474,7 @@ def test_same_tasks_on_a_dask_local_cluster(tmp_path):
 @pytest.mark.slow
 def test_unreachable_scheduler_is_one_clear_error(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr("facegen.tools.batch.DASK_CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("facegen.tools.batch.engine.DASK_CONNECT_TIMEOUT", "1s")
     make_inputs(tmp_path / "in", 1)
     with pytest.raises(FaceGenError, match="cannot reach the Dask scheduler"):
         run_batch(tmp_path / "in", tmp_path / "out", "happy", scheduler="tcp://127.0.0.1:9",

@@ -174,7 +174,7 @@ def test_summary_lines_name_the_face_box_points_and_timings():
 
 def test_batch_command_prints_a_summary_and_fails_when_anything_failed(tmp_path, monkeypatch,
                                                                         capsys):
-    monkeypatch.setattr("facegen.tools.batch.FaceGenPipeline", lambda **kw: FakePipeline())
+    monkeypatch.setattr("facegen.tools.batch.driver.FaceGenPipeline", lambda **kw: FakePipeline())
     in_dir, out = tmp_path / "in", tmp_path / "out"
     imgs = make_inputs(in_dir, 2)
     (in_dir / "broken.jpg").write_bytes(b"\xff\xd8\xff not really")
@@ -194,7 +194,7 @@ def test_batch_command_prints_a_summary_and_fails_when_anything_failed(tmp_path,
 
 
 def test_batch_command_shows_a_progress_bar_on_stderr(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("facegen.tools.batch.FaceGenPipeline", lambda **kw: FakePipeline())
+    monkeypatch.setattr("facegen.tools.batch.driver.FaceGenPipeline", lambda **kw: FakePipeline())
     make_inputs(tmp_path / "in", 2)
     assert main(["batch", str(tmp_path / "in"), str(tmp_path / "out"), "-e", "happy"]) == 0
     o = capsys.readouterr()

@@ -103,9 +103,7 @@ def test_without_reuse_the_same_numbers(faces_dir):
 
 
 def test_the_stages_before_the_parameter_run_once_per_face(faces_dir, monkeypatch):
-    import sys
-
-    tmod = sys.modules["facegen.tools.tune"]   # facegen.tune is the function
+    import facegen.tools.tune.work as tmod
 
     calls: dict[str, int] = {}
     real_stage, real_start = tmod.run_stage, tmod.start
@@ -375,12 +373,12 @@ def test_another_criterion_on_the_same_sweep(faces_dir):
 
 
 def test_ties_keep_the_start_value():
-    from facegen.tools.tune import _pick_best
+    from facegen.tools.tune.result import pick_best
 
-    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [2]) == 2
-    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [0]) == 1
-    assert _pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], []) == 1
-    assert _pick_best([(1.0, 5.0), (1.0, 4.0)], [0]) == 1
+    assert pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [2]) == 2
+    assert pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], [0]) == 1
+    assert pick_best([(2.0,), (1.0,), (1.0,), (3.0,)], []) == 1
+    assert pick_best([(1.0, 5.0), (1.0, 4.0)], [0]) == 1
 
 
 @pytest.mark.slow
