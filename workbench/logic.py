@@ -21,6 +21,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from facegen.analysis.pipeline import STAGE_PARAMS, START_PARAMS
 from facegen.errors import InvalidImageError, InvalidParamsError
 from facegen.io import DEFAULT_MAX_PIXELS
 from facegen.params import Params
@@ -80,22 +81,11 @@ MAX_UPLOAD_PIXELS: int = DEFAULT_MAX_PIXELS
 #: Which Params fields each stage reads (its own and those it borrows). The cache key of a
 #: stage is the union over it and every earlier stage, so a late slider never reruns an early
 #: stage and an early slider reruns everything after it.
-#: What the start of an analysis reads (``facegen.analysis.start``): the face candidates
-#: (``find_faces``: the small copy, the prior, and the skin, cleanup and face-region stages
-#: on it) and the working copy around the chosen face. Part of every stage's cache key.
-START_DEPS: tuple[str, ...] = ("work", "detect", "skin", "cleanup", "face")
-
+#: (the table is :data:`facegen.analysis.pipeline.STAGE_PARAMS`, by Params section here)
+START_DEPS: tuple[str, ...] = START_PARAMS
 STAGE_DEPS: dict[str, tuple[str, ...]] = {
-    "skin": ("skin",),
-    "cleanup": ("cleanup",),
-    "face": ("face",),
-    "maps": ("eyes", "mouth", "nose"),
-    "eyes": ("eyes",),
-    "brows": ("brows", "eyes"),
-    "mouth": ("mouth",),
-    "nose": ("nose",),
-    "corrections": ("points",),
-}
+    stage: tuple(dict.fromkeys(r.split(".")[0] for r in reads))
+    for stage, reads in STAGE_PARAMS.items()}
 _ORDER = tuple(STAGE_DEPS)
 
 

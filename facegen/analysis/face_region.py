@@ -60,6 +60,7 @@ from facegen.params import FaceRegionParams, Params
 
 __all__ = [
     "ellipse_mask",
+    "ellipse_window",
     "face_ellipse",
     "face_geometry",
     "face_region_stage",
@@ -223,10 +224,19 @@ def ellipse_mask(shape: tuple[int, ...], center: tuple[float, float],
     x0, y0, x1, y1 = _ellipse_box(shape, center, axes)
     if x1 <= x0 or y1 <= y0:
         return out
-    dx = (np.arange(x0, x1, dtype=np.float64) - center[0]) / ax
-    dy = (np.arange(y0, y1, dtype=np.float64) - center[1]) / ay
-    out[y0:y1, x0:x1] = (dy[:, None] ** 2 + dx[None, :] ** 2) <= 1.0
+    out[y0:y1, x0:x1] = ellipse_window((x0, y0, x1, y1), center, axes)
     return out
+
+
+def ellipse_window(box: tuple[int, int, int, int], center: tuple[float, float],
+                   axes: tuple[float, float]) -> np.ndarray:
+    """Bool ``(y1 - y0, x1 - x0)`` mask of an axis-aligned ellipse over the pixel box
+    ``(x0, y0, x1, y1)`` (exclusive ends), in image coordinates: the pixels of
+    :func:`ellipse_mask` inside that box."""
+    x0, y0, x1, y1 = box
+    dx = (np.arange(x0, x1, dtype=np.float64) - center[0]) / axes[0]
+    dy = (np.arange(y0, y1, dtype=np.float64) - center[1]) / axes[1]
+    return (dy[:, None] ** 2 + dx[None, :] ** 2) <= 1.0
 
 
 def neck_cut(mask: np.ndarray, bottom: int) -> tuple[np.ndarray, np.ndarray]:

@@ -54,6 +54,33 @@ STAGE_FUNCTIONS: dict[str, Callable[[Analysis], None]] = {
     "nose": nose_stage,
 }
 
+#: What :func:`start` reads: the face candidates (``find_faces``: the small copy, the face
+#: prior, the skin, cleanup and face-region stages on it) and the working copy around the
+#: chosen face. A change to any of these sections reruns every stage.
+START_PARAMS: tuple[str, ...] = ("work", "detect", "skin", "cleanup", "face")
+
+#: Stage -> the parameters it reads: a whole ``Params`` section (``"eyes"``) or one field of
+#: a section (``"eyes.canny_low"``), its own and those it borrows. The maps stage computes
+#: Canny (eyes), the lip colour masks and MouthMap (mouth) and the vertical Sobel (nose).
+STAGE_PARAMS: dict[str, tuple[str, ...]] = {
+    "skin": ("skin",),
+    "cleanup": ("cleanup",),
+    "face": ("face",),
+    "maps": ("eyes.canny_low", "eyes.canny_high",
+             "mouth.lip_locus_upper", "mouth.lip_locus_lower", "mouth.min_r_minus_g",
+             "mouth.min_r_minus_b", "mouth.min_g", "mouth.min_b", "mouth.eta_factor",
+             "mouth.maps_below", "nose.sobel_ksize"),
+    "eyes": ("eyes",),
+    "brows": ("brows", "eyes"),
+    "mouth": ("mouth",),
+    "nose": ("nose",),
+    "corrections": ("points",),
+}
+
+#: Sections that :func:`analyze` itself reads besides its stages (``points.consistency``
+#: decides which failures are recovered at the corrections stage).
+DRIVER_PARAMS: tuple[str, ...] = ("points",)
+
 
 def _corrections_stage(a: Analysis) -> None:
     if a.params.points.consistency:

@@ -65,7 +65,8 @@ PRINTED_YCBCR_MATRIX: tuple[tuple[float, float, float], ...] = (
     (0.257, 0.504, 0.098), (-0.148, -0.291, 0.439), (0.439, -0.368, 0.071))
 
 
-def _check_rgb(rgb: Any, name: str = "rgb") -> np.ndarray:
+def check_rgb(rgb: Any, name: str = "rgb") -> np.ndarray:
+    """``rgb`` when it is an RGB uint8 ``(H, W, 3)`` image, else InvalidImageError."""
     if not isinstance(rgb, np.ndarray):
         raise InvalidImageError(f"{name} must be a numpy array, got {type(rgb).__name__}; "
                                 "load it with facegen.load_image")
@@ -76,6 +77,9 @@ def _check_rgb(rgb: Any, name: str = "rgb") -> np.ndarray:
     if rgb.shape[0] < 1 or rgb.shape[1] < 1:
         raise InvalidImageError(f"{name} is empty: shape {rgb.shape}")
     return rgb
+
+
+_check_rgb = check_rgb
 
 
 def _check_pair(a: Any, b: Any, names: str) -> tuple[np.ndarray, np.ndarray]:

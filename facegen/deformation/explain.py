@@ -28,6 +28,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from facegen.deformation.mesh.smooth import clough_tocher_basis
 from facegen.deformation.mesh.transform import OrganMesh, signed_areas
 from facegen.deformation.mesh.triangles import EYE_TRIANGLES, MOUTH_TRIANGLES, NOSE_TRIANGLES
 from facegen.errors import InvalidParamsError
@@ -652,12 +653,7 @@ def _smooth_displacement(st: Any, k: int, xf: float, yf: float) -> np.ndarray:
            for v in range(3)]
     m = min(lam[0], min(lam[1], lam[2]))
     b1, b2, b3, b4 = lam[0] - m, lam[1] - m, lam[2] - m, 3.0 * m
-    basis = (b1 * b1 * b1, b2 * b2 * b2, b3 * b3 * b3,
-             3 * b1 * b1 * b2, 3 * b1 * b1 * b3, 3 * b1 * b2 * b2,
-             3 * b2 * b2 * b3, 3 * b1 * b3 * b3, 3 * b2 * b3 * b3,
-             3 * b1 * b1 * b4, 3 * b2 * b2 * b4, 3 * b3 * b3 * b4,
-             6 * b1 * b2 * b4, 6 * b1 * b3 * b4, 6 * b2 * b3 * b4,
-             3 * b1 * b4 * b4, 3 * b2 * b4 * b4, 3 * b3 * b4 * b4, b4 * b4 * b4)
+    basis = clough_tocher_basis(b1, b2, b3, b4)
     dx = dy = 0.0
     for i in range(19):
         dx += basis[i] * float(c[i, 0])

@@ -13,7 +13,11 @@ import time
 import cv2
 import numpy as np
 
-from facegen.deformation.mesh.smooth import SmoothTransform, clough_tocher_eval
+from facegen.deformation.mesh.smooth import (
+    SmoothTransform,
+    barycentric_table,
+    clough_tocher_eval,
+)
 from facegen.deformation.mesh.transform import MeshTransform
 from facegen.errors import InvalidParamsError
 from facegen.params import WarpParams
@@ -441,7 +445,7 @@ def _span_positions_smooth(sy, sxl, sxr, sk, bary, coef, w, x, y,
             b2 = l1 - m
             b3 = l2 - m
             b4 = 3.0 * m
-            # the basis in the order of facegen.deformation.mesh.CT_ORDINATES
+            # mesh.smooth.clough_tocher_basis, written out (numba compiles it in this loop)
             t = (b1 * b1 * b1, b2 * b2 * b2, b3 * b3 * b3,
                  3 * b1 * b1 * b2, 3 * b1 * b1 * b3, 3 * b1 * b2 * b2,
                  3 * b2 * b2 * b3, 3 * b1 * b3 * b3, 3 * b2 * b3 * b3,
@@ -537,17 +541,8 @@ _TOL = -1e-7         # barycentric tolerance of the inside test (Eq. 11)
 
 def _bary_table(dst_xy: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """(K, 3, 3): row v holds (ax, ay, c), the barycentric coordinate of vertex v being
-    ``ax x + ay y + c``."""
-    a = dst_xy[tri]
-    ea = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
-    inv = np.linalg.inv(ea)
-    off = np.einsum("kij,kj->ki", inv, a[:, 0])
-    bary = np.empty((len(tri), 3, 3))
-    bary[:, 1:, :2] = inv
-    bary[:, 1:, 2] = -off
-    bary[:, 0, :2] = -inv.sum(axis=1)
-    bary[:, 0, 2] = 1 + off.sum(axis=1)
-    return bary
+    ``ax x + ay y + c`` (:func:`facegen.deformation.mesh.smooth.barycentric_table`)."""
+    return barycentric_table(dst_xy, tri)
 
 
 def _spans(shape: tuple[int, int], dst_xy: np.ndarray, triangles: np.ndarray,

@@ -7,6 +7,8 @@ from typing import Any
 import cv2
 import numpy as np
 
+from facegen.analysis.cleanup import label_components
+from facegen.analysis.face_region import ellipse_window
 from facegen.errors import FeatureNotFoundError
 
 XY = tuple[float, float]
@@ -41,39 +43,19 @@ def clip_box(box: tuple[float, float, float, float], shape: tuple[int, ...]
 
 
 def ellipse_mask(face, box: tuple[int, int, int, int], scale: float = 1.0) -> np.ndarray:
-    """Bool mask of the face ellipse (axes times ``scale``) over ``box``."""
-    x0, y0, x1, y1 = box
-    yy, xx = np.ogrid[y0:y1, x0:x1]
-    dx = (xx - face.center[0]) / (face.axes[0] * scale)
-    dy = (yy - face.center[1]) / (face.axes[1] * scale)
-    return dx * dx + dy * dy <= 1.0
+    """Bool mask of the face ellipse (axes times ``scale``) over ``box``
+    (:func:`facegen.analysis.face_region.ellipse_window`)."""
+    return ellipse_window(box, face.center, (face.axes[0] * scale, face.axes[1] * scale))
 
 
 def components(mask: np.ndarray, min_area: int = 1) -> list[dict[str, Any]]:
-    """8-connected components of a bool mask: dicts with label, area, bbox (x0, y0, x1, y1
-    exclusive), centroid (x, y) and the label image under key ``labels`` (shared)."""
-    if not mask.any():
-        return []
-    n, labels, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
-    out = []
-    for k in range(1, n):
-        area = int(stats[k, cv2.CC_STAT_AREA])
-        if area < min_area:
-            continue
-        x, y = int(stats[k, cv2.CC_STAT_LEFT]), int(stats[k, cv2.CC_STAT_TOP])
-        out.append({"label": k, "area": area,
-                    "bbox": (x, y, x + int(stats[k, cv2.CC_STAT_WIDTH]),
-                             y + int(stats[k, cv2.CC_STAT_HEIGHT])),
-                    "centroid": (float(cents[k, 0]), float(cents[k, 1])), "labels": labels})
-    return out
-
-
-def fill_holes(mask: np.ndarray) -> np.ndarray:
-    """The mask with every background region that does not touch the border filled."""
-    inv = np.pad(~mask, 1, constant_values=True).astype(np.uint8)
-    _, labels = cv2.connectedComponents(inv, connectivity=4)
-    outside = labels == labels[0, 0]
-    return ~outside[1:-1, 1:-1]
+    """8-connected components of a bool mask (:func:`facegen.analysis.cleanup.label_components`)
+    in label order: dicts with label, area, bbox (x0, y0, x1, y1 exclusive), centroid (x, y)
+    and the label image under key ``labels`` (shared)."""
+    labels, comps = label_components(mask, connectivity=8)
+    return [{"label": c["label"], "area": c["area"], "bbox": c["bbox"],
+             "centroid": c["centroid"], "labels": labels}
+            for c in sorted(comps, key=lambda c: c["label"]) if c["area"] >= min_area]
 
 
 def extreme_columns(mask: np.ndarray) -> tuple[int, int] | None:

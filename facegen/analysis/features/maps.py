@@ -17,6 +17,8 @@ import cv2
 import numpy as np
 
 from facegen.analysis.records import colour_image
+from facegen.analysis.skin import check_rgb as _require_rgb
+from facegen.analysis.skin import ycbcr
 from facegen.errors import FaceNotFoundError, InvalidImageError
 from facegen.params import EyeParams, MouthParams, NoseParams, SkinParams
 
@@ -56,17 +58,6 @@ EYEMAP_SE.setflags(write=False)
 
 
 # --- validation ---------------------------------------------------------------------------
-def _require_rgb(rgb: Any, name: str = "rgb") -> np.ndarray:
-    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 \
-            or rgb.dtype != np.uint8:
-        shape = getattr(rgb, "shape", None)
-        dtype = getattr(rgb, "dtype", type(rgb).__name__)
-        raise InvalidImageError(
-            f"{name} must be an RGB uint8 array (H, W, 3), got shape {shape} dtype {dtype}; "
-            "load it with facegen.load_image")
-    return rgb
-
-
 def _require_2d(img: Any, name: str) -> np.ndarray:
     if not isinstance(img, np.ndarray) or img.ndim != 2:
         raise InvalidImageError(
@@ -86,37 +77,6 @@ def _require_se(se: Any) -> np.ndarray:
 
 
 # --- colour ---------------------------------------------------------------------------------
-def ycbcr(rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """BT.601 studio-swing YCbCr of an RGB uint8 image (Eq. 5 with its offsets).
-
-    Parameters
-    ----------
-    rgb : ndarray of uint8, shape (H, W, 3)
-
-    Returns
-    -------
-    y, cb, cr : ndarray of float32, shape (H, W)
-        ``Y`` in [16, 235], ``Cb`` and ``Cr`` in [16, 240].
-
-    Notes
-    -----
-    :func:`facegen.analysis.skin.ycbcr` with the defaults of ``SkinParams`` (one formula for the
-    whole
-    pipeline). Eq. 5 of [1]_ prints the BT.601 matrix without its offsets; the thresholds of
-    Eq. 6 and the EyeMap/MouthMap of Hsu et al. [2]_ use the studio-swing offsets.
-
-    References
-    ----------
-    .. [1] J.-S. Sheu, T.-S. Hsieh, H.-N. Shou, "Automatic Generation of Facial Expression
-       Using Triangular Geometric Deformation", J. Appl. Res. Technol. 12(6), 2014.
-    .. [2] R.-L. Hsu, M. Abdel-Mottaleb, A. K. Jain, "Face Detection in Color Images",
-       IEEE T. Pattern Anal. Mach. Intell. 24(5), 696-706, 2002.
-    """
-    from facegen.analysis.skin import ycbcr as _ycbcr
-
-    return _ycbcr(_require_rgb(rgb))
-
-
 def luma(rgb: np.ndarray) -> np.ndarray:
     """The ``Y`` channel of :func:`ycbcr` alone.
 

@@ -10,12 +10,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from facegen.analysis.cleanup import fill_holes
 from facegen.analysis.features._common import (
     Tracer,
     clip_box,
     components,
     ellipse_mask,
-    fill_holes,
     require_maps,
 )
 from facegen.analysis.records import colour_image

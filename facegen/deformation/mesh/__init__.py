@@ -26,6 +26,7 @@ from facegen.deformation.mesh.frame import (
 from facegen.deformation.mesh.smooth import (
     CT_ORDINATES,
     SmoothTransform,
+    clough_tocher_basis,
     clough_tocher_coefficients,
     clough_tocher_eval,
     crease,
@@ -66,6 +67,7 @@ __all__ = [
     "barycentric",
     "build_meshes",
     "clough_tocher_coefficients",
+    "clough_tocher_basis",
     "clough_tocher_eval",
     "contour_half_width",
     "contour_radius",

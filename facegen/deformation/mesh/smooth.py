@@ -146,6 +146,21 @@ def clough_tocher_coefficients(xy: np.ndarray, tri: np.ndarray, values: np.ndarr
     return np.stack([c[k] for k in CT_ORDINATES], axis=1)
 
 
+def barycentric_table(xy: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """``(T, 3, 3)``: per triangle, row ``v`` holds ``(ax, ay, c)``, vertex ``v``'s barycentric
+    coordinate being ``ax x + ay y + c``."""
+    a = xy[tri]
+    m = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
+    inv = np.linalg.inv(m)                                            # (T, 2, 2)
+    off = np.einsum("kij,kj->ki", inv, a[:, 0])
+    bary = np.empty((len(tri), 3, 3))
+    bary[:, 1:, :2] = inv
+    bary[:, 1:, 2] = -off
+    bary[:, 0, :2] = -inv.sum(axis=1)
+    bary[:, 0, 2] = 1 + off.sum(axis=1)
+    return bary
+
+
 def clough_tocher_eval(coef: np.ndarray, bary: np.ndarray, sub: np.ndarray | None = None
                        ) -> np.ndarray:
     """Evaluate Clough-Tocher elements at barycentric coordinates.
@@ -168,15 +183,38 @@ def clough_tocher_eval(coef: np.ndarray, bary: np.ndarray, sub: np.ndarray | Non
     m = bary.min(axis=1) if sub is None else bary[np.arange(len(bary)), sub]
     b1, b2, b3 = (bary[:, k] - m for k in range(3))
     b4 = 3 * m
-    terms = {"3000": b1 ** 3, "0300": b2 ** 3, "0030": b3 ** 3,
-             "2100": 3 * b1 * b1 * b2, "2010": 3 * b1 * b1 * b3, "1200": 3 * b1 * b2 * b2,
-             "0210": 3 * b2 * b2 * b3, "1020": 3 * b1 * b3 * b3, "0120": 3 * b2 * b3 * b3,
-             "2001": 3 * b1 * b1 * b4, "0201": 3 * b2 * b2 * b4, "0021": 3 * b3 * b3 * b4,
-             "1101": 6 * b1 * b2 * b4, "1011": 6 * b1 * b3 * b4, "0111": 6 * b2 * b3 * b4,
-             "1002": 3 * b1 * b4 * b4, "0102": 3 * b2 * b4 * b4, "0012": 3 * b3 * b4 * b4,
-             "0003": b4 ** 3}
-    basis = np.stack([terms[k] for k in CT_ORDINATES], axis=1)          # (P, 19)
+    cubes = (b1 ** 3, b2 ** 3, b3 ** 3, b4 ** 3)
+    basis = np.stack(clough_tocher_basis(b1, b2, b3, b4, cubes), axis=1)   # (P, 19)
     return np.einsum("pk,pkc->pc", basis, coef)
+
+
+def clough_tocher_basis(b1, b2, b3, b4, cubes=None) -> tuple:
+    """The 19 cubic Bernstein polynomials of a Clough-Tocher sub-triangle, in the order of
+    :data:`CT_ORDINATES`.
+
+    Parameters
+    ----------
+    b1, b2, b3, b4 : float or ndarray
+        The sub-triangle's barycentric coordinates: ``b_k = lambda_k - m`` for the macro
+        triangle's coordinates ``lambda`` and ``m`` the smallest (or chosen) one, ``b4 = 3 m``.
+    cubes : 4-tuple, optional
+        ``b1^3, b2^3, b3^3, b4^3``; default the products ``b * b * b``, which are what the
+        compiled warp loop computes (numpy's ``b ** 3`` may differ from them in the last bit).
+
+    Returns
+    -------
+    tuple of 19 floats or arrays
+        ``3000, 0300, 0030, 2100, ...`` as :data:`CT_ORDINATES` names them (``cIJKL``:
+        ``n! / (I! J! K! L!) b1^I b2^J b3^K b4^L``).
+    """
+    c1, c2, c3, c4 = cubes if cubes is not None else (b1 * b1 * b1, b2 * b2 * b2,
+                                                      b3 * b3 * b3, b4 * b4 * b4)
+    return (c1, c2, c3,
+            3 * b1 * b1 * b2, 3 * b1 * b1 * b3, 3 * b1 * b2 * b2,
+            3 * b2 * b2 * b3, 3 * b1 * b3 * b3, 3 * b2 * b3 * b3,
+            3 * b1 * b1 * b4, 3 * b2 * b2 * b4, 3 * b3 * b3 * b4,
+            6 * b1 * b2 * b4, 6 * b1 * b3 * b4, 6 * b2 * b3 * b4,
+            3 * b1 * b4 * b4, 3 * b2 * b4 * b4, 3 * b3 * b4 * b4, c4)
 
 
 class SmoothTransform:
@@ -212,16 +250,7 @@ class SmoothTransform:
         disp = transform.src - dst
         grad = vertex_gradients(dst, tri, disp)
         self.coef = clough_tocher_coefficients(dst, tri, disp, grad)
-        a = dst[tri]
-        m = np.stack([a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]], axis=2)
-        inv = np.linalg.inv(m)                                            # (T, 2, 2)
-        off = np.einsum("kij,kj->ki", inv, a[:, 0])
-        bary = np.empty((len(tri), 3, 3))
-        bary[:, 1:, :2] = inv
-        bary[:, 1:, 2] = -off
-        bary[:, 0, :2] = -inv.sum(axis=1)
-        bary[:, 0, 2] = 1 + off.sum(axis=1)
-        self.bary = bary
+        self.bary = barycentric_table(dst, tri)
         live = (np.abs(disp).max(axis=1) > 0) | (np.abs(grad).reshape(len(dst), -1).max(1) > 0)
         self.support = live[tri].any(axis=1)             # == transform.moved
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from facegen.analysis.pipeline import DRIVER_PARAMS, STAGE_PARAMS, START_PARAMS
 from facegen.analysis.records import STAGES
 from facegen.errors import FaceGenError, InvalidParamsError
 from facegen.params import Params
@@ -19,20 +20,6 @@ from facegen.params import Params
 #: The groups of the table's ``nme_<group>`` / ``fail_<group>`` columns (evaluate's groups).
 TUNE_GROUPS: tuple[str, ...] = ("brows", "eyes", "nose", "mouth", "face")
 
-#: Parameter stage -> the analysis stage that reads it first. A stage not listed here is
-#: taken to matter from the start (:func:`facegen.analysis.start`): every stage reruns. That
-#: holds for the working resolution ``work`` and the face prior ``detect``, for ``skin``,
-#: ``cleanup`` and ``face`` too (start's face candidates, facegen.find_faces, are the skin
-#: components, and they choose the working crop), and for ``points`` and anything newer.
-_FIRST_STAGE = {"eyes": "eyes", "brows": "brows", "mouth": "mouth", "nose": "nose"}
-#: Fields that an earlier analysis stage reads: the maps stage computes Canny (eyes), the lip
-#: colour masks and MouthMap (mouth), the vertical Sobel (nose) and its box (mouth.maps_below).
-_MAPS_FIELDS = {
-    "eyes": ("canny_low", "canny_high"),
-    "mouth": ("lip_locus_upper", "lip_locus_lower", "min_r_minus_g", "min_r_minus_b", "min_g",
-              "min_b", "eta_factor", "maps_below"),
-    "nose": ("sobel_ksize",),
-}
 #: Parameter stages that do not change the points (nothing to tune against references).
 _NOT_ANALYSIS = ("warp",)
 
@@ -108,7 +95,8 @@ def parse_name(name: str, params: Params | None = None) -> tuple[str, str, int |
 def first_stage(name: str) -> str | None:
     """The first analysis stage (:data:`facegen.analysis.STAGES`) that reads a parameter:
     every stage before it gives the same result whatever the parameter's value, so a sweep
-    runs those once per face. ``None``: the parameter matters from the start (``work.*``,
+    runs those once per face (the table :data:`facegen.analysis.pipeline.STAGE_PARAMS`).
+    ``None``: the parameter matters from the start (``work.*``,
     ``detect.*``, ``skin.*``, ``cleanup.*``, ``face.*``: the face candidates of
     :func:`facegen.analysis.start` use them; ``points.*``).
 
@@ -116,10 +104,13 @@ def first_stage(name: str) -> str | None:
     ('eyes', 'maps')
     """
     stage, fld, _ = parse_name(name)
-    if fld in _MAPS_FIELDS.get(stage, ()):
-        return "maps" if "maps" in STAGES else None
-    s = _FIRST_STAGE.get(stage)
-    return s if s in STAGES else None
+    if stage in START_PARAMS or stage in DRIVER_PARAMS:
+        return None
+    for s in STAGES:
+        reads = STAGE_PARAMS.get(s, ())
+        if stage in reads or f"{stage}.{fld}" in reads:
+            return s
+    return None
 
 
 def _check_value(name: str, value: Any, cur: Any) -> None:
