@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 import facegen
+from facegen.draw import label
 
 REPO = Path(__file__).resolve().parent.parent
 DEV = REPO.parent / "shared" / "dev_faces"
@@ -32,16 +33,6 @@ def _cell(img: np.ndarray, box, side: int) -> np.ndarray:
     x0, y0, x1, y1 = box
     crop = img[y0:y1, x0:x1]
     return cv2.resize(crop, (side, side), interpolation=cv2.INTER_AREA)
-
-
-def _label(cell: np.ndarray, text: str, *, top: bool = False) -> np.ndarray:
-    out = cell.copy()
-    h = 15
-    y = 0 if top else out.shape[0] - h
-    out[y:y + h] = (0.35 * out[y:y + h]).astype(np.uint8)
-    cv2.putText(out, text, (3, y + 11), cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1,
-                cv2.LINE_AA)
-    return out
 
 
 def sheet(folder: Path = DEV, side: int = 150, intensity: float = 1.0) -> np.ndarray:
@@ -64,13 +55,13 @@ def sheet(folder: Path = DEV, side: int = 150, intensity: float = 1.0) -> np.nda
         h, w = img.shape[:2]
         box = (max(int(c[0] - half), 0), max(int(c[1] - half), 0),
                min(int(c[0] + half), w), min(int(c[1] + half), h))
-        cells = [_label(_cell(img, box, side), ref.name.split(".")[0], top=True)]
+        cells = [label(_cell(img, box, side), ref.name.split(".")[0], top=True)]
         for mode in MODES:
             params = facegen.Params().replace(warp={"mode": mode})
             for preset in PRESETS:
                 r = facegen.generate(img, p68, preset, intensity=intensity, clamp=True,
                                      params=params)
-                cells.append(_label(_cell(r.image, box, side), f"{r.share:.0%} applied"))
+                cells.append(label(_cell(r.image, box, side), f"{r.share:.0%} applied"))
         rows.append(np.hstack(cells))
     return np.vstack(rows)
 

@@ -67,6 +67,7 @@ _LAZY = {
     "default_face": "facegen.data",
     "synthetic": "facegen.tools.synthetic",
     "evaluate": "facegen.tools.evaluate",
+    "draw": "facegen.draw",
 }
 
 

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
 import facegen
-from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints
+from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints, draw
 from facegen.io import load_image
 from facegen.points import LOCATED_POINTS
 from facegen.tools import evaluate
@@ -35,15 +34,11 @@ def _synthetic(name):
 
 
 def _draw(img, pred, ref, path: Path) -> None:
-    im = np.ascontiguousarray(img.copy())
+    """The reference points as green dots, the found ones as red crosses."""
     r = max(2, img.shape[1] // 300)
-    for n in ref:
-        if n in LOCATED_POINTS:
-            cv2.circle(im, tuple(int(round(v)) for v in ref[n]), r, (0, 255, 0), -1)
-    for n in pred:
-        if n in LOCATED_POINTS:
-            cv2.drawMarker(im, tuple(int(round(v)) for v in pred[n]), (255, 0, 0),
-                           cv2.MARKER_CROSS, 4 * r, max(1, r // 2))
+    im = draw.draw_points(img, ref, names=LOCATED_POINTS, color=(0, 255, 0), radius=r)
+    im = draw.draw_points(im, pred, names=LOCATED_POINTS, color=(255, 0, 0), radius=r,
+                          marker="cross")
     facegen.save_image(path, im)
 
 

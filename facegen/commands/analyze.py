@@ -213,7 +213,8 @@ def write_json(a, path, *, source: str | None = None):
 
 
 def map_to_rgb(arr):
-    """A map as an RGB uint8 picture, or None when it is not an image-shaped array.
+    """A map as an RGB uint8 picture (:func:`facegen.draw.as_picture`), or None when it is
+    not an image-shaped array.
 
     Bool masks become 0/255; float maps are scaled from their minimum (0) to their maximum
     (255), non-finite values 0; integer label maps get one colour per label (0 black); RGB
@@ -221,31 +222,14 @@ def map_to_rgb(arr):
     """
     import numpy as np
 
+    from facegen.draw import as_picture
+
     a = np.asarray(arr)
     if a.ndim == 3 and a.shape[2] == 3 and a.dtype == np.uint8:
         return a
     if a.ndim != 2 or a.size == 0:
         return None
-    if a.dtype == np.bool_:
-        grey = np.where(a, np.uint8(255), np.uint8(0))
-    elif (np.issubdtype(a.dtype, np.integer) and a.dtype != np.uint8
-          and 0 <= int(a.min()) and int(a.max()) <= 65535):
-        labels = a.astype(np.int64)
-        top = int(labels.max())
-        rng = np.random.default_rng(12345)
-        palette = rng.integers(60, 256, (top + 1, 3), dtype=np.uint8)
-        palette[0] = 0
-        return palette[labels]
-    else:
-        f = a.astype(np.float64)
-        finite = np.isfinite(f)
-        if not finite.any():
-            grey = np.zeros(a.shape, np.uint8)
-        else:
-            lo, hi = float(f[finite].min()), float(f[finite].max())
-            scaled = (f - lo) / (hi - lo) if hi > lo else np.zeros_like(f)
-            grey = np.where(finite, np.rint(np.clip(scaled, 0, 1) * 255), 0).astype(np.uint8)
-    return np.repeat(grey[..., None], 3, axis=2)
+    return as_picture(a)
 
 
 def write_maps(maps: dict, folder) -> int:
