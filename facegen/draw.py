@@ -5,8 +5,8 @@ Every function returns a new RGB uint8 ``(H, W, 3)`` array and leaves its input 
 - maps as pictures: :func:`as_picture` (bool masks, label images, float maps),
   :func:`labels_picture`, :func:`heat_picture`, :func:`overlay`;
 - on a photo: :func:`draw_points` (the feature points coloured by group),
-  :func:`draw_ellipse`, :func:`draw_face_region` (the ellipse, its box, the top and bottom
-  rows), :func:`draw_mesh` (an organ mesh's triangles coloured by organ),
+  :func:`draw_ellipse`, :func:`draw_box`, :func:`draw_face_region` (the ellipse, its box,
+  the top and bottom rows), :func:`draw_mesh` (an organ mesh's triangles coloured by organ),
   :func:`draw_triangles` (bare triangle outlines), :func:`draw_arrows`;
 - comparisons: :func:`mask_difference` (two masks), :func:`image_difference` (two photos),
   :func:`before_after` (before, after and their difference side by side);
@@ -37,6 +37,7 @@ __all__ = [
     "before_after",
     "crop",
     "draw_arrows",
+    "draw_box",
     "draw_ellipse",
     "draw_face_region",
     "draw_mesh",
@@ -176,8 +177,8 @@ def overlay(rgb: np.ndarray, mask: np.ndarray, color: Sequence[int] = (0, 200, 2
 
 # --- on a photo ------------------------------------------------------------------------------
 
-def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]], *,
-                names: Iterable[str] | None = None, color: Sequence[int] | None = None,
+def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]],
+                color: Sequence[int] | None = None, *, names: Iterable[str] | None = None,
                 radius: float | None = None, labels: bool = False, marker: str = "dot"
                 ) -> np.ndarray:
     """The picture with a dot on each point.
@@ -187,11 +188,11 @@ def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]], *,
     points : mapping name -> (x, y)
         E.g. a :class:`facegen.FeaturePoints`. Names that are not feature points are drawn too
         (in white, or ``color``).
-    names : iterable of str, optional
-        Only these points (default all).
     color : (r, g, b), optional
         One colour for every point; default the colour of each point's group
         (:data:`GROUP_COLORS`), correction points (Table 1) hollow.
+    names : iterable of str, optional
+        Only these points (default all).
     radius : float, optional
         Dot radius in pixels; default from the picture's size.
     labels : bool
@@ -228,7 +229,7 @@ def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]], *,
     return out
 
 
-def draw_ellipse(rgb: np.ndarray, center: Sequence[float], axes: Sequence[float], *,
+def draw_ellipse(rgb: np.ndarray, center: Sequence[float], axes: Sequence[float],
                  color: Sequence[int] = (255, 220, 0), thickness: int | None = None
                  ) -> np.ndarray:
     """The picture with the outline of an axis-aligned ellipse (centre and semi-axes in
@@ -255,8 +256,17 @@ def draw_face_region(rgb: np.ndarray, face: Any) -> np.ndarray:
     return out
 
 
-def draw_triangles(rgb: np.ndarray, triangles: np.ndarray, *,
-                   color: Sequence[int] = (0, 255, 255), thickness: int = 1) -> np.ndarray:
+def draw_box(rgb: np.ndarray, box: Sequence[float], color: Sequence[int] = (255, 220, 0), *,
+             thickness: int = 1) -> np.ndarray:
+    """The picture with the outline of the box ``(x0, y0, x1, y1)`` (exclusive ends)."""
+    out = _copy(rgb)
+    x0, y0, x1, y1 = (int(round(float(v))) for v in box)
+    cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), tuple(int(v) for v in color), thickness)
+    return out
+
+
+def draw_triangles(rgb: np.ndarray, triangles: np.ndarray, color: Sequence[int] = (0, 255, 255),
+                   *, thickness: int = 1) -> np.ndarray:
     """The picture with triangle outlines; ``triangles`` is ``(T, 3, 2)`` of ``(x, y)``."""
     out = _copy(rgb)
     tri = np.round(np.asarray(triangles, np.float64).reshape(-1, 3, 2) * _ONE).astype(np.int32)

@@ -1,4 +1,5 @@
-"""The teaching notebooks: stored without outputs, in step with notebooks/_build.py, each with
+"""The teaching notebooks: stored without outputs, in step with their sources notebooks/src/*.py
+(built by notebooks/build.py), each with
 its equation, a parameter to change and exercises, and each one executing from top to bottom
 (nbclient, the python3 kernel of this environment, working directory notebooks/)."""
 
@@ -24,7 +25,7 @@ def _read(name: str):
 
 
 def _build_module():
-    spec = importlib.util.spec_from_file_location("_nb_build", NB_DIR / "_build.py")
+    spec = importlib.util.spec_from_file_location("_nb_build", NB_DIR / "build.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules.setdefault("_nb_build", mod)
     spec.loader.exec_module(mod)
@@ -33,7 +34,7 @@ def _build_module():
 
 def test_every_notebook_is_there():
     assert sorted(p.stem for p in NB_DIR.glob("*.ipynb")) == NAMES
-    assert sorted(_build_module().NOTEBOOKS) == NAMES
+    assert sorted(_build_module().sources()) == NAMES
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -49,12 +50,21 @@ def test_stored_without_outputs(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_matches_the_build_script(name):
-    """The committed .ipynb is exactly what notebooks/_build.py writes (edit the script)."""
+def test_matches_its_source(name):
+    """The committed .ipynb is exactly what notebooks/build.py writes from notebooks/src/
+    (edit the source, then build)."""
+    pytest.importorskip("jupytext")
     mod = _build_module()
-    expected = [(c.cell_type, c.source) for c in mod.build(name, mod.NOTEBOOKS[name]).cells]
-    stored = [(c.cell_type, c.source) for c in _read(name).cells]
-    assert stored == expected, "out of date: run .venv/bin/python notebooks/_build.py"
+    assert nbformat.writes(mod.build(name)) + "\n" == (NB_DIR / f"{name}.ipynb").read_text(), \
+        "out of date: run .venv/bin/python notebooks/build.py"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_pictures_come_from_facegen_draw(name):
+    """No drawing helper pasted into a notebook: the pictures are facegen.draw's."""
+    src = (NB_DIR / "src" / f"{name}.py").read_text()
+    assert "from facegen import draw" in src
+    assert "ImageDraw" not in src and "def draw_" not in src and "def overlay" not in src
 
 
 @pytest.mark.parametrize("name", NAMES)
