@@ -64,12 +64,12 @@ SLIGHTLY = 0.4
 #: Table 5's "lightly" (angry: "upper eyelid areas lightly close").
 LIGHTLY = 0.5
 #: Table 5, tired: "the upper eyelids move close to the lower eyelids": the whole eye_close
-#: action (its EYE_CLOSE of the way down). It was 0.8, which on the dev faces could not be
-#: told from the neutral photo at a glance (issue 13).
+#: action (its EYE_CLOSE of the way down); at 0.8 the dev faces' tired could not be told
+#: from the neutral photo at a glance.
 TIRED_LIDS = 1.0
 #: angry: "upper eyelids lightly close"
 ANGRY_LIDS = LIGHTLY
-#: angry, ours (issue 13): the paper's frown (Table 2) at this weight, so that the brow
+#: angry, ours: the paper's frown (Table 2) at this weight, so that the brow
 #: start points go down and in strongly (at 1 the dev faces' angry read as neutral); the
 #: inward part stops at FROWN_KEEP_GAP, the rest goes down.
 ANGRY_FROWN = 1.5
@@ -92,11 +92,11 @@ LOWER_LID_RAISE = 0.6
 #: fraction of their gap (brows of real faces are often closer than half a brow width: the
 #: dev faces' 68-point brow starts are 0.22-0.52 brow lengths apart, so the table's 2 x 1/4
 #: would cross them), the inward part is shortened to keep it (not in the paper; 0 disables
-#: the limit). Issue 13 lowered it from 0.4 to 0.1 (0.4 kept only 0.47-0.84 of angry's brow
-#: moves on the dev faces); but the skin between the brows bunches, it does not shrink, and
-#: a piecewise-affine warp that squeezes the strip to a tenth shows a seam from the brow
-#: start down the side of the nose on every dev face (at 0.3 still a line); at half the gap
-#: the frown reads as one and the seam is a soft crease.
+#: the limit). At 0.4 only 0.47-0.84 of angry's brow moves were kept on the dev faces; but
+#: the skin between the brows bunches, it does not shrink, and a piecewise-affine warp that
+#: squeezes the strip to a tenth shows a seam from the brow start down the side of the nose
+#: on every dev face (at 0.3 still a line); at half the gap the frown reads as one and the
+#: seam is a soft crease.
 FROWN_KEEP_GAP = 0.5
 
 #: corners up: the lip upper and lower points move towards the mouth centre by Table 4's
