@@ -1,6 +1,6 @@
 """Hard but plausible faces, built by transforming real 68-point sets and synthetic truth.
 
-Issue 13: real photos make the mesh fail where the face is rolled by 25-35 degrees, turned
+Real photos make a mesh fail where the face is rolled by 25-35 degrees, turned
 (the nose tip three or more times closer to one jaw side than to the other) or cropped tight.
 The dev faces are frontal and roomy, so these cases are built from their 68 points (and,
 where ../shared is absent, from the committed synthetic faces' true points):
@@ -71,7 +71,7 @@ def _frame(eye_r: np.ndarray, eye_l: np.ndarray):
     return u, np.array([-u[1], u[0]])
 
 
-class _Face:
+class FaceFrame:
     """A point set with the indices a transform needs: 68 points or named points."""
 
     def __init__(self, name, pts):
@@ -110,7 +110,7 @@ class _Face:
         return _frame(xy[self.idx("eye_r")].mean(0), xy[self.idx("eye_l")].mean(0))
 
 
-def _place(face: _Face, xy: np.ndarray, margin=(0.6, 0.6, 0.6, 0.6)):
+def _place(face: FaceFrame, xy: np.ndarray, margin=(0.6, 0.6, 0.6, 0.6)):
     """Shift points onto an image with margins (left, top, right, bottom) in face widths."""
     lo, hi = xy.min(0), xy.max(0)
     fw = float((hi - lo).max())
@@ -128,7 +128,7 @@ def _roll(face, xy, deg):
     return (xy - c) @ rot.T + c
 
 
-def _turn(face, xy, ratio, side):
+def turn(face, xy, ratio, side):
     """Foreshorten the ``side`` ("r": image left) half about the nose tip, across the face,
     so that nose-to-jaw distances become ``1 : ratio``."""
     u, _v = face.frame(xy)
@@ -183,7 +183,7 @@ def _crop(face, xy, sides, gap=2.0):
 
 def cases_for(name: str, pts, *, quick: bool = False) -> list[Case]:
     """Every transformed case of one face (``quick``: one of each kind)."""
-    face = _Face(name, pts)
+    face = FaceFrame(name, pts)
     xy0 = face.xy
     out: list[Case] = []
 
@@ -197,7 +197,7 @@ def cases_for(name: str, pts, *, quick: bool = False) -> list[Case]:
         add(f"roll{d:+d}", _roll(face, xy0, d))
     for ratio in ((4,) if quick else (2, 4)):
         for side in ("r", "l"):
-            add(f"turn{side}1:{ratio}", _turn(face, xy0, ratio, side))
+            add(f"turn{side}1:{ratio}", turn(face, xy0, ratio, side))
     for s in (0.25, 4.0):
         c = xy0.mean(0)
         add(f"scale{s:g}", (xy0 - c) * s + c)
@@ -208,7 +208,7 @@ def cases_for(name: str, pts, *, quick: bool = False) -> list[Case]:
     if not quick:
         xy, shape = _crop(face, _roll(face, xy0, 30), "ltrb")
         add("roll+30_crop", xy, shape)
-        add("turnr1:3_roll+25", _roll(face, _turn(face, xy0, 3, "r"), 25))
+        add("turnr1:3_roll+25", _roll(face, turn(face, xy0, 3, "r"), 25))
     return out
 
 

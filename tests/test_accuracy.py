@@ -1,11 +1,12 @@
-"""Accuracy of the located points (issue 5), measured with facegen.evaluate.
+"""Accuracy of the located points, measured with facegen.evaluate.
 
 * synthetic easy set: every located point found on every face, each group's normalised mean
   error (NME, % of the reference's outer-eye-corner distance) <= 4 %;
 * skimage astronaut against its 68 dlib points: each group <= 10 %;
-* synthetic hard set and the six dev photos: the figures are printed (``pytest -s``) and each
+* synthetic hard set and the dev photos: the figures are printed (``pytest -s``) and each
   face's points are drawn into test-artifacts/; no exception other than FaceNotFoundError or
-  FeatureNotFoundError.
+  FeatureNotFoundError; a face on half the hard set and on every dev photo, and the median
+  eye error of the faces found within bounds.
 """
 
 from __future__ import annotations
@@ -49,6 +50,13 @@ def _run(img):
     except FaceNotFoundError as exc:
         return FeaturePoints(), exc
     return a.points, (a.errors[0] if a.errors else None)
+
+
+def _median_nme(scores, group: str) -> float:
+    """The median NME of ``group`` over the faces where it was scored (inf when none)."""
+    vals = [sc["groups"][group]["nme"] for sc in scores if group in sc["groups"]]
+    vals = [v for v in vals if np.isfinite(v)]
+    return float(np.median(vals)) if vals else float("inf")
 
 
 def _table(rows, title):
@@ -106,9 +114,12 @@ def test_hard_set_figures_and_no_crash(artifacts):
         if k < 4 and len(pts):
             _draw(f.image, pts, f.points, artifacts / f"features_hard_{k}.png")
     _table(rows, "synthetic hard set, NME % (figures for the issue note)")
-    assert len(rows) > 0
+    found = [sc for _, sc, _ in rows if sc is not None]
+    assert len(rows) == 20 and len(found) >= 10, f"a face on {len(found)} of {len(rows)}"
+    assert _median_nme(found, "eyes") <= 5.0     # 2.4 % with the defaults
 
 
+@pytest.mark.slow
 def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
     rows = []
     for path, p68 in dev_faces:
@@ -120,10 +131,12 @@ def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
         rows.append((path.stem, sc, err))
         _draw(img, pts, ref, artifacts / f"features_{path.stem}.png")
     _table(rows, "dev faces vs dlib 68 points, NME % (figures for the issue note)")
-    assert len(rows) == len(dev_faces)
+    found = [sc for _, sc, _ in rows if sc is not None]
+    assert len(found) == len(dev_faces), "a dev face whose face was not found"
+    assert _median_nme(found, "eyes") <= 20.0    # 10.6 % with the defaults
 
 
-# --- the three modes (issue 12) ----------------------------------------------------------------
+# --- the three modes ------------------------------------------------------------------------------
 
 def _mode_scores(faces, params):
     """Per face: (found every located point, mean NME %, per-group NME %)."""
@@ -153,6 +166,7 @@ def _pool(faces, params):
     return evaluate.summarize(table)
 
 
+@pytest.mark.slow
 def test_robust_mode_on_the_dev_faces(dev_faces):
     """Real photos, the issue's target (measured: robust finds every point on 12 of 12, 11
     of them with a mean error <= 10 %, 7.0 % on average over those; the default mode 4 of
@@ -169,6 +183,7 @@ def test_robust_mode_on_the_dev_faces(dev_faces):
     assert np.mean(found) < np.mean([n for ok, n, _ in default if ok])
 
 
+@pytest.mark.slow
 def test_robust_mode_on_the_synthetic_sets():
     """The issue's targets. Hard set: every point on >= 95 % of the faces, each group
     <= 6 % (measured: 20 of 20; 3.9-5.4 %). Easy set: no group worse than the default

@@ -7,7 +7,6 @@ real analyze + generate pipeline is exercised at the end when it is available.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import os
 import signal
@@ -19,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import FakePipeline, expected, make_inputs, manifest_rows
 
-from facegen import FaceGenError, FaceNotFoundError, InvalidParamsError, load_image, save_image
+from facegen import FaceGenError, InvalidParamsError, load_image, save_image
 from facegen.tools.batch import (
     MANIFEST_FIELDS,
-    Job,
     discover_inputs,
     output_name,
     plan_output_names,
@@ -33,65 +32,14 @@ from facegen.tools.batch import (
 )
 from facegen.tools.batch.manifest import lock_out_dir
 
-SHIFTS = {"happy": 3, "sad": 7, "angry": 11}
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
-
-
-class FakePipeline:
-    """Stands in for analyze + generate (picklable, importable by spawned workers)."""
-
-    def __init__(self, delay: float = 0.0, fail_on=(), raise_on=(), crash_on=()):
-        self.delay = delay
-        self.fail_on, self.raise_on, self.crash_on = set(fail_on), set(raise_on), set(crash_on)
-
-    def check(self, expressions):
-        unknown = [e for e in expressions if e not in SHIFTS]
-        if unknown:
-            raise InvalidParamsError(f"unknown expression(s) {', '.join(unknown)}")
-
-    def fingerprint(self) -> str:
-        return "fake-1"
-
-    def prepare(self, image, job: Job):
-        name = Path(job.rel).name
-        if name in self.crash_on:
-            os._exit(3)  # a worker that dies (segfault, OOM killer)
-        if name in self.fail_on:
-            raise FaceNotFoundError("no face in this test image; use a photo", reason="test")
-        if name in self.raise_on:
-            raise RuntimeError("boom")
-        return int(image[0, 0, 0])
-
-    def render(self, image, state, expression, intensity):
-        if self.delay:
-            time.sleep(self.delay)
-        return expected(image, expression)
-
-
-def expected(image: np.ndarray, expression: str) -> np.ndarray:
-    return np.roll(image, SHIFTS[expression], axis=1)
-
-
-def make_inputs(root: Path, n: int, *, sub: str = "", seed: int = 0) -> list[Path]:
-    rng = np.random.default_rng(seed)
-    paths = []
-    for i in range(n):
-        p = root / sub / f"face{i:02d}.png"
-        save_image(p, rng.integers(0, 256, (24, 32, 3), dtype=np.uint8))
-        paths.append(p)
-    return paths
 
 
 def snapshot(root: Path) -> dict[str, tuple[str, int]]:
     return {p.relative_to(root).as_posix(): (hashlib.sha1(p.read_bytes()).hexdigest(),
                                              p.stat().st_mtime_ns)
             for p in sorted(root.rglob("*")) if p.is_file()}
-
-
-def manifest_rows(out: Path) -> list[dict[str, str]]:
-    with open(out / "manifest.csv", newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 def check_outputs(in_dir: Path, out: Path, exprs, rels) -> None:
@@ -326,7 +274,7 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path):
 KILL_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-from test_batch import FakePipeline
+from conftest import FakePipeline
 from facegen.tools.batch import run_batch
 run_batch({in_dir!r}, {out!r}, "happy,sad", workers={workers}, progress=False,
           pipeline=FakePipeline(delay=0.12))
@@ -372,7 +320,7 @@ import sys
 sys.path.insert(0, {tests!r})
 import facegen.tools.batch.driver
 from facegen.cli import main
-from test_batch import FakePipeline
+from conftest import FakePipeline
 
 
 def fake(**kw):
@@ -385,6 +333,7 @@ if __name__ == "__main__":
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_ctrl_c_finishes_the_images_in_progress_and_the_next_run_the_rest(tmp_path, workers):
     in_dir, out = tmp_path / "in", tmp_path / "out"
@@ -421,6 +370,7 @@ def test_ctrl_c_finishes_the_images_in_progress_and_the_next_run_the_rest(tmp_pa
 
 # --- workers -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_worker_processes_give_the_same_outputs_and_survive_a_dying_worker(tmp_path):
     in_dir, out = tmp_path / "in", tmp_path / "out"
     rels = [p.name for p in make_inputs(in_dir, 8)]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_mesh import face_points
+from conftest import face_points
 
 from facegen.deformation.expressions import (
     EXPRESSIONS,
@@ -68,7 +68,7 @@ def test_table2_frown_follow_rules(fp):
     w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
     gap = fp["brow_l_inner"][0] - fp["brow_r_inner"][0]
     # 1/4 width inward each, unless that leaves less than FROWN_KEEP_GAP of the gap between
-    # the brows (0.4 until issue 13, which cut angry to half its table on real faces)
+    # the brows (at 0.4 angry kept only half its table on real faces)
     inward = min(w / 4, (1 - FROWN_KEEP_GAP) / 2 * gap)
     np.testing.assert_allclose(d["brow_r_inner"], (inward, w / 7), rtol=1e-9)
     np.testing.assert_allclose(d["brow_l_inner"], (-inward, w / 7), rtol=1e-9)
@@ -145,7 +145,7 @@ def test_lids_stop_short_of_the_corner_line_at_any_intensity(fp):
     assert abs(np.dot(top - a, n)) == pytest.approx(0.08 * upper, rel=1e-6)
 
 
-# --- issue 13: presets that read as their names ---------------------------------------------
+# --- presets that read as their names -------------------------------------------------------
 
 def test_angry_brows_down_and_in_lids_narrowed_lips_pressed(fp):
     from facegen.deformation.expressions import ANGRY_FROWN, ANGRY_LOWER_LIDS

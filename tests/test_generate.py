@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_mesh import face68, face_points
+from conftest import face68, face_points
 
 import facegen
 from facegen.deformation.generate import generate
@@ -314,6 +314,7 @@ def _quick_synthetic_cases():
 _SMOOTH = facegen.Params().replace(warp={"mode": "smooth"})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", _quick_synthetic_cases(), ids=lambda c: c.name)
 def test_every_expression_on_hard_faces_from_committed_points(case):
     """Rolled 45 degrees, turned 1:4, scaled 0.25x/4x, cropped 2 px from the jaw/brows,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from conftest import face68, face_points
 
 from facegen.deformation.mesh.build import build_meshes
 from facegen.deformation.mesh.frame import contour_radius, face_contour, face_frame
@@ -13,34 +14,6 @@ from facegen.deformation.mesh.triangles import EYE_TRIANGLES, MOUTH_TRIANGLES
 from facegen.errors import MeshError
 from facegen.params import WarpParams
 from facegen.points import FeaturePoints
-
-# a hand-made neutral face on a 400 x 400 image (x, y), iBUG 68 order
-_R = np.random.default_rng(0)
-
-
-def face68(scale: float = 1.0, tilt_deg: float = 0.0) -> np.ndarray:
-    brow = [(110, 130), (125, 120), (142, 117), (160, 118), (176, 123)]
-    jaw = [(95 + i * 13.1, 200 + 100 * np.sin(np.pi * i / 16)) for i in range(17)]
-    nose = [(200, 140), (200, 155), (200, 170), (200, 185), (182, 200), (191, 203),
-            (200, 205), (209, 203), (218, 200)]
-    eye = [(120, 150), (130, 144), (144, 144), (156, 151), (144, 155), (130, 155)]
-    mouth_out = [(165, 240), (178, 233), (191, 229), (200, 231), (209, 229), (222, 233),
-                 (235, 240), (222, 249), (210, 253), (200, 254), (190, 253), (178, 249)]
-    mouth_in = [(172, 240), (190, 237), (200, 238), (210, 237), (228, 240), (210, 243),
-                (200, 244), (190, 243)]
-    pts = np.array(jaw + brow + [(400 - x, y) for x, y in brow[::-1]] + nose + eye
-                   + [(400 - x, y) for x, y in [eye[3], eye[2], eye[1], eye[0], eye[5],
-                                                 eye[4]]]
-                   + mouth_out + mouth_in, dtype=float)
-    assert pts.shape == (68, 2)
-    c = np.array([200.0, 200.0])
-    a = np.deg2rad(tilt_deg)
-    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
-    return (pts - c) @ rot.T * scale + c
-
-
-def face_points(**kw) -> FeaturePoints:
-    return FeaturePoints.from_ibug68(face68(**kw)).with_corrections()
 
 
 def test_named_triangles_refer_to_named_points():
@@ -268,10 +241,10 @@ def test_a_turned_face_keeps_its_triangles_the_right_way_round(side):
     """One side foreshortened about the nose tip to 1:4: the near bridge point (the 68-point
     estimate lands beyond the eye corner) and the cheek point (pulled in past the corner by
     a symmetric outline) turned triangles over."""
-    from face_cases import _Face, _turn
+    from face_cases import FaceFrame, turn
 
     p68 = face68()
-    turned = _turn(_Face("hand", p68), p68, 4, side)
+    turned = turn(FaceFrame("hand", p68), p68, 4, side)
     up = build_meshes(face_points(), (400, 400, 3))["face"]
     m = build_meshes(FeaturePoints.from_ibug68(turned).with_corrections(), (400, 400, 3))["face"]
     inner = [t for t in up.triangle_names if not any("_ring_" in n for n in t)]

@@ -1,6 +1,6 @@
 """Every parameter declares its valid range (facegen/params.py), every way of making Params
 checks it, and every value inside a range runs: a result or a FaceGenError, never another
-exception or a warning (the sweep of issue 16 on the astronaut)."""
+exception or a warning (a sweep on the astronaut)."""
 
 from __future__ import annotations
 
@@ -159,7 +159,7 @@ def test_cli_params_out_of_range_is_one_line(tmp_path):
 
 
 def _issue_values(spec: FieldSpec) -> list:
-    """Issue 16's cases: 0, -1, huge, NaN, inf; for pairs and vectors: reversed, negative,
+    """The cases: 0, -1, huge, NaN, inf; for pairs and vectors: reversed, negative,
     zero, NaN, inf, huge."""
     d = spec.default
     if isinstance(d, bool):
@@ -231,8 +231,8 @@ def _run_one(img, points, base: Params, stage: str, name: str, value) -> str | N
 @pytest.mark.slow
 @pytest.mark.parametrize("stage", list(_STAGES))
 def test_issue_sweep_gives_results_or_typed_errors(stage, face_and_points):
-    """Every field of the stage to 0, -1, huge, NaN, inf, reversed/negative ranges (issue
-    16: 67 untyped exceptions, RuntimeWarnings and a 4 TiB allocation before the ranges)."""
+    """Every field of the stage to 0, -1, huge, NaN, inf, reversed/negative ranges: a result
+    or a typed error, never an untyped exception, a RuntimeWarning or a huge allocation."""
     img, points = face_and_points
     bad = []
     for f in dataclasses.fields(_STAGES[stage]):

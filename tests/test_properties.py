@@ -397,12 +397,13 @@ def test_mesh_warp_any_targets(moves, mode):
                 out = warp_mesh(img, t)
         except FaceGenError as exc:
             assert str(exc).strip()
-            out = None
+            out, refused = None, exc
     assert not caught, [str(w.message) for w in caught]
     if out is not None:
         assert out.shape == img.shape and out.dtype == np.uint8
-    if not np.isfinite(dst).all():
-        assert out is None or isinstance(out, np.ndarray)
+    if not np.isfinite(dst).all():      # a NaN or infinite target is refused, with its reason
+        assert out is None and isinstance(refused, MeshError), "a non-finite mesh was warped"
+        assert "finite" in str(refused)
 
 
 def test_profiles_are_registered():

@@ -160,6 +160,7 @@ def test_parse_transfer():
             parse_transfer(bad)
 
 
+@pytest.mark.slow
 def test_generate_command_with_transfer(tmp_path, easy):
     img, pts = easy
     face = tmp_path / "face.png"

@@ -5,28 +5,19 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("streamlit")
+from conftest import open_page
 from streamlit.testing.v1 import AppTest
-from test_triangles_page import APP, SYNTHETIC
 
 
 def open_expression() -> AppTest:
-    at = AppTest.from_file(str(APP), default_timeout=120)
-    at.switch_page("app_pages/input.py")
-    at.run()
-    try:
-        at.button(key=f"pick.{SYNTHETIC}").click().run()
-    except KeyError:
-        pytest.skip(f"data_synthetic/{SYNTHETIC} is not in this checkout")
-    at.checkbox(key="use_truth").check().run()
-    at.switch_page("app_pages/expression.py").run()
-    assert not at.exception, [e.value for e in at.exception]
-    return at
+    return open_page("expression")
 
 
 def drawn(at: AppTest) -> list[str]:
     return [m.value for m in at.metric if m.label == "Pixels drawn"]
 
 
+@pytest.mark.slow
 def test_transfer_section_is_off_until_its_toggle_and_then_draws():
     at = open_expression()
     assert at.toggle(key="tr_on").value is False

@@ -3,33 +3,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 pytest.importorskip("streamlit")
+from conftest import open_page
 from streamlit.testing.v1 import AppTest
-
-APP = Path(__file__).resolve().parent.parent / "workbench" / "app.py"
-SYNTHETIC = "easy/easy_0003"
 
 
 def open_triangles(**session) -> AppTest:
     """The Triangles page on a synthetic face with its true points."""
-    at = AppTest.from_file(str(APP), default_timeout=120)
-    at.switch_page("app_pages/input.py")
-    at.run()
-    try:
-        at.button(key=f"pick.{SYNTHETIC}").click().run()
-    except KeyError:
-        pytest.skip(f"data_synthetic/{SYNTHETIC} is not in this checkout")
-    at.checkbox(key="use_truth").check().run()
-    for k, v in session.items():
-        at.session_state[k] = v
-    at.switch_page("app_pages/triangles.py").run()
-    assert not at.exception, [e.value for e in at.exception]
-    return at
+    return open_page("triangles", **session)
 
 
 def images(at: AppTest) -> list[str]:
@@ -65,11 +49,12 @@ def test_a_pixel_step_by_step_equals_the_output():
     taps = next(d.value for d in at.dataframe if "weight" in d.value.columns)
     assert len(taps) == 16 and abs(taps["weight"].sum() - 1) < 1e-4
     # another pixel: type it; the explanation follows
-    first = metrics["generate wrote"]
-    x, y = int(at.number_input(key="px_x").value), int(at.number_input(key="px_y").value)
+    x = int(at.number_input(key="px_x").value)
     steps = [m.value for m in at.markdown if "is in triangle" in m.value]
+    assert steps, "no step-by-step explanation of the chosen pixel"
     at.number_input(key="px_x").set_value(x + 3).run()
     assert not at.exception
+    assert int(at.number_input(key="px_x").value) == x + 3
     new_steps = [m.value for m in at.markdown if "is in triangle" in m.value]
     if new_steps:
         assert new_steps != steps
@@ -77,14 +62,13 @@ def test_a_pixel_step_by_step_equals_the_output():
         assert m2["Rounded"] == m2["generate wrote"]
     else:                                    # (x + 3, y) left the moved triangles
         assert any("no moved triangle" in w.value for w in at.warning)
-    assert first is not None
     # a pixel outside every moved triangle is a message, not a traceback
     at.number_input(key="px_x").set_value(1).run()
     at.number_input(key="px_y").set_value(1).run()
     assert not at.exception
     assert any("no moved triangle" in w.value for w in at.warning)
     np.testing.assert_equal(int(at.number_input(key="px_y").value), 1)
-    assert y >= 0
+    assert not [m.value for m in at.markdown if "is in triangle" in m.value]
 
 
 def test_the_smooth_mode_is_explained_on_the_page():

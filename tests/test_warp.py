@@ -349,6 +349,7 @@ def _run(tmp_path, env):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_numba_disk_cache_and_read_only_install(tmp_path):
     pytest.importorskip("numba")
     import shutil

@@ -438,6 +438,7 @@ def _table_x(at: AppTest, name: str) -> float:
     raise AssertionError("no points table")
 
 
+@pytest.mark.slow
 def test_picking_the_second_of_two_faces_moves_every_page_to_it():
     two = _pair()
     w = two.shape[1]
@@ -571,6 +572,7 @@ def test_streamlit_settings_are_the_same_for_every_way_of_starting_the_workbench
     assert "toolbarMode" not in harness and "maxUploadSize" not in harness
 
 
+@pytest.mark.slow
 def test_two_sessions_never_see_each_others_photo_points_or_parameters(astronaut):
     a = open_page("input")
     b = open_page("input")
@@ -690,6 +692,7 @@ def test_a_click_on_the_eyes_page_places_an_eye_point_and_the_choice_survives_pa
     assert at.selectbox(key="fix.eyes.point").value == "eye_r_outer"
 
 
+@pytest.mark.slow
 def test_a_tilted_face_is_turned_upright_and_every_page_runs():
     import cv2
 

@@ -56,6 +56,7 @@ def test_the_page_opens_and_explains_itself():
     assert (sl.min, sl.max) == (0.0, 255.0)
 
 
+@pytest.mark.slow
 def test_a_sweep_shows_the_curves_table_and_failure_rate_of_tune():
     at = _sweep(open_tuning())
     res = at.session_state["tune.result"]
@@ -78,6 +79,7 @@ def test_a_sweep_shows_the_curves_table_and_failure_rate_of_tune():
     assert per_face and sorted(per_face[0].value["image"]) == list(faces)
 
 
+@pytest.mark.slow
 def test_apply_the_best_value_to_the_session():
     at = _sweep(open_tuning(), param="eyes.max_height_to_width", count=5)
     r = at.session_state["tune.result"]["result"]
