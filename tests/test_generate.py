@@ -164,7 +164,7 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
             src = fp.xy(name)
             if expression == "frown":
                 # the documented limit: the brow start points keep FROWN_KEEP_GAP of their
-                # gap (0.4 until issue 13)
+                # gap
                 from facegen.deformation.expressions import FROWN_KEEP_GAP
 
                 gap = np.dot(fp.xy("brow_l_inner") - fp.xy("brow_r_inner"), u)
@@ -223,8 +223,8 @@ def _outside_change(face, expression):
 
 @pytest.mark.parametrize("expression", ["sad", "corners_down", "happy", "brow_raise"])
 def test_face_outline_and_background_do_not_move(expression):
-    """Issue 6: the mouth's displacement reached past the cheek, the jaw bulged and the
-    background beside it moved (up to 115 grey levels outside the face on render_face(0))."""
+    """The mouth's displacement stays inside the cheek: the jaw does not bulge and the
+    background beside it does not move."""
     synthetic = pytest.importorskip("facegen.tools.synthetic")
     for seed in (0, 1, 2):
         face = synthetic.render_face(seed)
@@ -265,7 +265,7 @@ def test_every_expression_on_every_easy_face_with_its_true_points():
     assert not failed, failed
 
 
-# --- issue 13: every plausible face (tests/face_cases.py) ----------------------------------
+# --- every plausible face (tests/face_cases.py) -------------------------------------------
 
 def _check_case(case, expressions, intensities, *, clamp=True, params=None):
     """generate on one transformed face: an image, no fold, outside the moved triangles
@@ -318,8 +318,8 @@ _SMOOTH = facegen.Params().replace(warp={"mode": "smooth"})
 @pytest.mark.parametrize("case", _quick_synthetic_cases(), ids=lambda c: c.name)
 def test_every_expression_on_hard_faces_from_committed_points(case):
     """Rolled 45 degrees, turned 1:4, scaled 0.25x/4x, cropped 2 px from the jaw/brows,
-    open mouth (built from a committed synthetic face's true points): before issue 13,
-    the rolled, turned and cropped ones raised MeshError for every expression."""
+    open mouth (built from a committed synthetic face's true points): every expression gives
+    an image, none a MeshError."""
     shares = _check_case(case, facegen.EXPRESSIONS, (1.0, 1.5))
     # the paper's amounts hold without shortening by a fold here (limits aside); but on a
     # face turned 1:4 the brow starts of angry (Table 2's frown at ANGRY_FROWN) fold the

@@ -135,8 +135,8 @@ def test_face_contour_passes_the_brow_ends_and_the_chin():
 
 @pytest.mark.parametrize("tilt", [0.0, 12.0])
 def test_fixed_points_beside_and_below_the_mouth_stay_inside_the_face(tilt):
-    """Issue 6: the ring, the cheek points and Table 1's points below the mouth lay beyond
-    the jaw, so the displacement reached the face outline and the background."""
+    """The ring, the cheek points and Table 1's points below the mouth lie inside the jaw, so
+    the displacement does not reach the face outline or the background."""
     fp = dict(face_points(tilt_deg=tilt).items())
     u, v = face_frame(fp)
     contour = face_contour(fp)
@@ -205,7 +205,7 @@ def test_frown_moves_on_the_slanted_brow_without_folding():
     assert len(_brow_diagonals(EYE_TRIANGLES, {})) == len(EYE_TRIANGLES)
 
 
-# --- issue 13: rolled, turned and cropped faces --------------------------------------------
+# --- rolled, turned and cropped faces ------------------------------------------------------
 
 def _rotate(xy, deg, c=(200.0, 200.0)):
     a = np.deg2rad(deg)

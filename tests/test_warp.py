@@ -380,7 +380,7 @@ def test_numba_disk_cache_and_read_only_install(tmp_path):
     assert [p.name for p in cache.rglob("*.nbi")] and list(cache.rglob("*.nbc"))
 
 
-# --- WarpParams.mode = "smooth" (issue 13) --------------------------------------------------
+# --- WarpParams.mode = "smooth" -------------------------------------------------------------
 
 def test_clough_tocher_is_scipys_with_the_same_gradients():
     """The element of facegen.deformation.mesh is scipy's CloughTocher2DInterpolator's, given the
