@@ -10,8 +10,8 @@ Every function returns a new RGB uint8 ``(H, W, 3)`` array and leaves its input 
   :func:`draw_triangles` (bare triangle outlines), :func:`draw_arrows`;
 - comparisons: :func:`mask_difference` (two masks), :func:`image_difference` (two photos),
   :func:`before_after` (before, after and their difference side by side);
-- layout: :func:`crop`, :func:`label`, :func:`strip` (panels side by side with titles),
-  :func:`grid` (a contact sheet).
+- layout: :func:`crop`, :func:`label`, :func:`strip` (panels side by side with titles;
+  :func:`show` displays one in a notebook), :func:`grid` (a contact sheet).
 
 The drawing is for people: nothing here is part of the method, and no result of the library
 depends on it. Text is drawn with OpenCV's Hershey font, which has ASCII only; other
@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import unicodedata
 from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -50,6 +51,7 @@ __all__ = [
     "labels_picture",
     "mask_difference",
     "overlay",
+    "show",
     "strip",
 ]
 
@@ -402,6 +404,26 @@ def strip(panels: Sequence[Any], *, titles: Sequence[str] = (), height: int | No
     for t in tiles[1:]:
         out = np.hstack([out, np.full((out.shape[0], gap, 3), 255, np.uint8), t])
     return out
+
+
+def show(*panels: Any, titles: Sequence[str] = (), height: int = 240, save: str | None = None,
+         save_dir: str | Path | None = None) -> None:
+    """Show pictures side by side in a notebook (:func:`strip`, displayed through IPython).
+
+    With ``save_dir`` and ``save`` the strip is also written to ``save_dir/<save>.png``.
+    Outside IPython nothing is displayed.
+    """
+    sheet = strip(panels, titles=titles, height=height)
+    if save and save_dir:
+        from facegen.io import save_image
+
+        save_image(Path(save_dir) / f"{save}.png", sheet)
+    try:
+        from IPython.display import display
+        from PIL import Image
+    except ImportError:  # pragma: no cover - not in a notebook
+        return
+    display(Image.fromarray(sheet))
 
 
 def grid(cells: Sequence[Any], *, cols: int, cell: tuple[int, int] | int | None = None,

@@ -141,3 +141,13 @@ def test_draw_mesh_colours_the_organs():
     assert changed.any() and not (out == face.image).all()
     eye = np.array(ORGANS["eyes"].color)
     assert (np.abs(out.astype(int) - eye).sum(axis=2) < 30).sum() > 50
+
+
+def test_show_saves_the_strip_when_asked(tmp_path):
+    draw.show(grey(), grey(v=50), titles=("a", "b"), height=30, save="pair", save_dir=tmp_path)
+    import facegen
+
+    saved = facegen.load_image(tmp_path / "pair.png")
+    assert saved.shape == draw.strip([grey(), grey(v=50)], titles=("a", "b"), height=30).shape
+    draw.show(grey(), save=None, save_dir=tmp_path)          # nothing saved without a name
+    assert [p.name for p in tmp_path.iterdir()] == ["pair.png"]

@@ -45,28 +45,20 @@
 
 # %% tags=["setup"] jupyter={"source_hidden": true}
 # Setup: facegen, and facegen.draw for the pictures (every formula and every drawing is facegen's).
+import functools
 import os
 
 import numpy as np
 import pandas as pd
 import plotly.express as px
 import plotly.graph_objects as go
-from IPython.display import display
-from PIL import Image
 
 import facegen
 from facegen import draw
 
 pd.set_option("display.precision", 2)
-FIGS = os.environ.get("FACEGEN_NB_FIGS")  # set it to a folder to also save every picture
-
-
-def show(*panels, titles=(), height=240, save=None):
-    """Show pictures and maps side by side, each `height` px high, titled (facegen.draw.strip)."""
-    sheet = draw.strip(panels, titles=titles, height=height)
-    if FIGS and save:
-        facegen.save_image(os.path.join(FIGS, f"{save}.png"), sheet)
-    display(Image.fromarray(sheet))
+# pictures side by side (facegen.draw.show); FACEGEN_NB_FIGS: a folder to save each one in too
+show = functools.partial(draw.show, save_dir=os.environ.get("FACEGEN_NB_FIGS"))
 
 
 # %%
