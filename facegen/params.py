@@ -523,7 +523,9 @@ class WarpParams(_Checked):
     kernel: str = _one_of("bicubic", "bicubic", "bilinear")
     # Eq. 13 is cubic convolution with a = -1; Keys: -0.5; OpenCV -0.75
     cubic_a: float = _num(-1.0, -2, 0)
-    clamp: bool = _flag(False)  # limit unsafe displacements instead of raising MeshError
+    # shorten a displacement that would fold (and say by how much in GenerateResult) instead
+    # of raising MeshError (generate(strict=True) raises)
+    clamp: bool = _flag(True)
     # Not in the paper (see facegen/deformation/mesh.py): a ring of fixed anchor points around each
     # organ
     # mesh, so that points on the paper's outer boundary (brow top, mouth corners) can move
@@ -549,7 +551,17 @@ class WarpParams(_Checked):
     # "triangles": the paper's piecewise-affine map (a crease along every edge); "smooth"
     # (ours): a C1 Clough-Tocher deformation over the same points
     # (facegen.deformation.mesh.SmoothTransform)
-    mode: str = _one_of("triangles", "triangles", "smooth")
+    mode: str = _one_of("smooth", "triangles", "smooth")
+    # Not in the paper (facegen/deformation/mesh/field.py): the displacement as a field that
+    # fades to zero with zero slope, each organ's moves over a radius of ``fade`` times its
+    # longest move (at least ``fade_min`` eye distances); "triangles" samples it on a fine
+    # mesh, "smooth" at every pixel. 0: the paper's organ triangles with their anchor ring
+    # (and, in "smooth", the C1 Clough-Tocher map over them)
+    fade: float = _num(4.0, 0, 20)
+    fade_min: float = _num(0.5, 0, 5)
+    # the faded field is multiplied by a window falling from 1 at (contour_scale -
+    # contour_fade) times the face contour to 0 at contour_scale times it
+    contour_fade: float = _num(0.25, 0.01, 1)
 
 
 _STAGES: dict[str, type] = {
@@ -661,6 +673,7 @@ class Params:
         and the corrections of misprinted formulas (PAPER_NOTES.md).
         """
         return cls().replace(
+            warp={"mode": "triangles", "fade": 0.0},
             cleanup={"reference_size": 0},
             face={"length_mode": "ratio", "neck_mode": "ellipse", "margin": 0.0,
                   "reject_frame": False},

@@ -17,9 +17,20 @@ import numpy as np
 
 from facegen.deformation.expressions import Expression, get_expression
 from facegen.deformation.mesh.build import face_meshes
+from facegen.deformation.mesh.field import (
+    FadedField,
+    OutlineWindow,
+    point_arrays,
+    safe_field,
+)
+from facegen.deformation.mesh.frame import (
+    CONTOUR_EXPONENT,
+    face_contour,
+    face_frame,
+)
 from facegen.deformation.mesh.smooth import SmoothTransform
 from facegen.deformation.mesh.transform import MeshTransform, OrganMesh, signed_areas
-from facegen.deformation.warp import warp_mesh, warp_smooth
+from facegen.deformation.warp import warp_field, warp_mesh, warp_smooth
 from facegen.errors import InvalidParamsError, MeshError
 from facegen.io import load_image
 from facegen.params import Params, WarpParams
@@ -58,8 +69,14 @@ class GenerateResult:
         applied vector projected on the table's, over the table's length) after the safety
         limits and ``clamp``; 1 where nothing was shortened.
     smooth : dict organ -> SmoothTransform
-        With ``WarpParams.mode = "smooth"``: the C1 deformation each organ was warped by
-        (its ``support`` are the triangles whose pixels can change); empty otherwise.
+        With ``WarpParams.mode = "smooth"`` and ``fade = 0``: the C1 deformation each organ
+        was warped by (its ``support`` are the triangles whose pixels can change); empty
+        otherwise.
+    faded : FadedField or None
+        With ``WarpParams.fade > 0``: the faded backward displacement field
+        (:mod:`facegen.deformation.mesh.field`) the image was warped by; ``meshes["face"]``
+        and ``transforms["face"]`` are then the field sampled on a mesh (what the
+        "triangles" mode warps by).
     """
 
     image: np.ndarray
@@ -74,6 +91,7 @@ class GenerateResult:
     table: dict[str, tuple[float, float]] = field(default_factory=dict)
     applied: dict[str, float] = field(default_factory=dict)
     smooth: dict[str, SmoothTransform] = field(default_factory=dict)
+    faded: FadedField | None = None
 
     @property
     def share(self) -> float:
@@ -273,9 +291,169 @@ def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, cla
     return tr, st, k
 
 
+def _add_moves(disp: dict, table: dict, displacements: Mapping | None, movable: set) -> None:
+    """Add the per-point ``displacements`` to the expression's (checked)."""
+    for n, d in (displacements or {}).items():
+        if n not in movable:
+            raise InvalidParamsError(f"point {n!r} is in no organ mesh and cannot be moved; "
+                                     f"movable points: {', '.join(sorted(movable))}")
+        try:
+            dx, dy = (float(v) for v in d)
+        except (TypeError, ValueError):
+            raise InvalidParamsError(f"displacement of {n!r} must be (dx, dy), got {d!r}") \
+                from None
+        if not (np.isfinite(dx) and np.isfinite(dy)):
+            raise InvalidParamsError(f"displacement of {n!r} is not finite: {d!r}")
+        old = disp.get(n, (0.0, 0.0))
+        disp[n] = (old[0] + dx, old[1] + dy)
+        old = table.get(n, (0.0, 0.0))
+        table[n] = (old[0] + dx, old[1] + dy)
+
+
+def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
+               shape: Sequence[int], *, step: int | None = None,
+               min_area_fraction: float = WarpParams.min_area_fraction
+               ) -> tuple[OrganMesh, MeshTransform]:
+    """The faded field sampled on a mesh: the points' targets and a grid ``step`` pixels
+    apart over the field's support (a sixth of the smallest radius by default), Delaunay
+    triangulated in the target; each vertex's source is its target plus the field there.
+    What ``WarpParams.mode = "triangles"`` warps by (one affine map per triangle), and what
+    is drawn in the other mode.
+
+    Returns
+    -------
+    mesh : OrganMesh
+        ``"face"``: source positions; grid vertices are named ``field_NNNN``.
+    transform : MeshTransform
+    """
+    from scipy.spatial import Delaunay
+
+    h, w = int(shape[0]), int(shape[1])
+    tg = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
+    names = list(names)
+    if field.empty:
+        step = step or 64
+        x0, y0, x1, y1 = 0, 0, w, h
+    else:
+        step = step or max(2, int(float(field.radii.min()) / 6))
+        x0, y0, x1, y1 = field.box((h, w))
+        pad = step
+        x0, y0 = max(x0 - pad, 0), max(y0 - pad, 0)
+        x1, y1 = min(x1 + pad, w), min(y1 + pad, h)
+    xs = np.unique(np.r_[np.arange(x0, x1, step), x1 - 1]).astype(np.float64)
+    ys = np.unique(np.r_[np.arange(y0, y1, step), y1 - 1]).astype(np.float64)
+    gx, gy = np.meshgrid(xs, ys)
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    inside = (tg[:, 0] >= x0) & (tg[:, 0] <= x1 - 1) & (tg[:, 1] >= y0) & (tg[:, 1] <= y1 - 1)
+    # the points (one of any that coincide), and the grid nodes not too close to them
+    pts, pnames = [], []
+    for i in np.flatnonzero(inside):
+        if all(np.hypot(*(tg[i] - q)) >= 0.5 for q in pts):
+            pts.append(tg[i])
+            pnames.append(names[i])
+    pts_a = np.array(pts).reshape(-1, 2)
+    if len(pts_a):
+        dmin = np.hypot(*(grid[:, None] - pts_a[None]).transpose(2, 0, 1)).min(axis=1)
+        grid = grid[dmin >= step / 3]
+    dst = np.vstack([pts_a, grid])
+    vnames = pnames + [f"field_{k:04d}" for k in range(len(grid))]
+    tri = Delaunay(dst).simplices.astype(np.int64)
+    area = signed_areas(dst, tri)
+    tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
+    tri = tri[np.abs(area) > 1e-9]
+    src = dst + field(dst)
+    src[np.hypot(*(src - dst).T) < 1e-3] = dst[np.hypot(*(src - dst).T) < 1e-3]
+    # a sliver the field turns over (between points closer than the grid): drop its
+    # points' vertices there and triangulate again
+    for _ in range(3):
+        a_src = signed_areas(src, tri)
+        bad = np.flatnonzero(a_src < min_area_fraction * signed_areas(dst, tri))
+        if not bad.size:
+            break
+        drop = {int(i) for t in tri[bad] for i in t if int(i) < len(pts_a)}
+        if not drop:
+            break
+        keep = np.array([i for i in range(len(dst)) if i not in drop])
+        dst, src = dst[keep], src[keep]
+        vnames = [vnames[i] for i in keep]
+        pts_a = pts_a[[i for i in range(len(pts_a)) if i not in drop]]
+        tri = Delaunay(dst).simplices.astype(np.int64)
+        area = signed_areas(dst, tri)
+        tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
+        tri = tri[np.abs(area) > 1e-9]
+    a_src = signed_areas(src, tri)
+    tri[a_src < 0] = tri[a_src < 0][:, [0, 2, 1]]
+    tri = tri[np.abs(a_src) > 1e-9]
+    src.flags.writeable = False
+    tri.flags.writeable = False
+    mesh = OrganMesh("face", tuple(vnames), src, tri, ())
+    return mesh, MeshTransform(src, dst, tri, names=vnames, min_area_fraction=-np.inf)
+
+
+def outline_window(points: Mapping[str, Sequence[float]],
+                   scale: float = WarpParams.contour_scale,
+                   band: float = WarpParams.contour_fade) -> OutlineWindow | None:
+    """The window that keeps the faded field inside the face: 1 within ``scale - band``
+    times the face contour of :func:`facegen.deformation.mesh.face_contour`, 0 beyond
+    ``scale`` (the jaw line, the silhouette and the background stay). None when ``scale``
+    is infinite or the contour's points are missing."""
+    if not np.isfinite(scale):
+        return None
+    try:
+        c, half_width, b = face_contour(points)
+        u, v = face_frame(points)
+    except MeshError:
+        return None
+    return OutlineWindow(c, (float(half_width[0]), float(half_width[1])), float(b), u, v,
+                         CONTOUR_EXPONENT, float(scale - band), float(scale))
+
+
+def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
+                    ) -> GenerateResult:
+    """generate() with ``WarpParams.fade > 0``: the faded field of
+    :mod:`facegen.deformation.mesh.field`."""
+    pts = {n: np.asarray(p, dtype=np.float64) for n, p in fp.items()}
+    located = [n for n in pts if not (n in CORRECTION_POINTS
+                                      and fp.meta[n].source == "correction")]
+    names, xy, d, pinned = point_arrays(pts, disp, located)
+    window = outline_window(pts, wp.contour_scale, wp.contour_fade)
+    eye_dist = float(np.hypot(*(0.5 * (pts["eye_l_inner"] + pts["eye_l_outer"])
+                                - 0.5 * (pts["eye_r_inner"] + pts["eye_r_outer"]))))
+    if eye_dist < 1:
+        raise MeshError("the two eyes are at the same place; check the eye points",
+                        point="eye_l_inner")
+    faded, keep = safe_field(xy, d, names, pinned, img.shape[:2], eye_dist, strict=not clamp,
+                             fade=wp.fade, fade_min=wp.fade_min,
+                             min_area_fraction=wp.min_area_fraction, window=window)
+    applied: dict[str, tuple[float, float]] = {}
+    clamped: dict[str, float] = {}
+    for i, n in enumerate(names):
+        if d[i].any():
+            applied[n] = (float(d[i, 0] * keep[i]), float(d[i, 1] * keep[i]))
+            if keep[i] < 1:
+                clamped[n] = float(keep[i])
+    targets = xy + d * keep[:, None]
+    mesh, tr = field_mesh(faded, names, targets, img.shape[:2],
+                          min_area_fraction=wp.min_area_fraction)
+    t1 = time.perf_counter()
+    timings["mesh"] = t1 - t0
+    out = img.copy()
+    if not faded.empty:
+        if mode == "smooth":
+            warp_field(img, faded, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
+        else:
+            warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
+    timings["total"] = time.perf_counter() - t_start
+    per_point, _ = applied_share(table, applied)
+    return GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles], {"face": mesh},
+                          {"face": tr}, fp, applied, clamped, timings, table, per_point, {},
+                          faded)
+
+
 def generate(image: Any, points: Any, expression: str | Expression | Mapping | None = None,
              intensity: float = 1.0, displacements: Mapping[str, Sequence[float]] | None = None,
-             params: Params | None = None, clamp: bool | None = None) -> GenerateResult:
+             params: Params | None = None, clamp: bool | None = None, *,
+             strict: bool | None = None) -> GenerateResult:
     """A new facial expression by triangular deformation (section 2.4).
 
     Parameters
@@ -299,7 +477,12 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
         ``params.warp`` chooses the kernel (Eq. 13, ``cubic_a=-1``), the anchor ring and the
         fold threshold.
     clamp : bool, optional
-        Shorten unsafe displacements instead of raising (default ``params.warp.clamp``).
+        Shorten unsafe displacements instead of raising (default ``params.warp.clamp``,
+        on); ``clamp=False`` is ``strict=True``.
+    strict : bool, optional
+        Raise MeshError where a displacement would fold or leave the image, instead of
+        shortening it (:attr:`GenerateResult.share` and :meth:`GenerateResult.summary` say
+        by how much it was shortened). Default: ``not clamp``.
 
     Returns
     -------
@@ -310,7 +493,9 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     InvalidImageError, InvalidParamsError
         Bad image, points or expression.
     MeshError
-        A displacement would fold a triangle or push a point off the image (names the point).
+        ``strict`` and a displacement would fold a triangle or push a point off the image
+        (names the point); a point outside the image; a point set the paper's triangles
+        cannot mesh (``WarpParams.fade = 0``).
 
     Notes
     -----
@@ -328,6 +513,8 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     params = params or Params()
     wp = params.warp
     clamp = wp.clamp if clamp is None else bool(clamp)
+    if strict is not None:
+        clamp = not strict
     if isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3 \
             and image.shape[2] == 3:
         img = np.ascontiguousarray(image)      # already RGB uint8: skip load_image's checks
@@ -343,26 +530,18 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
                             "check that the points belong to this image", point=n)
     t0 = time.perf_counter()
     timings["points"] = t0 - t_start
-    meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
+    mode = getattr(wp, "mode", "triangles")
+    if mode not in ("triangles", "smooth"):
+        raise InvalidParamsError(f"unknown warp mode {mode!r}; choose triangles or smooth")
     expr = get_expression(expression)
     disp = dict(expr.displacements(fp, intensity=intensity))
     table = dict(expr.displacements(fp, intensity=intensity, limits=False))
+    if wp.fade > 0:
+        _add_moves(disp, table, displacements, set(fp.keys()))
+        return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0)
+    meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
     names_in_mesh = {n for m in meshes.values() for n in m.names}
-    for n, d in (displacements or {}).items():
-        if n not in names_in_mesh:
-            raise InvalidParamsError(f"point {n!r} is in no organ mesh and cannot be moved; "
-                                     f"movable points: {', '.join(sorted(names_in_mesh))}")
-        try:
-            dx, dy = (float(v) for v in d)
-        except (TypeError, ValueError):
-            raise InvalidParamsError(f"displacement of {n!r} must be (dx, dy), got {d!r}") \
-                from None
-        if not (np.isfinite(dx) and np.isfinite(dy)):
-            raise InvalidParamsError(f"displacement of {n!r} is not finite: {d!r}")
-        old = disp.get(n, (0.0, 0.0))
-        disp[n] = (old[0] + dx, old[1] + dy)
-        old = table.get(n, (0.0, 0.0))
-        table[n] = (old[0] + dx, old[1] + dy)
+    _add_moves(disp, table, displacements, names_in_mesh)
     transforms: dict[str, MeshTransform] = {}
     smooth_cache: dict[str, SmoothTransform] = {}
     applied: dict[str, tuple[float, float]] = {}
@@ -390,9 +569,6 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     timings["mesh"] = t1 - t0
     out = img.copy()
     smooth: dict[str, SmoothTransform] = {}
-    mode = getattr(wp, "mode", "triangles")
-    if mode not in ("triangles", "smooth"):
-        raise InvalidParamsError(f"unknown warp mode {mode!r}; choose triangles or smooth")
     for organ, tr in transforms.items():
         if not tr.moved.any():
             continue

@@ -13,13 +13,14 @@ import time
 import cv2
 import numpy as np
 
+from facegen.deformation.mesh.field import FadedField
 from facegen.deformation.mesh.smooth import SmoothTransform, clough_tocher_eval
 from facegen.deformation.mesh.transform import MeshTransform
 from facegen.errors import InvalidParamsError
 from facegen.params import WarpParams
 
-__all__ = ["MODES", "bilinear_kernel", "cubic_kernel", "kernel_weights", "sample",
-           "triangle_ids", "warp_mesh", "warp_smooth"]
+__all__ = ["MODES", "bilinear_kernel", "cubic_kernel", "field_positions", "kernel_weights",
+           "sample", "triangle_ids", "warp_field", "warp_mesh", "warp_smooth"]
 
 KERNELS = ("bicubic", "bilinear")
 #: WarpParams.mode: "triangles" (the paper's piecewise-affine map) or "smooth" (C1).
@@ -841,5 +842,94 @@ def warp_smooth(image: np.ndarray, smooth: SmoothTransform, *,
     t3 = time.perf_counter()
     if timings is not None:
         for key, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
+            timings[key] = timings.get(key, 0.0) + v
+    return out
+
+
+def field_positions(field: FadedField, shape: tuple[int, int], *, step: int | None = None,
+                    eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels a :class:`facegen.deformation.mesh.field.FadedField` moves and where each
+    samples the input.
+
+    The field is evaluated on nodes ``step`` pixels apart over its support (an eighth of the
+    smallest radius by default) and interpolated bilinearly to the pixels (the field is
+    smooth on the scale of its radii: the error is far below a hundredth of a pixel at the
+    default step); pixels moved by less than ``eps`` pixels keep their value.
+
+    Returns
+    -------
+    flat : int64 ndarray (P,)
+        Row-major pixel indices.
+    sx, sy : float32 ndarray (P,)
+        Source positions.
+    """
+    h, w = int(shape[0]), int(shape[1])
+    x0, y0, x1, y1 = field.box((h, w))
+    if field.empty or x1 <= x0 or y1 <= y0:
+        return np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32)
+    if step is None:
+        step = max(1, int(float(field.radii.min()) / 8))
+    (_, _), g = field.grid(x0, y0, x1, y1, step)
+    gx = (np.arange(x0, x1, dtype=np.float32) - x0) / step
+    gy = (np.arange(y0, y1, dtype=np.float32) - y0) / step
+    ix = np.minimum(gx.astype(np.int64), g.shape[1] - 2)
+    iy = np.minimum(gy.astype(np.int64), g.shape[0] - 2)
+    fx = (gx - ix)[None, :, None]
+    fy = (gy - iy)[:, None, None]
+    g = g.astype(np.float32)
+    top = g[iy][:, ix] * (1 - fx) + g[iy][:, ix + 1] * fx
+    bot = g[iy + 1][:, ix] * (1 - fx) + g[iy + 1][:, ix + 1] * fx
+    b = top * (1 - fy) + bot * fy                          # (rows, cols, 2)
+    mask = np.abs(b).max(axis=2) > eps
+    rr, cc = np.nonzero(mask)
+    sx = (cc + x0).astype(np.float32) + b[rr, cc, 0]
+    sy = (rr + y0).astype(np.float32) + b[rr, cc, 1]
+    flat = (rr + y0).astype(np.int64) * w + (cc + x0)
+    return flat, sx, sy
+
+
+def warp_field(image: np.ndarray, field: FadedField, *,
+               kernel: str = WarpParams.kernel, a: float = WarpParams.cubic_a,
+               backend: str = "auto", out: np.ndarray | None = None,
+               timings: dict | None = None) -> np.ndarray:
+    """Warp an image backward by a faded displacement field (``WarpParams.fade > 0``,
+    ``mode="smooth"``; not in the paper): each pixel ``p`` of the field's support takes the
+    input at ``p + B(p)``, sampled with the Eq. 12-13 kernel.
+
+    Parameters
+    ----------
+    image : uint8 ndarray (H, W, C)
+    field : FadedField
+    kernel, a, backend, out, timings
+        As in :func:`warp_mesh`.
+
+    Returns
+    -------
+    uint8 ndarray (H, W, C)
+        Pixels the field moves by less than a thousandth of a pixel are the input's, bit
+        for bit; with no displacement the image is the input.
+    """
+    img = np.asarray(image)
+    if out is None:
+        out = img.copy()
+    if kernel not in KERNELS:
+        raise InvalidParamsError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
+    t0 = time.perf_counter()
+    h, w = img.shape[:2]
+    flat, sx, sy = field_positions(field, (h, w))
+    t1 = time.perf_counter()
+    if flat.size and out.flags.c_contiguous and out.dtype == np.uint8 \
+            and out.shape == img.shape and img.dtype == np.uint8 \
+            and resolve_backend(backend, kernel, a) == "numba":
+        src = img if img.ndim == 3 else img[..., None]
+        fin = bool(np.isfinite(sx).all() and np.isfinite(sy).all())
+        box = (sx.min(), sx.max(), sy.min(), sy.max(), fin)
+        _sample_numba_into(src, sx, sy, box, out.reshape(h * w, -1), flat, kernel=kernel, a=a)
+    elif flat.size:
+        vals = sample(img, sx, sy, kernel=kernel, a=a, backend=backend)
+        out[flat // w, flat % w] = vals
+    t2 = time.perf_counter()
+    if timings is not None:
+        for key, v in (("raster", 0.0), ("map", t1 - t0), ("sample", t2 - t1)):
             timings[key] = timings.get(key, 0.0) + v
     return out
