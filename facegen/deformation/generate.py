@@ -7,6 +7,7 @@ safety (MeshError, or clamp) -> the backward (t, s) warp with Eq. 12-13.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -20,6 +21,7 @@ from facegen.deformation.mesh.build import face_meshes
 from facegen.deformation.mesh.field import (
     FadedField,
     OutlineWindow,
+    achieved,
     point_arrays,
     safe_field,
 )
@@ -291,6 +293,19 @@ def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, cla
     return tr, st, k
 
 
+def field_limits(expr: Expression) -> Expression:
+    """The expression with the safety limit that guards the paper's triangles, not the face,
+    turned off: the brow heads' kept gap (``keep_gap``, FROWN_KEEP_GAP) exists because the
+    strip of triangles between the brow heads tears; the faded field
+    (``WarpParams.fade > 0``) does not need it (its own fold test keeps the brow heads
+    apart). The limits that keep lids and lips from crossing and the mouth corners inside
+    the face stay."""
+    moves = tuple(dataclasses.replace(m, keep_gap=None) if m.keep_gap is not None else m
+                  for m in expr.moves)
+    parts = tuple((field_limits(p), wgt) for p, wgt in expr.parts)
+    return dataclasses.replace(expr, moves=moves, parts=parts)
+
+
 def _add_moves(disp: dict, table: dict, displacements: Mapping | None, movable: set) -> None:
     """Add the per-point ``displacements`` to the expression's (checked)."""
     for n, d in (displacements or {}).items():
@@ -346,15 +361,26 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
     grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
     inside = (tg[:, 0] >= x0) & (tg[:, 0] <= x1 - 1) & (tg[:, 1] >= y0) & (tg[:, 1] <= y1 - 1)
     # the points (one of any that coincide), and the grid nodes not too close to them
-    pts, pnames = [], []
-    for i in np.flatnonzero(inside):
-        if all(np.hypot(*(tg[i] - q)) >= 0.5 for q in pts):
-            pts.append(tg[i])
-            pnames.append(names[i])
-    pts_a = np.array(pts).reshape(-1, 2)
+    cand = np.flatnonzero(inside)
+    pd = np.hypot(*(tg[cand][:, None] - tg[cand][None]).transpose(2, 0, 1))
+    first = [j for j in range(len(cand)) if not (pd[j, :j] < 0.5).any()]
+    pts_a = tg[cand[first]].reshape(-1, 2)
+    pnames = [names[int(cand[j])] for j in first]
     if len(pts_a):
-        dmin = np.hypot(*(grid[:, None] - pts_a[None]).transpose(2, 0, 1)).min(axis=1)
-        grid = grid[dmin >= step / 3]
+        # grid nodes within a third of a step of a point give way to it
+        near = np.zeros(len(grid), bool)
+        gi = np.round((pts_a - [xs[0], ys[0]]) / step).astype(int)
+        for ix, iy in gi:
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    jx, jy = ix + dx, iy + dy
+                    if 0 <= jx < len(xs) and 0 <= jy < len(ys):
+                        near[jy * len(xs) + jx] = True
+        cl = np.flatnonzero(near)
+        dmin = np.hypot(*(grid[cl][:, None] - pts_a[None]).transpose(2, 0, 1)).min(axis=1)
+        drop = np.zeros(len(grid), bool)
+        drop[cl[dmin < step / 3]] = True
+        grid = grid[~drop]
     dst = np.vstack([pts_a, grid])
     vnames = pnames + [f"field_{k:04d}" for k in range(len(grid))]
     tri = Delaunay(dst).simplices.astype(np.int64)
@@ -427,12 +453,13 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
                              min_area_fraction=wp.min_area_fraction, window=window)
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
+    targets = achieved(faded, xy, xy + d * keep[:, None]) if not faded.empty else xy.copy()
     for i, n in enumerate(names):
         if d[i].any():
-            applied[n] = (float(d[i, 0] * keep[i]), float(d[i, 1] * keep[i]))
+            move = targets[i] - xy[i]
+            applied[n] = (float(move[0]), float(move[1]))
             if keep[i] < 1:
                 clamped[n] = float(keep[i])
-    targets = xy + d * keep[:, None]
     mesh, tr = field_mesh(faded, names, targets, img.shape[:2],
                           min_area_fraction=wp.min_area_fraction)
     t1 = time.perf_counter()
@@ -537,6 +564,7 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     disp = dict(expr.displacements(fp, intensity=intensity))
     table = dict(expr.displacements(fp, intensity=intensity, limits=False))
     if wp.fade > 0:
+        disp = dict(field_limits(expr).displacements(fp, intensity=intensity))
         _add_moves(disp, table, displacements, set(fp.keys()))
         return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0)
     meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)

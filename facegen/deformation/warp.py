@@ -477,7 +477,7 @@ def _numba_sampler():
     """The numba-compiled exact sampler, built on first use (None without numba).
 
     Returns the compiled (:func:`_sample_kernel`, :func:`_span_positions`,
-    :func:`_span_positions_smooth`).
+    :func:`_span_positions_smooth`, :func:`_field_pixels`).
 
     Compiled with ``cache=True`` (kept on disk beside this module, or in numba's user cache
     directory), falling back to an in-memory compile when no cache directory is writable
@@ -490,7 +490,7 @@ def _numba_sampler():
         except ImportError:
             _NUMBA = False
             return None
-        fns = (_sample_kernel, _span_positions, _span_positions_smooth)
+        fns = (_sample_kernel, _span_positions, _span_positions_smooth, _field_pixels)
         try:
             _NUMBA = tuple(numba.njit(cache=True, nogil=True)(f) for f in fns)
         except RuntimeError:          # "cannot cache function ...: no locator available"
@@ -876,7 +876,16 @@ def field_positions(field: FadedField, shape: tuple[int, int], *, step: int | No
     iy = np.minimum(gy.astype(np.int64), g.shape[0] - 2)
     fx = (gx - ix)[None, :, None]
     fy = (gy - iy)[:, None, None]
-    g = g.astype(np.float32)
+    g = np.ascontiguousarray(g, dtype=np.float32)
+    fns = _numba_sampler()
+    if fns is not None:
+        n = (x1 - x0) * (y1 - y0)
+        flat = np.empty(n, np.int64)
+        sx, sy = np.empty(n, np.float32), np.empty(n, np.float32)
+        m = fns[3](g, x0, y0, x1, y1, int(step), w, np.float32(eps), flat, sx, sy)
+        return flat[:m], sx[:m], sy[:m]
+    fx = (gx - ix)[None, :, None]
+    fy = (gy - iy)[:, None, None]
     top = g[iy][:, ix] * (1 - fx) + g[iy][:, ix + 1] * fx
     bot = g[iy + 1][:, ix] * (1 - fx) + g[iy + 1][:, ix + 1] * fx
     b = top * (1 - fy) + bot * fy                          # (rows, cols, 2)
@@ -886,6 +895,34 @@ def field_positions(field: FadedField, shape: tuple[int, int], *, step: int | No
     sy = (rr + y0).astype(np.float32) + b[rr, cc, 1]
     flat = (rr + y0).astype(np.int64) * w + (cc + x0)
     return flat, sx, sy
+
+
+def _field_pixels(g, x0, y0, x1, y1, step, w, eps, flat, sx, sy):  # pragma: no cover (numba)
+    """:func:`field_positions`' bilinear interpolation, one pixel at a time, in the same
+    float32 operations as its numpy form; returns the number of pixels written."""
+    m = 0
+    ny, nx = g.shape[0], g.shape[1]
+    inv = np.float32(1.0) / np.float32(step)
+    for y in range(y0, y1):
+        gy = np.float32(y - y0) * inv
+        iy = min(int(gy), ny - 2)
+        fy = gy - np.float32(iy)
+        for x in range(x0, x1):
+            gx = np.float32(x - x0) * inv
+            ix = min(int(gx), nx - 2)
+            fx = gx - np.float32(ix)
+            top = g[iy, ix, 0] * (1 - fx) + g[iy, ix + 1, 0] * fx
+            bot = g[iy + 1, ix, 0] * (1 - fx) + g[iy + 1, ix + 1, 0] * fx
+            b0 = top * (1 - fy) + bot * fy
+            top = g[iy, ix, 1] * (1 - fx) + g[iy, ix + 1, 1] * fx
+            bot = g[iy + 1, ix, 1] * (1 - fx) + g[iy + 1, ix + 1, 1] * fx
+            b1 = top * (1 - fy) + bot * fy
+            if abs(b0) > eps or abs(b1) > eps:
+                flat[m] = y * w + x
+                sx[m] = np.float32(x) + b0
+                sy[m] = np.float32(y) + b1
+                m += 1
+    return m
 
 
 def warp_field(image: np.ndarray, field: FadedField, *,

@@ -30,7 +30,7 @@ import numpy as np
 from facegen.errors import MeshError
 from facegen.params import WarpParams
 
-__all__ = ["FadedField", "OutlineWindow", "faded_field", "organ_group", "point_arrays",
+__all__ = ["FadedField", "OutlineWindow", "achieved", "faded_field", "organ_group", "point_arrays",
            "safe_field", "smootherstep", "wendland", "wendland_slope"]
 
 
@@ -109,10 +109,16 @@ class FadedField:
     def evaluate(self, xy: np.ndarray, *, jacobian: bool = False
                  ) -> tuple[np.ndarray, np.ndarray | None]:
         """``B`` at ``(N, 2)`` points and, when asked, its Jacobian ``(N, 2, 2)``."""
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        xy = np.ascontiguousarray(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
         out = np.zeros_like(xy)
         jac = np.zeros((len(xy), 2, 2)) if jacobian else None
-        for k in range(len(self.centres)):
+        kern = _compiled()
+        if kern is not None and len(self.centres) and len(xy):
+            kern(xy, np.ascontiguousarray(self.centres, dtype=np.float64),
+                 np.ascontiguousarray(self.radii, dtype=np.float64),
+                 np.ascontiguousarray(self.coef, dtype=np.float64), out,
+                 jac if jac is not None else np.zeros((0, 2, 2)), jac is not None)
+        for k in range(len(self.centres) if kern is None else 0):
             ck, rk = self.coef[k], float(self.radii[k])
             if not ck.any():
                 continue
@@ -168,6 +174,9 @@ class OutlineWindow:
         The face frame.
     exponent : float
     inner, outer : float
+    widen : float
+        From 0.3 half heights below the centre up to 0.1 above it the half widths grow
+        smoothly by this share (the temples beside the brow ends).
     """
 
     centre: np.ndarray
@@ -178,12 +187,17 @@ class OutlineWindow:
     exponent: float
     inner: float
     outer: float
+    widen: float = 0.3
 
     def radius(self, xy: np.ndarray) -> np.ndarray:
         d = np.asarray(xy, dtype=np.float64).reshape(-1, 2) - self.centre
-        du = d @ self.u
-        x = np.abs(du) / np.where(du < 0, self.half_width[0], self.half_width[1])
-        y = np.maximum(d @ self.v, 0.0) / self.half_height
+        du, dv = d @ self.u, d @ self.v
+        # from below the eye line up the window widens smoothly by ``widen`` (the temples
+        # beside the brow ends, which the contour's half widths reach)
+        s = 1.0 + self.widen * smootherstep((0.3 * self.half_height - dv)
+                                            / (0.4 * self.half_height))
+        x = np.abs(du) / (np.where(du < 0, self.half_width[0], self.half_width[1]) * s)
+        y = np.maximum(dv, 0.0) / self.half_height
         p = self.exponent
         return (x ** p + y ** p) ** (1 / p)
 
@@ -207,12 +221,59 @@ class OutlineWindow:
         upwards: very large)."""
         big = 1e7
         c, u, v = self.centre, self.u, self.v
-        corners = [c + s * a * self.outer * u + t * v for s, a in ((-1, self.half_width[0]),
-                                                                  (1, self.half_width[1]))
+        wide = self.outer * (1 + self.widen)
+        corners = [c + s * a * wide * u + t * v
+                   for s, a in ((-1, self.half_width[0]), (1, self.half_width[1]))
                    for t in (-big, self.outer * self.half_height)]
         q = np.array(corners)
         return (int(np.floor(q[:, 0].min())), int(np.floor(q[:, 1].min())),
                 int(np.ceil(q[:, 0].max())) + 1, int(np.ceil(q[:, 1].max())) + 1)
+
+
+def _eval_kernel(xy, centres, radii, coef, out, jac, want_jac):  # pragma: no cover (numba)
+    """The sum of :meth:`FadedField.evaluate` (and its Jacobian), one point at a time."""
+    for i in range(xy.shape[0]):
+        px, py = xy[i, 0], xy[i, 1]
+        for k in range(centres.shape[0]):
+            rk = radii[k]
+            dx, dy = px - centres[k, 0], py - centres[k, 1]
+            if dx >= rk or dx <= -rk or dy >= rk or dy <= -rk:
+                continue
+            r = (dx * dx + dy * dy) ** 0.5 / rk
+            if r >= 1.0:
+                continue
+            q = 1.0 - r
+            q3 = q * q * q
+            phi = q3 * q * (4.0 * r + 1.0)
+            out[i, 0] += phi * coef[k, 0]
+            out[i, 1] += phi * coef[k, 1]
+            if want_jac:
+                g = -20.0 * q3 / (rk * rk)
+                gx, gy = g * dx, g * dy
+                jac[i, 0, 0] += coef[k, 0] * gx
+                jac[i, 0, 1] += coef[k, 0] * gy
+                jac[i, 1, 0] += coef[k, 1] * gx
+                jac[i, 1, 1] += coef[k, 1] * gy
+
+
+_NUMBA = None
+
+
+def _compiled():
+    """:func:`_eval_kernel` compiled by numba on first use (None without numba; the numpy
+    loop of :meth:`FadedField.evaluate` gives the same numbers up to rounding)."""
+    global _NUMBA
+    if _NUMBA is None:
+        try:
+            import numba
+        except ImportError:
+            _NUMBA = False
+            return None
+        try:
+            _NUMBA = numba.njit(cache=True, nogil=True)(_eval_kernel)
+        except RuntimeError:
+            _NUMBA = numba.njit(cache=False, nogil=True)(_eval_kernel)
+    return _NUMBA or None
 
 
 def _fit_level(centres: np.ndarray, targets: np.ndarray, radius: float, ridge: float
@@ -367,7 +428,6 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     disp = np.asarray(disp, dtype=np.float64).reshape(-1, 2)
     groups = [organ_group(n) for n in names]
-    garr = np.asarray(groups)
     h, w = int(shape[0]), int(shape[1])
     moved = np.hypot(*disp.T) > 1e-9
     lo_det, hi_det = float(min_area_fraction), 1.0 / max(float(min_area_fraction), 1e-12)
@@ -389,18 +449,18 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
         bad = pts[(det <= lo_det) | (det >= hi_det)]
         return f, off, bad
 
-    def blame(off, bad):
-        gs = {groups[i] for i in off}
+    def blame(off, bad, k):
+        """The moved points to shorten: those off the image, and for each place that folds
+        the moved points nearest it (within 1.5 times the nearest one's distance plus a
+        tenth of the eye distance)."""
+        who = set(int(i) for i in off)
         if len(bad):
-            for g in set(garr[moved]):
-                own = np.flatnonzero(moved & (garr == g))
-                t = xy[own] + disp[own] * k[own, None]
-                radius = max(fade * float(np.hypot(*(disp[own] * k[own, None]).T).max()),
-                             fade_min * eye_dist, 2.0)
-                dd = np.hypot(*(bad[:, None, :] - t[None]).transpose(2, 0, 1))
-                if (dd < radius).any():
-                    gs.add(g)
-        return gs
+            mi = np.flatnonzero(moved)
+            t = xy[mi] + disp[mi] * k[mi, None]
+            dd = np.hypot(*(bad[:, None, :] - t[None]).transpose(2, 0, 1))
+            lim = 1.5 * dd.min(axis=1, keepdims=True) + eye_dist / 10
+            who.update(int(i) for i in mi[(dd <= lim).any(axis=0)])
+        return who
 
     k = np.ones(len(xy))
     f, off, bad = trial(k)
@@ -411,24 +471,24 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
             n = names[off[0]]
             raise MeshError(f"moving {n!r} puts it off the {w}x{h} image; use a smaller "
                             "displacement, or strict=False to shorten it", point=n)
-        gs = sorted(blame(off, bad))
-        first = next(n for n, g, m in zip(names, groups, moved, strict=True)
-                     if g in gs and m)
-        raise MeshError(f"the displacement of the {', '.join(gs)} points folds the face near "
+        who = sorted(blame(off, bad, k))
+        n = names[who[0]] if who else names[int(np.flatnonzero(moved)[0])]
+        raise MeshError(f"moving {', '.join(names[i] for i in who[:4])} folds the face near "
                         f"({bad[0][0]:.0f}, {bad[0][1]:.0f}); use a smaller intensity, or "
-                        "strict=False to shorten it", point=first)
+                        "strict=False to shorten it", point=n)
     for _ in range(8):
-        gs = blame(off, bad)
-        if not gs:
+        who = blame(off, bad, k)
+        if not who:
             break
-        sel = moved & np.isin(garr, sorted(gs))
+        sel = np.zeros(len(xy), bool)
+        sel[sorted(who)] = True
         lo, hi = 0.0, 1.0
-        for _ in range(10):
+        for _ in range(7):
             mid = 0.5 * (lo + hi)
             kk = k.copy()
             kk[sel] *= mid
             _, o2, b2 = trial(kk)
-            if (o2.size or len(b2)) and blame(o2, b2) & gs:
+            if (o2.size or len(b2)) and blame(o2, b2, kk) & who:
                 hi = mid
             else:
                 lo = mid
@@ -440,6 +500,26 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
         k[:] = 0.0
         f, _, _ = trial(k)
     return f, k
+
+
+def achieved(field: FadedField, xy: np.ndarray, targets: np.ndarray, *, steps: int = 6
+             ) -> np.ndarray:
+    """Where the backward field really takes each source point: the ``t`` with
+    ``t + B(t) = xy`` (Newton's method from ``targets``). Differs from the targets where the
+    outline window or the merging of close points keeps the field from reaching them."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    t = np.asarray(targets, dtype=np.float64).reshape(-1, 2).copy()
+    for _ in range(steps):
+        b, jac = field.evaluate(t, jacobian=True)
+        r = t + b - xy
+        a = jac + np.eye(2)[None]
+        det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+        ok = np.abs(det) > 1e-6
+        step = np.zeros_like(r)
+        step[ok, 0] = (a[ok, 1, 1] * r[ok, 0] - a[ok, 0, 1] * r[ok, 1]) / det[ok]
+        step[ok, 1] = (-a[ok, 1, 0] * r[ok, 0] + a[ok, 0, 0] * r[ok, 1]) / det[ok]
+        t -= step
+    return t
 
 
 def point_arrays(points: Mapping[str, Sequence[float]], disp: Mapping[str, Sequence[float]],
