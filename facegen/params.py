@@ -560,8 +560,9 @@ class WarpParams(_Checked):
     fade: float = _num(4.0, 0, 20)
     fade_min: float = _num(0.5, 0, 5)
     # the faded field is multiplied by a window falling from 1 at (contour_scale -
-    # contour_fade) times the face contour to 0 at contour_scale times it
-    contour_fade: float = _num(0.12, 0.01, 1)
+    # contour_band - contour_fade) times the face contour to 0 at (contour_scale -
+    # contour_band) times it: the jaw line, the silhouette and the background stay
+    contour_fade: float = _num(0.16, 0.01, 1)
 
 
 _STAGES: dict[str, type] = {

@@ -12,6 +12,9 @@ from facegen.deformation.mesh.build import build_meshes
 from facegen.deformation.mesh.triangles import EYE_TRIANGLES, MOUTH_TRIANGLES, NOSE_TRIANGLES
 from facegen.errors import InvalidParamsError
 
+#: explain follows the paper's triangles (WarpParams.fade = 0)
+PAPER = facegen.Params().replace(warp={"fade": 0.0, "mode": "triangles"})
+
 
 @pytest.fixture(scope="module")
 def easy():
@@ -68,7 +71,7 @@ def test_organ_of_a_triangle_in_no_table_is_other():
 
 def test_organ_table_counts_moved_and_folded(easy):
     img, pts = easy
-    r = facegen.generate(img, pts, "happy")
+    r = facegen.generate(img, pts, "happy", params=PAPER)
     m, tr = r.meshes["face"], r.transforms["face"]
     still = explain.organ_table(m)
     assert list(still.columns) == ["organ", "figure", "paper", "points", "triangles", "moved",
@@ -133,7 +136,8 @@ KERNELS = [("bicubic", -1.0), ("bicubic", -0.5), ("bicubic", -0.75), ("bilinear"
 def test_explained_pixel_is_generates_output(easy, astronaut, astronaut_points, kernel, a):
     """Random pixels of random moved triangles: the recomputed value is the output pixel."""
     rng = np.random.default_rng(17)
-    p = facegen.Params().replace(warp={"kernel": kernel, "cubic_a": a})
+    p = PAPER.replace(warp={"fade": 0.0, "mode": "triangles", "kernel": kernel,
+                                    "cubic_a": a})
     n, same = 0, 0
     for img, pts, expr in ((*easy, "happy"), (*easy, "sad"),
                            (astronaut, astronaut_points, "happy")):
@@ -172,7 +176,8 @@ def test_explained_pixel_by_hand_on_a_ramp():
                     np.full_like(xx, 90)], -1).astype(np.uint8)
     pts = face_points()
     for kernel in ("bilinear", "bicubic"):
-        p = facegen.Params().replace(warp={"kernel": kernel, "cubic_a": -0.5})
+        p = PAPER.replace(warp={"fade": 0.0, "mode": "triangles", "kernel": kernel,
+                                 "cubic_a": -0.5})
         r = facegen.generate(img, pts, displacements={"mouth_r_corner": (-3, -4)}, params=p)
         rows, cols, _ = explain.moved_pixels(r)
         for q in (0, len(cols) // 3, len(cols) // 2, len(cols) - 1):
@@ -186,17 +191,17 @@ def test_explained_pixel_by_hand_on_a_ramp():
 
 def test_explain_pixel_runs_generate_when_given_points(easy):
     img, pts = easy
-    r = facegen.generate(img, pts, "happy")
+    r = facegen.generate(img, pts, "happy", params=PAPER)
     rows, cols, _ = explain.moved_pixels(r)
     e1 = explain.explain_pixel(img, r, (cols[0], rows[0]))
-    e2 = explain.explain_pixel(img, pts, (cols[0], rows[0]), expression="happy")
+    e2 = explain.explain_pixel(img, pts, (cols[0], rows[0]), expression="happy", params=PAPER)
     assert e1.triangle == e2.triangle and np.array_equal(e1.value, e2.value)
     assert "Eq. 11" in e1.summary() and len(e1.tap_table()) == 16
 
 
 def test_explain_pixel_refuses_unmoved_and_off_image_pixels(easy):
     img, pts = easy
-    r = facegen.generate(img, pts, "happy")
+    r = facegen.generate(img, pts, "happy", params=PAPER)
     with pytest.raises(InvalidParamsError, match="in no moved triangle"):
         explain.explain_pixel(img, r, (2, 2))
     with pytest.raises(InvalidParamsError, match="off the"):
@@ -212,7 +217,8 @@ def test_smooth_mode_is_explained_exactly_too(easy, kernel, a):
     img, pts = easy
     if "mode" not in {f.name for f in dataclasses.fields(facegen.Params().warp)}:
         pytest.skip("WarpParams has no mode in this build")
-    p = facegen.Params().replace(warp={"mode": "smooth", "kernel": kernel, "cubic_a": a})
+    p = PAPER.replace(warp={"fade": 0.0, "mode": "smooth", "kernel": kernel,
+                                "cubic_a": a})
     r = facegen.generate(img, pts, "happy", params=p)
     rows, cols, tri = explain.moved_pixels(r)
     rng = np.random.default_rng(5)

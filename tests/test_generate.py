@@ -10,6 +10,9 @@ import facegen
 from facegen.deformation.generate import generate
 from facegen.errors import MeshError
 
+#: The paper's triangles with their anchor ring (WarpParams.fade = 0), raising MeshError on a
+#: fold: what these tests of the mesh were written for (the faded field: tests/test_field.py)
+PAPER = facegen.Params().replace(warp={"fade": 0.0, "mode": "triangles", "clamp": False})
 
 def face_image(seed=0):
     """A smooth synthetic test picture with texture (400 x 400)."""
@@ -30,7 +33,7 @@ def test_callable_from_the_package_and_identity():
 
 def test_happy_changes_only_inside_moved_triangles():
     img = face_image()
-    r = generate(img, face_points(), expression="happy")
+    r = generate(img, face_points(), expression="happy", params=PAPER)
     changed = (r.image != img).any(axis=2)
     assert changed.sum() > 2000
     tr = r.transforms["face"]
@@ -61,9 +64,10 @@ def test_table_points_land_where_the_tables_say(expression, points):
         img[..., 0] = np.clip(img[..., 0] + blob, 0, 255).astype(np.uint8)
     r = generate(img, fp, expression=expression, params=facegen.Params().replace(
         warp={"cubic_a": -0.5}))
-    d = facegen.EXPRESSIONS[expression].displacements(fp)
+    # the dot lands where generate says the point went (the table's move, or what the
+    # fold test kept of it)
     for n in points:
-        tx, ty = np.array(fp[n]) + d[n]
+        tx, ty = np.array(fp[n]) + r.displacements[n]
         win = (slice(int(ty) - 5, int(ty) + 6), slice(int(tx) - 5, int(tx) + 6))
         wgt = r.image[..., 0][win].astype(float) - 128
         wgt[wgt < 5] = 0
@@ -73,7 +77,7 @@ def test_table_points_land_where_the_tables_say(expression, points):
         back = r.transforms["face"].inverse(np.array([[tx, ty]]))[0]
         assert np.hypot(*(back - fp[n])) < 0.5
         # and the dot moved with it: its centroid is nearer the target than the source
-        assert np.hypot(cx - tx, cy - ty) < 0.5 * np.hypot(*d[n]), n
+        assert np.hypot(cx - tx, cy - ty) < 0.5 * np.hypot(*r.displacements[n]), n
 
 
 def test_fold_names_the_point_and_clamp_limits():
@@ -82,21 +86,22 @@ def test_fold_names_the_point_and_clamp_limits():
     # the lip upper point pushed far below the lower lip folds the lip triangles
     big = {"mouth_top": (0.0, 40.0)}
     with pytest.raises(MeshError) as e:
-        generate(img, fp, displacements=big)
+        generate(img, fp, displacements=big, params=PAPER)
     assert e.value.point == "mouth_top"
-    r = generate(img, fp, displacements=big, clamp=True)
+    r = generate(img, fp, displacements=big, clamp=True, params=PAPER)
     k = r.clamped["mouth_top"]
     assert 0 < k < 1
     # the largest safe step: a little more folds
-    generate(img, fp, displacements={"mouth_top": (0.0, 40.0 * (k - 0.01))})
+    generate(img, fp, displacements={"mouth_top": (0.0, 40.0 * (k - 0.01))}, params=PAPER)
     with pytest.raises(MeshError):
-        generate(img, fp, displacements={"mouth_top": (0.0, 40.0 * (k + 0.01))})
+        generate(img, fp, displacements={"mouth_top": (0.0, 40.0 * (k + 0.01))},
+                 params=PAPER)
     tr = r.transforms["face"]
     from facegen.deformation.mesh.transform import signed_areas
     assert (signed_areas(tr.dst, tr.triangles) > 0).all()      # never torn
     # a point off the image
     with pytest.raises(MeshError, match="off the") as e:
-        generate(img, fp, displacements={"brow_r_outer": (-500.0, 0.0)})
+        generate(img, fp, displacements={"brow_r_outer": (-500.0, 0.0)}, params=PAPER)
     assert e.value.point == "brow_r_outer"
 
 
@@ -152,7 +157,7 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
     v = np.array([-u[1], u[0]])
     lip = np.hypot(*(fp.xy("mouth_l_corner") - fp.xy("mouth_r_corner")))
     h, w = face.image.shape[:2]
-    r = generate(face.image, fp, expression=expression)
+    r = generate(face.image, fp, expression=expression, params=PAPER)
     tr = r.transforms["face"]
     for pattern, (out, down) in TABLES[expression].items():
         for s in ("r", "l") if "{s}" in pattern else ("",):
@@ -199,8 +204,8 @@ def test_synthetic_face_points_land_where_the_tables_say(expression):
                              np.zeros_like(xx)], -1)
             img = np.clip(np.rint(ramp), 0, 255).astype(np.uint8)
             out_img = generate(img, fp, expression=expression,
-                               params=facegen.Params().replace(warp={"kernel": "bilinear"})
-                               ).image
+                               params=PAPER.replace(warp={"kernel": "bilinear", "fade": 0.0,
+                                                          "mode": "triangles"})).image
             p = np.rint(want).astype(int)
             decoded = (out_img[p[1], p[0], :2].astype(float) - 128) / 8 + src
             expect = tr.inverse(p[None].astype(float))[0]
@@ -257,7 +262,7 @@ def test_every_expression_on_every_easy_face_with_its_true_points():
     for face in faces:
         for name in facegen.EXPRESSIONS:
             try:
-                r = generate(face.image, face.points, expression=name)
+                r = generate(face.image, face.points, expression=name, params=PAPER)
             except MeshError as exc:
                 failed.append((face.name, name, str(exc)))
                 continue
@@ -276,6 +281,7 @@ def _check_case(case, expressions, intensities, *, clamp=True, params=None):
     from facegen.deformation.warp import triangle_ids
 
     img = texture(case.shape, seed=len(case.name))
+    params = params or PAPER
     zero = generate(img, case.points, expression="happy", intensity=0, params=params)
     assert np.array_equal(zero.image, img), case.name
     shares = {}
@@ -311,7 +317,7 @@ def _quick_synthetic_cases():
     return cases_for(name, pts, quick=True)
 
 
-_SMOOTH = facegen.Params().replace(warp={"mode": "smooth"})
+_SMOOTH = facegen.Params().replace(warp={"mode": "smooth", "fade": 0.0})
 
 
 @pytest.mark.parametrize("case", _quick_synthetic_cases(), ids=lambda c: c.name)
@@ -360,14 +366,16 @@ def test_applied_share_is_reported_and_strict_still_raises():
     img = face_image()
     fp = face_points()
     r = generate(img, fp, expression="neutral", displacements={"mouth_top": (0.0, 40.0)},
-                 clamp=True)
+                 clamp=True, params=PAPER)
     k = r.clamped["mouth_top"]
     assert r.applied["mouth_top"] == pytest.approx(k)
     assert r.share == pytest.approx(k)
     assert "mouth_top" in r.summary() and f"{k:.0%}" in r.summary()
     with pytest.raises(MeshError):
-        generate(img, fp, displacements={"mouth_top": (0.0, 40.0)})
-    full = generate(img, fp, expression="corners_up", intensity=0.5)
+        generate(img, fp, displacements={"mouth_top": (0.0, 40.0)}, params=PAPER)
+    with pytest.raises(MeshError):
+        generate(img, fp, displacements={"mouth_top": (0.0, 40.0)}, strict=True)
+    full = generate(img, fp, expression="corners_up", intensity=0.5, params=PAPER)
     assert full.share == pytest.approx(1.0) and full.summary().startswith("applied 100%")
     # the safety limits count as shortening too: happy's lip points stop short of the centre
     from facegen.deformation.generate import applied_share

@@ -408,10 +408,12 @@ def _face_transform(expression="sad"):
     from test_generate import face_image
     from test_mesh import face_points
 
+    import facegen
     from facegen.deformation.generate import generate
 
     img = face_image()
-    r = generate(img, face_points(), expression=expression, clamp=True)
+    r = generate(img, face_points(), expression=expression, clamp=True,
+                 params=facegen.Params().replace(warp={"fade": 0.0, "mode": "triangles"}))
     return img, r.transforms["face"]
 
 

@@ -419,9 +419,11 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
 def outline_window(points: Mapping[str, Sequence[float]],
                    scale: float = WarpParams.contour_scale,
                    band: float = WarpParams.contour_fade) -> OutlineWindow | None:
-    """The window that keeps the faded field inside the face: 1 within ``scale - band``
-    times the face contour of :func:`facegen.deformation.mesh.face_contour`, 0 beyond
-    ``scale`` (the jaw line, the silhouette and the background stay). None when ``scale``
+    """The window that keeps the faded field inside the face (generate passes
+    ``contour_scale - contour_band`` as ``scale`` and ``contour_fade`` as ``band``): 1
+    within ``scale - band`` times the face contour of
+    :func:`facegen.deformation.mesh.face_contour`, 0 beyond ``scale`` (the jaw line, the
+    silhouette and the background stay). None when ``scale``
     is infinite or the contour's points are missing."""
     if not np.isfinite(scale):
         return None
@@ -442,7 +444,7 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
     located = [n for n in pts if not (n in CORRECTION_POINTS
                                       and fp.meta[n].source == "correction")]
     names, xy, d, pinned = point_arrays(pts, disp, located)
-    window = outline_window(pts, wp.contour_scale, wp.contour_fade)
+    window = outline_window(pts, wp.contour_scale - wp.contour_band, wp.contour_fade)
     eye_dist = float(np.hypot(*(0.5 * (pts["eye_l_inner"] + pts["eye_l_outer"])
                                 - 0.5 * (pts["eye_r_inner"] + pts["eye_r_outer"]))))
     if eye_dist < 1:

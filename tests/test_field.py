@@ -1,0 +1,186 @@
+"""The faded displacement field (WarpParams.fade > 0, the default): no seam, every point set
+generates, one behaviour (shorten and say so; strict raises)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from turned_faces import DEV, cases, dev_turned, image_for
+
+import facegen
+from facegen.deformation.measures import outline_seam
+from facegen.deformation.mesh.field import faded_field, wendland, wendland_slope
+from facegen.deformation.warp import sample
+from facegen.errors import MeshError
+
+PRESETS = ("happy", "sad", "angry", "tired")
+
+
+def test_wendland_is_one_at_the_centre_and_flat_at_the_edge():
+    assert wendland(0.0) == 1.0
+    r = np.array([0.999999, 1.0, 1.5])
+    assert np.all(np.abs(wendland(r)) < 1e-20)
+    assert np.all(np.abs(wendland_slope(r)) < 1e-12)
+    # the slope is the derivative
+    x = np.linspace(0.05, 0.95, 7)
+    num = (wendland(x + 1e-6) - wendland(x - 1e-6)) / 2e-6
+    np.testing.assert_allclose(wendland_slope(x), num, rtol=1e-5)
+
+
+def test_field_takes_each_point_to_its_target_and_holds_the_others():
+    xy = np.array([[100.0, 100.0], [130.0, 100.0], [100.0, 140.0], [60.0, 60.0]])
+    disp = np.array([[6.0, -4.0], [0.0, 0.0], [0.0, 3.0], [0.0, 0.0]])
+    groups = ["mouth", "mouth", "brow_r", "nose"]
+    pinned = np.array([True, True, True, False])
+    f = faded_field(xy, disp, groups, pinned, eye_dist=60.0)
+    tgt = xy + disp
+    np.testing.assert_allclose(f(tgt[:3]), -disp[:3], atol=1e-6)
+    # zero (value and slope) beyond each radius: the largest is 4 x the longest move or
+    # half the eye distance
+    far = np.array([[100.0 + 4 * 7.3 + 31, 100.0], [500.0, 500.0]])
+    b, jac = f.evaluate(far, jacobian=True)
+    assert np.abs(b).max() == 0 and np.abs(jac).max() == 0
+
+
+def test_outline_seam_sees_a_hard_edge_not_a_fade():
+    yy, xx = np.mgrid[0:200, 0:200].astype(float)
+    img = (128 + 50 * np.sin(xx / 2.3) * np.cos(yy / 3.1)).astype(np.uint8)
+    img = np.dstack([img] * 3)
+    # a shift of 2 px inside a disc, stopping at its edge: a seam
+    inside = (xx - 100) ** 2 + (yy - 100) ** 2 < 50 ** 2
+    hard = img.copy()
+    hard[inside] = np.roll(img, 2, axis=1)[inside]
+    # the same shift fading to zero with zero slope
+    r = np.hypot(xx - 100, yy - 100) / 80
+    shift = 2 * wendland(r)
+    soft = sample(img, (xx - shift).ravel(), yy.ravel()).reshape(img.shape)
+    assert outline_seam(img, hard) > 15
+    assert outline_seam(img, soft) <= 4
+    assert outline_seam(img, img) == 0.0
+
+
+def _dev(names=None):
+    if not DEV.exists():
+        pytest.skip("../shared/dev_faces is absent")
+    out = []
+    for ref in sorted(DEV.glob("*.ibug68.json")):
+        name = ref.name.split(".")[0]
+        if names and name not in names:
+            continue
+        img = facegen.load_image(ref.with_name(name + ".jpg"))
+        out.append((name, img, np.asarray(json.loads(ref.read_text())["points68"], float)))
+    return out
+
+
+def _seams(faces):
+    bad = []
+    for name, img, p in faces:
+        for mode in ("smooth", "triangles"):
+            prm = facegen.Params().replace(warp={"mode": mode})
+            for e in PRESETS:
+                r = facegen.generate(img, p, e, params=prm)
+                s = outline_seam(img, r.image)
+                if s > 4:
+                    bad.append((name, mode, e, s))
+    return bad
+
+
+def test_no_seam_on_three_dev_faces():
+    """The band measure (p95 of |after - before| in the 1-px band inside the changed
+    pixels) <= 4 grey levels; the paper's triangles gave 5-67 on the dev faces."""
+    assert not _seams(_dev(("df_img13", "df_img14", "df_img59")))
+
+
+@pytest.mark.slow
+def test_no_seam_on_every_dev_face():
+    assert not _seams(_dev())
+
+
+def test_paper_triangles_keep_their_seam():
+    """Params.paper() keeps the paper's triangles (and their Figure 5 seam)."""
+    (name, img, p), = _dev(("df_img13",))
+    wp = facegen.Params.paper().warp
+    assert wp.mode == "triangles" and wp.fade == 0
+    r = facegen.generate(img, p, "happy", params=facegen.Params.paper())
+    assert r.faded is None and "face" in r.meshes
+    assert outline_seam(img, r.image) > 4
+
+
+def _check(case, expression, mode):
+    img = image_for(case)
+    prm = facegen.Params().replace(warp={"mode": mode})
+    zero = facegen.generate(img, case.points, expression, intensity=0, params=prm)
+    assert np.array_equal(zero.image, img), case.name
+    r = facegen.generate(img, case.points, expression, params=prm)
+    assert r.image.shape == img.shape and r.image.dtype == np.uint8
+    assert 0.0 <= r.share <= 1.0 + 1e-6
+    return r
+
+
+HARD = cases() + dev_turned()
+
+
+def test_the_hard_cases_are_hard():
+    assert len(HARD) >= 200
+    names = " ".join(c.name for c in HARD)
+    assert "yaw+60" in names and "yaw-60" in names and "roll+45" in names
+    assert "eyes-0.15" in names and "size15" in names
+    # whole pixels, and a closed eye has a lid point on (or past) the corner line
+    assert all(np.array_equal(c.points, np.round(c.points)) for c in HARD)
+    closed = next(c for c in HARD if "eyes0.00" in c.name and "roll+0" in c.name)
+    p = closed.points
+    assert abs(p[37, 1] - p[36, 1]) <= 1 or abs(p[38, 1] - p[39, 1]) <= 1
+
+
+@pytest.mark.parametrize("k", range(0, len(HARD), 7))
+def test_hard_cases_generate_in_both_modes(k):
+    """Every seventh case, a preset and a mode of a cycle: an image (no MeshError),
+    intensity 0 bit-identical. Before the faded field, 166 of the 217 cases raised
+    MeshError for every preset in both modes (degenerate eye triangles, nose wings above the
+    bridge on turned heads)."""
+    case = HARD[k]
+    _check(case, PRESETS[k % 4], ("smooth", "triangles")[(k // 7) % 2])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["smooth", "triangles"])
+def test_every_hard_case_every_expression(mode):
+    failed = []
+    for case in HARD:
+        for e in facegen.EXPRESSIONS:
+            try:
+                _check(case, e, mode)
+            except MeshError as exc:        # pragma: no cover - the failure report
+                failed.append((case.name, e, str(exc)))
+    assert not failed, failed[:5]
+
+
+def test_share_on_upright_faces():
+    """Upright and lightly turned faces with open eyes get >= 0.9 of happy and tired (no
+    fold forces less there; angry's brow heads and sad's lips may meet on the model face)."""
+    low = []
+    for case in HARD:
+        if not any(f"yaw{y:+d}_roll+0_" in case.name for y in (-15, 0, 15)):
+            continue
+        if "eyes1.00" not in case.name and "eyes1.30" not in case.name:
+            continue
+        for e in ("happy", "tired"):
+            r = _check(case, e, "smooth")
+            if r.share < 0.9:
+                low.append((case.name, e, round(r.share, 2)))
+    assert not low, low
+
+
+def test_default_shortens_and_says_so_strict_raises():
+    case = next(c for c in HARD if c.name.startswith("yaw+0_roll+0"))
+    img = image_for(case)
+    big = {"mouth_top": (0.0, 60.0)}
+    r = facegen.generate(img, case.points, displacements=big)
+    assert r.share < 1 and "mouth_top" in r.clamped and "mouth_top" in r.summary()
+    with pytest.raises(MeshError):
+        facegen.generate(img, case.points, displacements=big, strict=True)
+    with pytest.raises(MeshError):
+        facegen.generate(img, case.points, displacements=big, clamp=False)
+    assert facegen.Params().warp.clamp and facegen.Params().warp.mode == "smooth"
