@@ -124,33 +124,42 @@ def first_call_times() -> tuple[float, float, float] | None:
 
 
 def smooth_rows(img0, pts0, repeat) -> None:
-    """WarpParams.mode = "smooth" (C1 Clough-Tocher deformation) beside "triangles" (the
-    paper's piecewise-affine map), same run: generate and the warp alone, with the ratio;
-    and the crease (largest Jacobian jump across an interior edge) of each."""
-    from facegen.deformation.mesh.smooth import SmoothTransform, crease
-    from facegen.deformation.warp import warp_smooth
+    """Each warp mode beside the paper's (``WarpParams.fade = 0``: the paper's triangles, and
+    the C1 Clough-Tocher map over them) in the same run: generate's time, its ratio to the
+    paper mesh in the same mode (the target: within 1.2x), the moved pixels, the band
+    measure (:func:`facegen.deformation.measures.outline_seam`, target <= 4) and the
+    crease (the largest Jacobian jump across an interior edge of the mesh the warp used)."""
+    from facegen.deformation.measures import outline_seam
+    from facegen.deformation.mesh.smooth import crease
 
-    smooth = facegen.Params().replace(warp={"mode": "smooth"})
-    facegen.generate(img0, pts0, expression="happy", params=smooth)   # compile / load
-    print(f"{'smooth':>10} {'generate':>9} {'smooth':>8} {'ratio':>6} | {'warp':>7} "
-          f"{'smooth':>7} {'ratio':>6} | crease: {'triangles':>9} {'smooth':>9}")
-    for w, h in ((640, 800), (1280, 1600)):
-        img, pts = scaled(img0, pts0, w, h)
-        for e in ("happy", "sad"):
-            r = facegen.generate(img, pts, expression=e, clamp=True)
-            tr = r.transforms["face"]
-            st = SmoothTransform(tr)
-            t_gen = best(lambda img=img, pts=pts, e=e: facegen.generate(
-                img, pts, expression=e, clamp=True), repeat)
-            t_sm = best(lambda img=img, pts=pts, e=e: facegen.generate(
-                img, pts, expression=e, clamp=True, params=smooth), repeat)
-            t_w = best(lambda img=img, tr=tr: warp_mesh(img, tr, a=-1.0), repeat)
-            t_ws = best(lambda img=img, st=st: warp_smooth(img, st, a=-1.0), repeat)
-            print(f"{w}x{h:<5} {e:>5} {t_gen * 1e3:>8.2f}m {t_sm * 1e3:>7.2f}m "
-                  f"{t_sm / t_gen:>6.2f} | {t_w * 1e3:>6.2f}m {t_ws * 1e3:>6.2f}m "
-                  f"{t_ws / t_w:>6.2f} | {crease(tr):>17.3f} {crease(tr, smooth=True):>9.1e}")
-    print("ratio: smooth time / triangles time (the target: within 2x); crease in pixels "
-          "per pixel (the smooth one must stay below 1 % of the triangles one)")
+    print(f"{'mode':>20} {'':>5} {'paper':>8} {'faded':>8} {'ratio':>6} | {'moved px':>9} "
+          f"{'paper':>8} | seam: {'paper':>5} {'faded':>5} | crease: {'paper':>7} "
+          f"{'faded':>7}")
+    for mode in ("triangles", "smooth"):
+        faded = facegen.Params().replace(warp={"mode": mode})
+        paper = facegen.Params().replace(warp={"mode": mode, "fade": 0.0})
+        facegen.generate(img0, pts0, expression="happy", params=faded)   # compile / load
+        for w, h in ((640, 800), (1280, 1600)):
+            img, pts = scaled(img0, pts0, w, h)
+            for e in ("happy", "sad"):
+                rp = facegen.generate(img, pts, expression=e, params=paper)
+                rf = facegen.generate(img, pts, expression=e, params=faded)
+                t_p = best(lambda img=img, pts=pts, e=e, pp=paper: facegen.generate(
+                    img, pts, expression=e, params=pp), repeat)
+                t_f = best(lambda img=img, pts=pts, e=e, pp=faded: facegen.generate(
+                    img, pts, expression=e, params=pp), repeat)
+                s_p, s_f = outline_seam(img, rp.image), outline_seam(img, rf.image)
+                n_f = int((rf.image != img).any(axis=2).sum())
+                n_p = int((rp.image != img).any(axis=2).sum())
+                smooth = mode == "smooth"
+                c_p = crease(rp.transforms["face"], smooth=smooth)
+                c_f = crease(rf.transforms["face"])
+                print(f"{mode:>10} {w}x{h:<5} {e:>5} {t_p * 1e3:>7.2f}m {t_f * 1e3:>7.2f}m "
+                      f"{t_f / t_p:>6.2f} | {n_f:>9} {n_p:>8} | {s_p:>11.1f} {s_f:>5.1f} | "
+                      f"{c_p:>15.3g} {c_f:>7.3g}")
+    print("ratio: the faded field's generate time / the paper mesh's in the same mode; "
+          "seam in grey levels; crease in pixels per pixel (for the faded smooth mode: of "
+          "the field sampled on its drawing mesh, an upper bound)")
 
 
 def main(argv=None):

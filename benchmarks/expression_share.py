@@ -1,7 +1,8 @@
 """How much of the tables' displacement each preset applies on each dev face (issue 13).
 
 Run: ``.venv/bin/python benchmarks/expression_share.py [--mode triangles|smooth]
-[--intensity 1] [--faces DIR]``.
+[--paper] [--intensity 1] [--faces DIR]`` (``--paper``: the paper's triangles,
+``WarpParams.fade = 0``; default: the faded field).
 
 For each dev face (``../shared/dev_faces/*.ibug68.json``: the 68 points dlib found; the
 synthetic easy faces' true points when that folder is absent) and each preset of Table 5
@@ -14,6 +15,10 @@ synthetic easy faces' true points when that folder is absent) and each preset of
             itself allows: the most any limit could leave);
 ``ok``      whether ``limits >= min(0.9, folds)`` (the target: 0.9 wherever no fold forces
             less);
+``seam``    the band measure of the generated image
+            (:func:`facegen.deformation.measures.outline_seam`: the 95th percentile of
+            |after - before| in the 1-px band inside the changed pixels; a smooth fade ~2,
+            the target <= 4);
 ``most cut``  the three points shortened most by the limits (their share).
 
 The share is the applied displacement projected on the table's, summed over the points,
@@ -31,6 +36,7 @@ import numpy as np
 
 import facegen
 from facegen.deformation.expressions import Expression, get_expression
+from facegen.deformation.measures import outline_seam
 
 REPO = Path(__file__).resolve().parent.parent
 DEV = REPO.parent / "shared" / "dev_faces"
@@ -59,9 +65,10 @@ def faces(folder: Path):
         yield f.name, f.image, f.points
 
 
-def table(folder: Path = DEV, *, mode: str = "triangles", intensity: float = 1.0):
-    """Rows (face, preset, limits share, folds share, most-cut points)."""
-    params = facegen.Params().replace(warp={"mode": mode})
+def table(folder: Path = DEV, *, mode: str = "smooth", intensity: float = 1.0,
+          paper: bool = False):
+    """Rows (face, preset, limits share, folds share, most-cut points, seam)."""
+    params = facegen.Params().replace(warp={"mode": mode, **({"fade": 0.0} if paper else {})})
     rows = []
     for name, img, pts in faces(folder):
         for preset in PRESETS:
@@ -71,29 +78,34 @@ def table(folder: Path = DEV, *, mode: str = "triangles", intensity: float = 1.0
                                     clamp=True, params=params)
             cut = sorted(r.applied.items(), key=lambda kv: kv[1])[:3]
             rows.append((name, preset, r.share, free.share,
-                         [(n, f) for n, f in cut if f < 0.995]))
+                         [(n, f) for n, f in cut if f < 0.995], outline_seam(img, r.image)))
     return rows
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--mode", default="triangles", choices=("triangles", "smooth"))
+    ap.add_argument("--mode", default="smooth", choices=("triangles", "smooth"))
+    ap.add_argument("--paper", action="store_true", help="the paper's triangles (fade=0)")
     ap.add_argument("--intensity", type=float, default=1.0)
     ap.add_argument("--faces", type=Path, default=DEV)
     args = ap.parse_args(argv)
-    rows = table(args.faces, mode=args.mode, intensity=args.intensity)
-    print(f"mode {args.mode}, intensity {args.intensity:g}; faces: "
+    rows = table(args.faces, mode=args.mode, intensity=args.intensity, paper=args.paper)
+    print(f"mode {args.mode}{' (paper triangles)' if args.paper else ''}, intensity "
+          f"{args.intensity:g}; faces: "
           f"{args.faces if args.faces.exists() else 'synthetic easy (no dev faces)'}")
-    print(f"{'face':<12} {'preset':<6} {'limits':>6} {'folds':>6} {'ok':>3}  most cut")
+    print(f"{'face':<12} {'preset':<6} {'limits':>6} {'folds':>6} {'ok':>3} {'seam':>5}  "
+          "most cut")
     bad = 0
-    for name, preset, lim, free, cut in rows:
+    for name, preset, lim, free, cut, seam in rows:
         ok = lim >= min(0.9, free) - 1e-3
         bad += not ok
-        print(f"{name:<12} {preset:<6} {lim:>6.2f} {free:>6.2f} {'yes' if ok else 'NO':>3}  "
-              + ", ".join(f"{n} {f:.2f}" for n, f in cut))
+        print(f"{name:<12} {preset:<6} {lim:>6.2f} {free:>6.2f} {'yes' if ok else 'NO':>3} "
+              f"{seam:>5.1f}  " + ", ".join(f"{n} {f:.2f}" for n, f in cut))
     for preset in PRESETS:
-        v = [lim for _, p, lim, _, _ in rows if p == preset]
-        print(f"{preset:<6} limits share: min {min(v):.2f}, median {np.median(v):.2f}")
+        v = [lim for _, p, lim, _, _, _ in rows if p == preset]
+        sm = [sm for _, p, _, _, _, sm in rows if p == preset]
+        print(f"{preset:<6} limits share: min {min(v):.2f}, median {np.median(v):.2f}; seam: "
+              f"median {np.median(sm):.1f}, max {max(sm):.1f}")
     print(f"{len(rows) - bad} of {len(rows)} rows meet limits >= min(0.9, folds)")
     return 0
 
