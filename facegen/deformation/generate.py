@@ -462,7 +462,11 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
             applied[n] = (float(move[0]), float(move[1]))
             if keep[i] < 1:
                 clamped[n] = float(keep[i])
-    mesh, tr = field_mesh(faded, names, targets, img.shape[:2],
+    # the triangles mode warps by this mesh: a sixth of the smallest radius apart; the smooth
+    # mode only draws it: half
+    grid = None if faded.empty else max(2, int(float(faded.radii.min())
+                                               / (6 if mode == "triangles" else 2)))
+    mesh, tr = field_mesh(faded, names, targets, img.shape[:2], step=grid,
                           min_area_fraction=wp.min_area_fraction)
     t1 = time.perf_counter()
     timings["mesh"] = t1 - t0

@@ -381,7 +381,7 @@ def _check_points(field: FadedField, shape: Sequence[int], eye_dist: float,
     """Where the fold test samples the field: a grid over its box (a few pixels apart) and
     ``extra`` (the moved points' targets and the midpoints between close ones)."""
     x0, y0, x1, y1 = field.box(shape)
-    step = max(1, int(eye_dist / 24))
+    step = max(1, int(eye_dist / 12))
     xs = np.arange(x0, max(x1, x0 + 1), step, dtype=np.float64)
     ys = np.arange(y0, max(y1, y0 + 1), step, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
@@ -396,7 +396,7 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     """:func:`faded_field`, with the moves of an organ whose field would fold shortened.
 
     The backward map ``p -> p + B(p)`` folds where the determinant of its Jacobian is at or
-    below ``min_area_fraction`` (or above its inverse), sampled on a grid a 24th of the eye
+    below ``min_area_fraction`` (or above its inverse), sampled on a grid a 12th of the eye
     distance apart and at the points. Each organ whose support holds such a place gets its
     moves scaled by the largest safe factor (bisection), until none folds; a point moved
     off the image is shortened the same way.
