@@ -43,7 +43,10 @@ def register(sub) -> argparse.ArgumentParser:
                    help="which faces of each photo get the expression: the best candidate "
                         "(default), the largest, or all of them (in the same output)")
     p.add_argument("--clamp", action="store_true",
-                   help="limit displacements that would fold a triangle instead of failing")
+                   help="shorten displacements that would fold (the default; kept for old "
+                        "scripts)")
+    p.add_argument("--strict", action="store_true",
+                   help="fail on a displacement that would fold instead of shortening it")
     p.add_argument("--points-dir", metavar="DIR",
                    help="read each image's points from DIR/<same relative path>.json or .pts "
                         "instead of analysing it")
@@ -65,6 +68,8 @@ def run(args) -> int:
     params = params_from_args(args)
     if args.clamp:
         params = params.replace(warp={"clamp": True})
+    if args.strict:
+        params = params.replace(warp={"clamp": False})
     s = run_batch(args.in_dir, args.out_dir, args.expressions, intensity=args.intensity,
                   workers=1 if args.workers is None else args.workers,
                   scheduler=args.scheduler, params=params, points_dir=args.points_dir,
