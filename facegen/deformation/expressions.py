@@ -1,25 +1,80 @@
-"""Expressions as data: the atomic actions of Tables 2-4 and the presets of Table 5.
+"""Expressions as data: our presets from FACS action units, the paper's presets of Table 5
+and its atomic actions of Tables 2-4.
 
 A :class:`Move` displaces one point in the face frame (``out`` = away from the face's
-midline, ``down`` = towards the chin; see :func:`facegen.deformation.mesh.face_frame`) by amounts
-in units
-of its organ's own size, or follows another point's displacement. An :class:`Expression` is
-a set of moves plus weighted parts (other expressions); ``intensity`` scales the whole,
-continuously, 0 being the identity. Expressions save to and load from small JSON files.
+midline, ``down`` = towards the chin; see :func:`facegen.deformation.mesh.face_frame`) by
+amounts in units of its organ's own size, or follows another point's displacement. An
+:class:`Expression` is a set of moves plus weighted parts (other expressions); ``intensity``
+scales the whole, continuously, 0 being the identity. Expressions save to and load from
+small JSON files.
 
-Point names use ``{s}`` for the side (``"brow_{s}_inner"`` is both ``brow_r_inner`` and
-``brow_l_inner``); a name without ``{s}`` is one point.
+Point names (FEATURE_POINTS.md) use ``{s}`` for the side (``"brow_{s}_inner"`` is both
+``brow_r_inner`` and ``brow_l_inner``); a name without ``{s}`` is one point.
 
 Units (per side where the organ has two):
 
 ``brow_length``  distance from the brow start (inner) to the brow end (outer) point; Tables
                  2 and 3 call it the eyebrow width and the eyebrow length.
+``brow_height``  distance of the brow start above the eye upper point, across the line of
+                 the eye corners: the skin that a lowered brow covers.
+``brow_gap``     distance between the two brow starts.
 ``lip_length``   distance between the mouth corners (Table 4).
 ``upper_lid``    distance of the eye upper point from the line between the eye corners.
 ``lower_lid``    distance of the eye lower point from that line.
+``eye_width``    distance between the eye corners.
 
 Diagonal moves of Table 4 ("up and outward by 1/4 lip length") move by that length along the
 45-degree diagonal, i.e. ``1/4 / sqrt(2)`` out and ``1/4 / sqrt(2)`` up.
+
+Presets
+-------
+``happy``, ``sad``, ``angry``, ``tired`` (the defaults everywhere) are ours: each moves what
+the face's muscles move, as the Facial Action Coding System (FACS, Ekman & Friesen) names
+them, through the action units below. ``paper_happy``, ``paper_sad``, ``paper_angry``,
+``paper_tired`` are Table 5 as printed, over the paper's actions ``frown`` (Table 2),
+``brow_raise`` (Table 3), ``corners_up`` / ``corners_down`` (Table 4), ``eye_close`` and
+``lower_lid_raise`` (Figures 9-10), with SLIGHTLY / LIGHTLY for the words the paper gives no
+number for.
+
+===========  ============================  =================================================
+preset       action units                  what moves (at intensity 1)
+===========  ============================  =================================================
+happy        6 + 12                        ``lip_corner_pull`` + ``cheek_raise``
+sad          1 + 4 + 15 + 17 (+ lids)      ``inner_brow_raise`` + SAD_BROW_LOWER x
+                                           ``brow_lower`` + SAD_LIDS x ``eye_close`` +
+                                           ``lip_corner_depress`` + ``chin_raise``
+angry        4 + 7 + 23/24 (+ 15)          ``brow_lower`` + ``lid_tighten`` + ``lip_press``
+                                           + ANGRY_LIPS_DOWN x ``lip_corner_depress``
+                                           (Table 5's "lips move downward")
+tired        43 + 15                       ``eye_close`` (TIRED_LIDS) + SLIGHTLY x
+                                           ``lip_corner_depress``
+===========  ============================  =================================================
+
+The action units (each an expression of its own, in :data:`EXPRESSIONS`):
+
+``brow_lower`` (AU4)       ``brow_{s}_inner`` down BROW_LOWER brow_height and in BROW_TOGETHER
+                           brow_gap; ``brow_{s}_top`` down 0.45 of that; ``brow_{s}_center``
+                           0.6 of the start's move; ``brow_{s}_inner_upper`` down 0.3 of it.
+``inner_brow_raise`` (AU1) ``brow_{s}_inner`` up INNER_BROW_RAISE brow_height; the centre 0.3
+                           and ``brow_{s}_inner_upper`` 0.7 of its move; the upper point and
+                           the end stay, so the brow slants up towards the nose.
+``cheek_raise`` (AU6)      ``eye_{s}_below_outer`` up CHEEK_RAISE eye_width, ``eye_{s}_bottom``
+                           up CHEEK_LID_RAISE lower_lid.
+``lid_tighten`` (AU7)      ``eye_{s}_bottom`` up LID_TIGHTEN_LOWER lower_lid, ``eye_{s}_top``
+                           down LID_TIGHTEN_UPPER upper_lid.
+``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.2 and out 0.14 lip_length; the lips
+                           stretched thin and the lower lip curved up with the corners.
+``lip_corner_depress``     ``mouth_{s}_corner`` down 0.34 and out 0.12 lip_length; the lips'
+(AU15)                     sides arch down with them.
+``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/8 lip_length, ``mouth_bottom`` up 1/14.
+``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
+                           ``mouth_bottom`` up 1/12 lip_length, corners in 1/30.
+===========================================================================================
+
+The safety limits (LIP_KEEP, CHEEK_KEEP, CHIN_KEEP, LID_KEEP, FROWN_KEEP_GAP) stop a move
+short of folding the lips, the chin, the cheek or an eye; a limit may depend on the warp
+mode (:meth:`Expression.displacements` ``mode=``): the paper's frown keeps FROWN_KEEP_GAP of
+the gap between the brows in the triangles mode, FROWN_KEEP_GAP_SMOOTH in the smooth mode.
 """
 
 from __future__ import annotations
@@ -38,19 +93,26 @@ from facegen.deformation.mesh.frame import contour_radius, face_contour, face_fr
 from facegen.errors import InvalidParamsError, MeshError
 
 __all__ = [
-    "ANGRY_FROWN",
-    "ANGRY_LIDS",
-    "ANGRY_LOWER_LIDS",
-    "ANGRY_PRESS",
+    "ANGRY_LIPS_DOWN",
+    "BROW_LOWER",
+    "BROW_TOGETHER",
     "CHEEK_KEEP",
+    "CHEEK_LID_RAISE",
+    "CHEEK_RAISE",
     "CHIN_KEEP",
     "EXPRESSIONS",
     "EYE_CLOSE",
     "FROWN_KEEP_GAP",
+    "FROWN_KEEP_GAP_SMOOTH",
+    "INNER_BROW_RAISE",
     "LID_KEEP",
+    "LID_TIGHTEN_LOWER",
+    "LID_TIGHTEN_UPPER",
     "LIGHTLY",
     "LIP_KEEP",
     "LOWER_LID_RAISE",
+    "SAD_BROW_LOWER",
+    "SAD_LIDS",
     "SLIGHTLY",
     "TIRED_LIDS",
     "Expression",
@@ -64,21 +126,16 @@ SLIGHTLY = 0.4
 #: Table 5's "lightly" (angry: "upper eyelid areas lightly close").
 LIGHTLY = 0.5
 #: Table 5, tired: "the upper eyelids move close to the lower eyelids": the whole eye_close
-#: action (its EYE_CLOSE of the way down). It was 0.8, which on the dev faces could not be
-#: told from the neutral photo at a glance (issue 13).
+#: action (its EYE_CLOSE of the way down).
 TIRED_LIDS = 1.0
-#: angry: "upper eyelids lightly close"
-ANGRY_LIDS = LIGHTLY
-#: angry, ours (issue 13): the paper's frown (Table 2) at this weight, so that the brow
-#: start points go down and in strongly (at 1 the dev faces' angry read as neutral); the
-#: inward part stops at FROWN_KEEP_GAP, the rest goes down.
-ANGRY_FROWN = 1.5
-#: angry, ours: the lower lids raised this much of lower_lid_raise, narrowing the eyes from
-#: below too (the lid tightening of an angry face).
-ANGRY_LOWER_LIDS = 0.5
-#: angry, ours: the lips pressed together (:data:`LIP_PRESS_ACTION`) at this weight; the
-#: paper's "lips move downward" is its corners_down, lightly.
-ANGRY_PRESS = 1.0
+#: angry (ours): Table 5's "lips move downward" as AU15 (the corners down) at this weight,
+#: beside the lips pressed (AU23/24).
+ANGRY_LIPS_DOWN = 0.4
+#: sad (ours): AU4 at this weight beside AU1: the brow heads come together and the brow's
+#: upper point goes a little down, so the brow slants.
+SAD_BROW_LOWER = 0.3
+#: sad (ours): the upper lids a little down (eye_close at this weight).
+SAD_LIDS = 0.4
 #: eye_close moves the upper lid this fraction of the way to the corner line (1 would shut
 #: the upper eye triangle to nothing, which is a fold).
 EYE_CLOSE = 0.85
@@ -98,6 +155,9 @@ LOWER_LID_RAISE = 0.6
 #: start down the side of the nose on every dev face (at 0.3 still a line); at half the gap
 #: the frown reads as one and the seam is a soft crease.
 FROWN_KEEP_GAP = 0.5
+#: frown in the smooth mode: the brow start points only stop short of crossing (this fraction
+#: of their gap kept), since the C1 map shows no seam there.
+FROWN_KEEP_GAP_SMOOTH = 0.1
 
 #: corners up: the lip upper and lower points move towards the mouth centre by Table 4's
 #: amount but at most (1 - LIP_KEEP) of their distance to it, so a thin closed mouth does not
@@ -121,7 +181,8 @@ CHIN_KEEP = 0.8
 #: limit).
 CHEEK_KEEP = 0.09
 
-UNITS = ("brow_length", "lip_length", "upper_lid", "lower_lid", "px")
+UNITS = ("brow_length", "lip_length", "upper_lid", "lower_lid", "eye_width", "brow_height",
+         "brow_gap", "px")
 _D = 1 / math.sqrt(2)
 
 
@@ -150,7 +211,7 @@ class Move:
     unit: str = "px"
     follow: str | None = None
     factor: float = 1.0
-    keep_gap: float | None = None   # see FROWN_KEEP_GAP
+    keep_gap: float | tuple[tuple[str, float], ...] | None = None   # see FROWN_KEEP_GAP
     keep_from: str | None = None    # "point", "point,point" (a line) or "contour": see
     #                                 LIP_KEEP and CHEEK_KEEP
     keep: float = 0.0               # the move stops this fraction of the way short of it
@@ -158,6 +219,16 @@ class Move:
     def __post_init__(self):
         if self.unit not in UNITS:
             raise InvalidParamsError(f"unknown unit {self.unit!r}; choose from {', '.join(UNITS)}")
+        if isinstance(self.keep_gap, Mapping):    # per warp mode: kept hashable
+            object.__setattr__(self, "keep_gap", tuple(sorted(
+                (str(k), float(g)) for k, g in self.keep_gap.items())))
+
+    def gap_for(self, mode: str = "triangles") -> float | None:
+        """The ``keep_gap`` limit in this warp mode (a per-mode limit names each mode; a
+        mode it does not name has none)."""
+        if self.keep_gap is None or isinstance(self.keep_gap, float | int):
+            return self.keep_gap
+        return dict(self.keep_gap).get(mode)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"point": self.point}
@@ -166,7 +237,8 @@ class Move:
         else:
             d.update(out=self.out, down=self.down, unit=self.unit)
         if self.keep_gap is not None:
-            d["keep_gap"] = self.keep_gap
+            d["keep_gap"] = (self.keep_gap if isinstance(self.keep_gap, float | int)
+                             else dict(self.keep_gap))
         if self.keep_from is not None:
             d.update(keep_from=self.keep_from, keep=self.keep)
         return d
@@ -180,7 +252,7 @@ class Move:
                        down=float(d.get("down", 0.0)), unit=str(d.get("unit", "px")),
                        follow=None if d.get("follow") is None else str(d["follow"]),
                        factor=float(d.get("factor", 1.0)),
-                       keep_gap=None if d.get("keep_gap") is None else float(d["keep_gap"]),
+                       keep_gap=_gap_from(d.get("keep_gap")),
                        keep_from=None if d.get("keep_from") is None else str(d["keep_from"]),
                        keep=float(d.get("keep", 0.0)))
         except (TypeError, ValueError) as exc:
@@ -234,8 +306,8 @@ class Expression:
 
     # --- evaluation --------------------------------------------------------------------
     def displacements(self, points: Mapping[str, Sequence[float]], *,
-                      intensity: float = 1.0, limits: bool = True
-                      ) -> dict[str, tuple[float, float]]:
+                      intensity: float = 1.0, limits: bool = True,
+                      mode: str = "triangles") -> dict[str, tuple[float, float]]:
         """Per-point ``(dx, dy)`` in pixels for these points, times ``intensity``.
 
         Parameters
@@ -249,6 +321,9 @@ class Expression:
             :data:`CHIN_KEEP`, :data:`CHEEK_KEEP`, :data:`LID_KEEP`). False gives the
             tables' displacements as printed, which :func:`facegen.generate` reports the
             applied share of.
+        mode : str
+            The warp mode (``WarpParams.mode``) the displacements are for: a limit given per
+            mode (:data:`FROWN_KEEP_GAP`) takes that mode's value.
 
         Returns
         -------
@@ -270,11 +345,11 @@ class Expression:
         units = organ_units(pts)
         if intensity == 0:
             return {}
-        total = self._displace(pts, u, v, units, intensity, limits=limits)
+        total = self._displace(pts, u, v, units, intensity, limits=limits, mode=mode)
         return {n: (float(d[0]), float(d[1])) for n, d in total.items() if d[0] or d[1]}
 
-    def _displace(self, pts, u, v, units, scale: float = 1.0, *, limits: bool = True
-                  ) -> dict[str, np.ndarray]:
+    def _displace(self, pts, u, v, units, scale: float = 1.0, *, limits: bool = True,
+                  mode: str = "triangles") -> dict[str, np.ndarray]:
         """Displacements times ``scale`` (intensity x part weights); the keep limits apply to
         the scaled amounts, so they hold at any intensity."""
         total: dict[str, np.ndarray] = {}
@@ -283,7 +358,7 @@ class Expression:
         for mv in [*sorted(self.moves, key=lambda m: m.follow is not None), None]:
             if not gaps_done and (mv is None or mv.follow is not None):
                 if limits:
-                    self._keep_gaps(own, pts, u)   # before any point follows a limited one
+                    self._keep_gaps(own, pts, u, mode)   # before any point follows a limited one
                 gaps_done = True
             if mv is None:
                 break
@@ -304,11 +379,12 @@ class Expression:
         for n, d in own.items():
             total[n] = total.get(n, np.zeros(2)) + d
         for part, w in self.parts:
-            for n, d in part._displace(pts, u, v, units, scale * w, limits=limits).items():
+            for n, d in part._displace(pts, u, v, units, scale * w, limits=limits,
+                                       mode=mode).items():
                 total[n] = total.get(n, np.zeros(2)) + d
         return total
 
-    def _keep_gaps(self, own, pts, u) -> None:
+    def _keep_gaps(self, own, pts, u, mode: str = "triangles") -> None:
         ctx: dict[str, Any] = {}            # the face contour, once for both corners
         for mv in self.moves:
             if mv.keep_from is None:
@@ -339,12 +415,13 @@ class Expression:
                 if along > allowed:
                     own[name] = own[name] - (along - allowed) * e
         for mv in self.moves:
-            if mv.keep_gap is None or "{s}" not in mv.point:
+            keep_gap = mv.gap_for(mode)
+            if keep_gap is None or "{s}" not in mv.point:
                 continue
             r, left = mv.point.format(s="r"), mv.point.format(s="l")
             gap = float(np.dot(pts[left] - pts[r], u))
             inward = -float(np.dot(own[r], -u)) - float(np.dot(own[left], u))
-            allowed = (1 - mv.keep_gap) * max(gap, 0.0)
+            allowed = (1 - keep_gap) * max(gap, 0.0)
             if inward > allowed > 0 or (inward > 0 and allowed <= 0):
                 f = allowed / inward
                 for n, sign in ((r, -1.0), (left, 1.0)):
@@ -379,6 +456,14 @@ class Expression:
     def from_json(cls, text_or_path: str | Path) -> Expression:
         """From JSON text or a file path (written by :meth:`to_json`)."""
         return cls.from_dict(load_json(text_or_path, what="expression"))
+
+
+def _gap_from(g: Any) -> float | dict[str, float] | None:
+    if g is None:
+        return None
+    if isinstance(g, Mapping):
+        return {str(k): float(x) for k, x in g.items()}
+    return float(g)
 
 
 def _keep_inside_contour(pts, name, p, d, u, keep: float, ctx: dict | None = None
@@ -436,6 +521,8 @@ def organ_units(points: Mapping[str, Sequence[float]]) -> dict[tuple[str, str], 
     out: dict[tuple[str, str], float] = {}
     if "mouth_r_corner" in p and "mouth_l_corner" in p:
         out[("lip_length", "")] = float(np.hypot(*(p["mouth_l_corner"] - p["mouth_r_corner"])))
+    if "brow_r_inner" in p and "brow_l_inner" in p:
+        out[("brow_gap", "")] = float(np.hypot(*(p["brow_l_inner"] - p["brow_r_inner"])))
     for s in ("r", "l"):
         bi, bo = p.get(f"brow_{s}_inner"), p.get(f"brow_{s}_outer")
         if bi is not None and bo is not None:
@@ -447,10 +534,16 @@ def organ_units(points: Mapping[str, Sequence[float]]) -> dict[tuple[str, str], 
         n = float(np.hypot(*axis))
         if n < 1e-9:
             continue
+        out[("eye_width", s)] = n
         for key, name in (("upper_lid", "top"), ("lower_lid", "bottom")):
             q = p.get(f"eye_{s}_{name}")
             if q is not None:
                 out[(key, s)] = abs(float(axis[0] * (q - ei)[1] - axis[1] * (q - ei)[0])) / n
+        top = p.get(f"eye_{s}_top")
+        if bi is not None and top is not None:
+            # the brow start's height above the eye upper point, across the corner line
+            out[("brow_height", s)] = max(
+                abs(float(axis[0] * (bi - top)[1] - axis[1] * (bi - top)[0])) / n, 1e-9)
     return out
 
 
@@ -459,7 +552,7 @@ def organ_units(points: Mapping[str, Sequence[float]]) -> dict[tuple[str, str], 
 
 FROWN = Expression("frown", (
     Move("brow_{s}_inner", out=-1 / 4, down=1 / 7, unit="brow_length",
-         keep_gap=FROWN_KEEP_GAP),
+         keep_gap={"triangles": FROWN_KEEP_GAP, "smooth": FROWN_KEEP_GAP_SMOOTH}),
     Move("brow_{s}_top", follow="brow_{s}_inner", factor=1 / 3),
     Move("brow_{s}_center", follow="brow_{s}_top"),
 ), description="Table 2: brow start down 1/7 and inward 1/4 brow width; upper point 1/3 of "
@@ -508,37 +601,156 @@ LOWER_LID_RAISE_ACTION = Expression("lower_lid_raise", (
          keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
 ), description=f"lower lid {LOWER_LID_RAISE:g} of the way up to the corner line")
 
-LIP_PRESS_ACTION = Expression("lip_press", (
-    Move("mouth_top", down=1 / 15, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
-    Move("mouth_{s}_upper", down=1 / 20, unit="lip_length"),
-    Move("mouth_{s}_lower", down=-1 / 40, unit="lip_length"),
-), description="ours (not in the paper): the lips pressed together and thinner, the lip "
-               "upper point down 1/15 lip length (as in Table 4's corners up), upper "
-               "left/right down 1/20, lower left/right up 1/40 (more folds the lower lip "
-               "under angry's corners down); the lip lower point is left to corners_down "
-               "(angry's lips move down)")
+# --------------------------------------------------------------------------------------------
+# Ours: FACS action units (Ekman & Friesen), each what that muscle moves, in organ units
 
-HAPPY = Expression("happy", parts=((CORNERS_UP, 1.0), (LOWER_LID_RAISE_ACTION, SLIGHTLY)),
-                   description="Table 5: brows unchanged, corners up, lower lids slightly up")
-SAD = Expression("sad", parts=((EYE_CLOSE_ACTION, SLIGHTLY), (LOWER_LID_RAISE_ACTION, SLIGHTLY),
-                               (BROW_RAISE, 1.0), (CORNERS_DOWN, 1.0)),
-                 description="Table 5: lids slightly closed, brow start up with centre and end "
-                             "down (Table 3), corners strongly down (Table 4)")
-ANGRY = Expression("angry", parts=((FROWN, ANGRY_FROWN), (EYE_CLOSE_ACTION, ANGRY_LIDS),
-                                   (LOWER_LID_RAISE_ACTION, ANGRY_LOWER_LIDS),
-                                   (CORNERS_DOWN, LIGHTLY), (LIP_PRESS_ACTION, ANGRY_PRESS)),
-                   description="Table 5: brow start down and inward (Table 2, strongly: "
-                               "ANGRY_FROWN), upper lids lightly closed, lips down; ours: "
-                               "lower lids up, lips pressed")
-TIRED = Expression("tired", parts=((EYE_CLOSE_ACTION, TIRED_LIDS), (CORNERS_DOWN, SLIGHTLY)),
-                   description="Table 5: brows unchanged, upper lids close towards the lower "
-                               "lids, corners slightly down")
+#: AU4, brow lowerer (corrugator, depressor supercilii): the brow heads down by this share of
+#: their height above the eye upper point (``brow_height``; the fold clamp stops them at the
+#: lid on a face whose brows sit low) and towards each other by
+#: :data:`BROW_TOGETHER` of the gap between them (``brow_gap``) each.
+BROW_LOWER = 1.0
+#: AU4 (and AU1+4): each brow head moves this share of the brow gap towards the other one.
+BROW_TOGETHER = 0.2
+#: AU1, inner brow raiser (frontalis, pars medialis): the brow heads up by this share of
+#: ``brow_height``.
+INNER_BROW_RAISE = 1.1
+#: AU6, cheek raiser (orbicularis oculi, pars orbitalis): the cheek below the outer eye
+#: corner (``eye_{s}_below_outer``) up by this share of the eye width...
+CHEEK_RAISE = 0.12
+#: ... and the lower lid pushed up this share of its opening (``lower_lid``).
+CHEEK_LID_RAISE = 0.35
+#: AU7, lid tightener (orbicularis oculi, pars palpebralis): the lower lid up this share of its
+#: opening...
+LID_TIGHTEN_LOWER = 0.5
+#: ... and the upper lid a little down, this share of its opening.
+LID_TIGHTEN_UPPER = 0.2
+
+LIP_PRESS_ACTION = Expression("lip_press", (
+    Move("mouth_top", down=1 / 12, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
+    Move("mouth_{s}_upper", down=1 / 20, unit="lip_length"),
+    Move("mouth_bottom", down=-1 / 12, unit="lip_length", keep_from="mouth_center",
+         keep=LIP_KEEP),
+    Move("mouth_{s}_lower", down=-1 / 24, unit="lip_length"),
+    Move("mouth_{s}_corner", out=-1 / 30, unit="lip_length"),
+), description="AU23/24, lip tightener/presser (ours): the red of the lips thinner and pressed "
+               "together: lip upper point down 1/12 lip length, lower point up 1/12 (each at "
+               "most half way to the mouth centre), upper left/right down 1/20, lower "
+               "left/right up 1/24, corners in 1/30")
+
+BROW_LOWER_ACTION = Expression("brow_lower", (
+    Move("brow_{s}_inner", down=BROW_LOWER, unit="brow_height"),
+    Move("brow_{s}_inner", out=-BROW_TOGETHER, unit="brow_gap"),
+    Move("brow_{s}_top", down=0.45 * BROW_LOWER, unit="brow_height"),
+    Move("brow_{s}_center", follow="brow_{s}_inner", factor=0.6),
+    Move("brow_{s}_inner_upper", down=0.3 * BROW_LOWER, unit="brow_height"),
+), description=f"AU4, brow lowerer (ours): brow start down {BROW_LOWER:g} of its height above "
+               f"the eye upper point and in {BROW_TOGETHER:g} of the gap between the brow "
+               "starts; upper point down 0.45 of that; centre 0.6 of the start's move; the "
+               "skin above the start down 0.3 of the start's lowering")
+
+INNER_BROW_RAISE_ACTION = Expression("inner_brow_raise", (
+    Move("brow_{s}_inner", down=-INNER_BROW_RAISE, unit="brow_height"),
+    Move("brow_{s}_center", follow="brow_{s}_inner", factor=0.3),
+    Move("brow_{s}_inner_upper", follow="brow_{s}_inner", factor=0.7),
+), description=f"AU1, inner brow raiser (ours): brow start up {INNER_BROW_RAISE:g} of its "
+               "height above the eye upper point, the centre 0.3 of its move, the skin above "
+               "the start 0.7 of it; the upper point and the end stay, so the brow slants up "
+               "towards the nose")
+
+CHEEK_RAISE_ACTION = Expression("cheek_raise", (
+    Move("eye_{s}_below_outer", down=-CHEEK_RAISE, unit="eye_width"),
+    Move("eye_{s}_bottom", down=-CHEEK_LID_RAISE, unit="lower_lid",
+         keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
+), description=f"AU6, cheek raiser (ours): the cheek below the outer eye corner up "
+               f"{CHEEK_RAISE:g} eye width, the lower lid up {CHEEK_LID_RAISE:g} of its opening")
+
+LID_TIGHTEN_ACTION = Expression("lid_tighten", (
+    Move("eye_{s}_bottom", down=-LID_TIGHTEN_LOWER, unit="lower_lid",
+         keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
+    Move("eye_{s}_top", down=LID_TIGHTEN_UPPER, unit="upper_lid",
+         keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
+), description=f"AU7, lid tightener (ours): lower lid up {LID_TIGHTEN_LOWER:g} of its "
+               f"opening, upper lid down {LID_TIGHTEN_UPPER:g} of its own")
+
+LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
+    Move("mouth_{s}_corner", out=0.14, down=-0.2, unit="lip_length",
+         keep_from="contour", keep=CHEEK_KEEP),
+    Move("mouth_top", down=1 / 20, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
+    Move("mouth_bottom", down=-1 / 12, unit="lip_length", keep_from="mouth_center",
+         keep=LIP_KEEP),
+    Move("mouth_{s}_upper", out=1 / 15, down=-1 / 30, unit="lip_length"),
+    Move("mouth_{s}_lower", out=1 / 12, down=-1 / 10, unit="lip_length"),
+), description="AU12, lip corner puller (ours): corners up 0.2 and back (out) 0.14 lip "
+               "length, towards the cheekbone; lip upper point down 1/20, lower point up 1/12 "
+               "(the lips stretched thin); upper left/right out 1/15 and up 1/30, lower "
+               "left/right out 1/12 and up 1/10 (the lower lip curves up with the corners)")
+
+LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
+    Move("mouth_{s}_corner", out=0.12, down=0.34, unit="lip_length",
+         keep_from="contour", keep=CHEEK_KEEP),
+    Move("mouth_{s}_upper", down=1 / 25, unit="lip_length"),
+    Move("mouth_{s}_lower", down=1 / 14, unit="lip_length"),
+), description="AU15, lip corner depressor (ours): corners down 0.34 and out 0.12 lip "
+               "length; upper left/right down 1/25, lower left/right down 1/14 (the lips "
+               "arch down at their sides)")
+
+CHIN_RAISE_ACTION = Expression("chin_raise", (
+    Move("mouth_bottom", down=-1 / 14, unit="lip_length", keep_from="mouth_center",
+         keep=LIP_KEEP),
+    Move("mouth_{s}_lower", down=-1 / 30, unit="lip_length"),
+    Move("mouth_{s}_below", down=-1 / 8, unit="lip_length"),
+), description="AU17, chin raiser (ours, mentalis): the chin below the mouth corners up 1/8 "
+               "lip length and the lower lip pushed up with it: lip lower point up 1/14, "
+               "lower left/right up 1/30")
+
+# --------------------------------------------------------------------------------------------
+# The presets
+
+PAPER_HAPPY = Expression("paper_happy", parts=((CORNERS_UP, 1.0),
+                                               (LOWER_LID_RAISE_ACTION, SLIGHTLY)),
+                         description="Table 5: brows unchanged, corners up, lower lids "
+                                     "slightly up")
+PAPER_SAD = Expression("paper_sad", parts=((EYE_CLOSE_ACTION, SLIGHTLY),
+                                           (LOWER_LID_RAISE_ACTION, SLIGHTLY),
+                                           (BROW_RAISE, 1.0), (CORNERS_DOWN, 1.0)),
+                       description="Table 5: lids slightly closed, brow start up with centre "
+                                   "and end down (Table 3), corners strongly down (Table 4)")
+PAPER_ANGRY = Expression("paper_angry", parts=((FROWN, 1.0), (EYE_CLOSE_ACTION, LIGHTLY),
+                                               (CORNERS_DOWN, LIGHTLY)),
+                         description="Table 5: brow start down and inward (Table 2), upper "
+                                     "lids lightly closed, lips down (corners down lightly)")
+PAPER_TIRED = Expression("paper_tired", parts=((EYE_CLOSE_ACTION, TIRED_LIDS),
+                                               (CORNERS_DOWN, SLIGHTLY)),
+                         description="Table 5: brows unchanged, upper lids close towards the "
+                                     "lower lids, corners slightly down")
+
+HAPPY = Expression("happy", parts=((LIP_CORNER_PULL_ACTION, 1.0), (CHEEK_RAISE_ACTION, 1.0)),
+                   description="ours, FACS 6+12: corners up and back, cheeks and lower lids "
+                               "raised")
+SAD = Expression("sad", parts=((INNER_BROW_RAISE_ACTION, 1.0), (BROW_LOWER_ACTION, SAD_BROW_LOWER),
+                               (EYE_CLOSE_ACTION, SAD_LIDS), (LIP_CORNER_DEPRESS_ACTION, 1.0),
+                               (CHIN_RAISE_ACTION, 1.0)),
+                 description="ours, FACS 1+4+15+17: brow heads up and together, upper lids a "
+                             "little down, corners down, chin and lower lip pushed up")
+ANGRY = Expression("angry", parts=((BROW_LOWER_ACTION, 1.0), (LID_TIGHTEN_ACTION, 1.0),
+                                   (LIP_PRESS_ACTION, 1.0),
+                                   (LIP_CORNER_DEPRESS_ACTION, ANGRY_LIPS_DOWN)),
+                   description="ours, FACS 4+7+23/24: brow heads down and together, lids "
+                               "tightened, lips pressed thin")
+TIRED = Expression("tired", parts=((EYE_CLOSE_ACTION, TIRED_LIDS),
+                                   (LIP_CORNER_DEPRESS_ACTION, SLIGHTLY)),
+                   description="ours, after Table 5: upper lids close towards the lower lids "
+                               "(FACS 43), corners slightly down (15)")
 NEUTRAL = Expression("neutral", description="no movement")
 
-#: name -> Expression: the presets of Table 5 and the atomic actions of Tables 2-4.
+#: name -> Expression: our presets (FACS), the paper's presets of Table 5 (``paper_*``), the
+#: atomic actions of Tables 2-4 and our action units.
 EXPRESSIONS: dict[str, Expression] = {e.name: e for e in (
-    HAPPY, SAD, ANGRY, TIRED, FROWN, BROW_RAISE, CORNERS_UP, CORNERS_DOWN, EYE_CLOSE_ACTION,
-    LOWER_LID_RAISE_ACTION, LIP_PRESS_ACTION, NEUTRAL)}
+    HAPPY, SAD, ANGRY, TIRED, PAPER_HAPPY, PAPER_SAD, PAPER_ANGRY, PAPER_TIRED,
+    FROWN, BROW_RAISE, CORNERS_UP, CORNERS_DOWN, EYE_CLOSE_ACTION, LOWER_LID_RAISE_ACTION,
+    BROW_LOWER_ACTION, INNER_BROW_RAISE_ACTION, CHEEK_RAISE_ACTION, LID_TIGHTEN_ACTION,
+    LIP_CORNER_PULL_ACTION, LIP_CORNER_DEPRESS_ACTION, CHIN_RAISE_ACTION, LIP_PRESS_ACTION,
+    NEUTRAL)}
 
 
 def get_expression(expression: str | Expression | Mapping | None) -> Expression:

@@ -345,8 +345,9 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     timings["points"] = t0 - t_start
     meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
     expr = get_expression(expression)
-    disp = dict(expr.displacements(fp, intensity=intensity))
-    table = dict(expr.displacements(fp, intensity=intensity, limits=False))
+    mode = getattr(wp, "mode", "triangles")
+    disp = dict(expr.displacements(fp, intensity=intensity, mode=mode))
+    table = dict(expr.displacements(fp, intensity=intensity, limits=False, mode=mode))
     names_in_mesh = {n for m in meshes.values() for n in m.names}
     for n, d in (displacements or {}).items():
         if n not in names_in_mesh:
