@@ -1,4 +1,4 @@
-"""Expressions of Tables 2-5 (facegen.deformation.expressions)."""
+"""Expressions: our FACS presets, the paper's Tables 2-5 (facegen.deformation.expressions)."""
 
 from __future__ import annotations
 
@@ -24,9 +24,13 @@ def fp():
 
 
 def test_every_preset_and_action_exists():
-    for n in ("happy", "sad", "angry", "tired", "frown", "brow_raise", "corners_up",
-              "corners_down", "eye_close", "lower_lid_raise"):
+    for n in ("happy", "sad", "angry", "tired", "paper_happy", "paper_sad", "paper_angry",
+              "paper_tired", "frown", "brow_raise", "corners_up", "corners_down", "eye_close",
+              "lower_lid_raise", "brow_lower", "inner_brow_raise", "cheek_raise",
+              "lid_tighten", "lip_corner_pull", "lip_corner_depress", "chin_raise",
+              "lip_press", "neutral"):
         assert n in EXPRESSIONS
+        assert EXPRESSIONS[n].name == n and EXPRESSIONS[n].description
 
 
 def test_table4_corners_up_by_hand(fp):
@@ -108,15 +112,15 @@ def test_intensity_scales_and_zero_is_identity(fp):
         e.displacements(fp, intensity=1.6)
 
 
-def test_happy_is_corners_up_plus_slightly_lower_lids(fp):
-    d = EXPRESSIONS["happy"].displacements(fp)
+def test_paper_happy_is_corners_up_plus_slightly_lower_lids(fp):
+    d = EXPRESSIONS["paper_happy"].displacements(fp)
     lower = organ_units(fp)[("lower_lid", "r")]
     assert d["eye_r_bottom"][1] == pytest.approx(-0.6 * SLIGHTLY * lower)
     assert not any(n.startswith("brow") for n in d)
 
 
 def test_composition_and_json_round_trip(fp, tmp_path):
-    e = EXPRESSIONS["happy"] + EXPRESSIONS["frown"].scaled(0.5)
+    e = EXPRESSIONS["paper_happy"] + EXPRESSIONS["frown"].scaled(0.5)
     d = e.displacements(fp)
     f = EXPRESSIONS["frown"].displacements(fp, intensity=0.5)
     np.testing.assert_allclose(d["brow_r_inner"], f["brow_r_inner"])
@@ -145,40 +149,155 @@ def test_lids_stop_short_of_the_corner_line_at_any_intensity(fp):
     assert abs(np.dot(top - a, n)) == pytest.approx(0.08 * upper, rel=1e-6)
 
 
-# --- issue 13: presets that read as their names ---------------------------------------------
+# --- our presets: what FACS says each muscle moves -------------------------------------------
 
-def test_angry_brows_down_and_in_lids_narrowed_lips_pressed(fp):
-    from facegen.deformation.expressions import ANGRY_FROWN, ANGRY_LOWER_LIDS
+def _units(fp):
+    from facegen.deformation.mesh.frame import face_frame
+
+    u, v = face_frame(fp)
+    return organ_units(fp), u, v
+
+
+def test_organ_units_by_hand(fp):
+    units = organ_units(fp)
+    bi, top = fp.xy("brow_r_inner"), fp.xy("eye_r_top")
+    ei, eo = fp.xy("eye_r_inner"), fp.xy("eye_r_outer")
+    axis = (eo - ei) / np.hypot(*(eo - ei))
+    n = np.array([-axis[1], axis[0]])
+    assert units[("brow_height", "r")] == pytest.approx(abs(np.dot(bi - top, n)))
+    assert units[("brow_gap", "")] == pytest.approx(
+        np.hypot(*(fp.xy("brow_l_inner") - bi)))
+    assert units[("eye_width", "r")] == pytest.approx(np.hypot(*(eo - ei)))
+
+
+def test_angry_is_au4_au7_au23_24(fp):
+    from facegen.deformation.expressions import (
+        ANGRY_LIPS_DOWN,
+        BROW_LOWER,
+        BROW_TOGETHER,
+        LID_TIGHTEN_LOWER,
+        LID_TIGHTEN_UPPER,
+    )
 
     d = EXPRESSIONS["angry"].displacements(fp)
-    frown = EXPRESSIONS["frown"].displacements(fp, intensity=1.0)
-    w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
-    # the brow starts go down ANGRY_FROWN x Table 2's 1/7 and in as far as the gap allows
-    assert d["brow_r_inner"][1] == pytest.approx(ANGRY_FROWN * w / 7)
-    assert d["brow_r_inner"][0] >= frown["brow_r_inner"][0] > 0
-    # upper lids down, lower lids up: the eye narrows from both sides
-    assert d["eye_r_top"][1] > 0 and d["eye_r_bottom"][1] < 0
-    lower = organ_units(fp)[("lower_lid", "r")]
-    assert d["eye_r_bottom"][1] == pytest.approx(-0.6 * ANGRY_LOWER_LIDS * lower)
-    # lips pressed: the upper lip comes down towards the lip line, the lower sides up (so
-    # the lips thin), while the lip line goes down as the paper says (corners_down lightly)
-    top_gap = fp.xy("mouth_center")[1] - fp.xy("mouth_top")[1]
-    assert 0 < d["mouth_top"][1] < top_gap
-    assert d["mouth_r_upper"][1] > 0
-    cd = EXPRESSIONS["corners_down"].displacements(fp, intensity=0.5)
-    assert d["mouth_r_lower"][1] < cd["mouth_r_lower"][1]
-    assert d["mouth_r_corner"] == pytest.approx(cd["mouth_r_corner"])
+    units, u, v = _units(fp)
+    for s, inward in (("r", u), ("l", -u)):
+        b = np.array(d[f"brow_{s}_inner"])
+        # AU4: the brow heads down by BROW_LOWER of their height above the lid, together by
+        # BROW_TOGETHER of their gap each
+        assert b @ v == pytest.approx(BROW_LOWER * units[("brow_height", s)])
+        assert b @ inward == pytest.approx(BROW_TOGETHER * units[("brow_gap", "")])
+        assert np.array(d[f"brow_{s}_top"]) @ v > 0
+        assert f"brow_{s}_outer" not in d
+        # AU7: lower lid up, upper lid a little down: the eye narrows from both sides
+        assert np.array(d[f"eye_{s}_bottom"]) @ v == pytest.approx(
+            -LID_TIGHTEN_LOWER * units[("lower_lid", s)])
+        assert np.array(d[f"eye_{s}_top"]) @ v == pytest.approx(
+            LID_TIGHTEN_UPPER * units[("upper_lid", s)])
+        # AU23/24 with Table 5's "lips down" (AU15 lightly): corners slightly in and down
+        c = np.array(d[f"mouth_{s}_corner"])
+        assert c @ inward > 0 and c @ v > 0
+        assert c @ v == pytest.approx(ANGRY_LIPS_DOWN * 0.34 * units[("lip_length", "")])
+    # the lips thinner: the outer lip points come towards the lip line from both sides
+    assert np.array(d["mouth_top"]) @ v > 0 > np.array(d["mouth_bottom"]) @ v
+    assert "eye_r_below_outer" not in d and "mouth_r_below" not in d
+
+
+def test_sad_is_au1_au4_au15_au17(fp):
+    from facegen.deformation.expressions import BROW_LOWER, INNER_BROW_RAISE, SAD_BROW_LOWER
+
+    d = EXPRESSIONS["sad"].displacements(fp)
+    units, u, v = _units(fp)
+    for s, inward in (("r", u), ("l", -u)):
+        b = np.array(d[f"brow_{s}_inner"])
+        h = units[("brow_height", s)]
+        # AU1 up, AU4 down at SAD_BROW_LOWER: the heads go up, and together
+        assert b @ v == pytest.approx(-(INNER_BROW_RAISE - SAD_BROW_LOWER * BROW_LOWER) * h)
+        assert b @ v < 0 and b @ inward > 0
+        # the brow slants: its head rises, its upper point does not
+        assert np.array(d[f"brow_{s}_top"]) @ v >= 0
+        # AU15: the corners down (and a little out)
+        c = np.array(d[f"mouth_{s}_corner"])
+        assert c @ v > 0.2 * units[("lip_length", "")] and c @ inward < 0
+        # AU17: the chin up
+        assert np.array(d[f"mouth_{s}_below"]) @ v < 0
+    # AU17 pushes the lower lip up
+    assert np.array(d["mouth_bottom"]) @ v < 0
+
+
+def test_happy_is_au6_au12(fp):
+    from facegen.deformation.expressions import CHEEK_LID_RAISE, CHEEK_RAISE
+
+    d = EXPRESSIONS["happy"].displacements(fp)
+    units, u, v = _units(fp)
+    for s, out in (("r", -u), ("l", u)):
+        # AU12: the corners up and back, towards the cheekbone
+        c = np.array(d[f"mouth_{s}_corner"])
+        assert c @ v < 0 and c @ out > 0 and -(c @ v) > c @ out
+        # AU6: the cheek under the outer eye corner up, and the lower lid with it
+        assert np.array(d[f"eye_{s}_below_outer"]) @ v == pytest.approx(
+            -CHEEK_RAISE * units[("eye_width", s)])
+        assert np.array(d[f"eye_{s}_bottom"]) @ v == pytest.approx(
+            -CHEEK_LID_RAISE * units[("lower_lid", s)])
+    assert not any(n.startswith("brow") for n in d)
+
+
+def test_paper_presets_are_table5(fp):
+    from facegen.deformation.expressions import LIGHTLY
+
+    d = EXPRESSIONS["paper_angry"].displacements(fp)
+    frown = EXPRESSIONS["frown"].displacements(fp)
+    np.testing.assert_allclose(d["brow_r_inner"], frown["brow_r_inner"])
+    cd = EXPRESSIONS["corners_down"].displacements(fp, intensity=LIGHTLY)
+    np.testing.assert_allclose(d["mouth_r_corner"], cd["mouth_r_corner"])
+    assert "eye_r_bottom" not in d and "mouth_top" not in d
+    for n in ("happy", "sad", "angry", "tired"):
+        assert EXPRESSIONS[n].displacements(fp) != EXPRESSIONS[f"paper_{n}"].displacements(fp)
+
+
+def test_frown_limit_per_warp_mode():
+    from facegen.deformation.expressions import FROWN_KEEP_GAP_SMOOTH
+
+    pts = dict(face_points())
+    pts["brow_r_inner"] = (195.0, pts["brow_r_inner"][1])
+    pts["brow_l_inner"] = (205.0, pts["brow_l_inner"][1])
+    for mode, keep in (("triangles", FROWN_KEEP_GAP), ("smooth", FROWN_KEEP_GAP_SMOOTH)):
+        d = EXPRESSIONS["frown"].displacements(pts, mode=mode)
+        gap = (205 + d["brow_l_inner"][0]) - (195 + d["brow_r_inner"][0])
+        assert gap == pytest.approx(keep * 10)
+    assert 0 < FROWN_KEEP_GAP_SMOOTH < FROWN_KEEP_GAP
+    # a per-mode limit survives JSON, and a mode it does not name has no limit
+    e = Expression.from_json(EXPRESSIONS["frown"].to_json())
+    assert e == EXPRESSIONS["frown"]
+    free = EXPRESSIONS["frown"].displacements(pts, limits=False)
+    np.testing.assert_allclose(e.displacements(pts, mode="other")["brow_r_inner"],
+                               free["brow_r_inner"])
 
 
 def test_without_limits_is_the_table(fp):
-    e = EXPRESSIONS["angry"]
+    e = EXPRESSIONS["paper_angry"]
     free = e.displacements(fp, limits=False)
     w = np.hypot(*(fp.xy("brow_r_outer") - fp.xy("brow_r_inner")))
-    from facegen.deformation.expressions import ANGRY_FROWN
-
-    np.testing.assert_allclose(free["brow_r_inner"], ANGRY_FROWN * np.array([w / 4, w / 7]))
+    np.testing.assert_allclose(free["brow_r_inner"], np.array([w / 4, w / 7]))
     lim = e.displacements(fp)
     assert set(lim) <= set(free)
+
+
+def test_generate_applies_the_limits_of_its_mode(fp):
+    from test_generate import face_image
+
+    import facegen
+
+    img = face_image()
+    pts = dict(fp)
+    pts["brow_r_inner"] = (190.0, pts["brow_r_inner"][1])
+    pts["brow_l_inner"] = (210.0, pts["brow_l_inner"][1])
+    moved = {}
+    for mode in ("triangles", "smooth"):
+        r = facegen.generate(img, pts, "frown", clamp=True,
+                             params=facegen.Params().replace(warp={"mode": mode}))
+        moved[mode] = r.displacements["brow_r_inner"][0]
+    assert moved["smooth"] > moved["triangles"] > 0
 
 
 @pytest.mark.slow
@@ -201,7 +320,7 @@ def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     assert len(rows) == 4 * len(dev_faces)
     bad = []
     for name, preset, lim, free, _ in rows:
-        need = max(0.55, free - 0.2) if preset == "angry" else min(0.9, free - 0.1)
+        need = min(0.9, free - 0.1)
         if lim < need:
             bad.append((name, preset, round(lim, 2), round(free, 2)))
     assert not bad, bad

@@ -68,7 +68,7 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
 (AU15)                     sides arch down with them.
 ``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/8 lip_length, ``mouth_bottom`` up 1/14.
 ``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
-                           ``mouth_bottom`` up 1/12 lip_length, corners in 1/30.
+                           ``mouth_bottom`` up 1/12 lip_length, corners in 1/15.
 ===========================================================================================
 
 The safety limits (LIP_KEEP, CHEEK_KEEP, CHIN_KEEP, LID_KEEP, FROWN_KEEP_GAP) stop a move
@@ -608,7 +608,7 @@ LOWER_LID_RAISE_ACTION = Expression("lower_lid_raise", (
 #: their height above the eye upper point (``brow_height``; the fold clamp stops them at the
 #: lid on a face whose brows sit low) and towards each other by
 #: :data:`BROW_TOGETHER` of the gap between them (``brow_gap``) each.
-BROW_LOWER = 1.0
+BROW_LOWER = 1.15
 #: AU4 (and AU1+4): each brow head moves this share of the brow gap towards the other one.
 BROW_TOGETHER = 0.2
 #: AU1, inner brow raiser (frontalis, pars medialis): the brow heads up by this share of
@@ -631,11 +631,11 @@ LIP_PRESS_ACTION = Expression("lip_press", (
     Move("mouth_bottom", down=-1 / 12, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),
     Move("mouth_{s}_lower", down=-1 / 24, unit="lip_length"),
-    Move("mouth_{s}_corner", out=-1 / 30, unit="lip_length"),
+    Move("mouth_{s}_corner", out=-1 / 15, unit="lip_length"),
 ), description="AU23/24, lip tightener/presser (ours): the red of the lips thinner and pressed "
                "together: lip upper point down 1/12 lip length, lower point up 1/12 (each at "
                "most half way to the mouth centre), upper left/right down 1/20, lower "
-               "left/right up 1/24, corners in 1/30")
+               "left/right up 1/24, corners in 1/15")
 
 BROW_LOWER_ACTION = Expression("brow_lower", (
     Move("brow_{s}_inner", down=BROW_LOWER, unit="brow_height"),
@@ -698,7 +698,7 @@ CHIN_RAISE_ACTION = Expression("chin_raise", (
     Move("mouth_bottom", down=-1 / 14, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),
     Move("mouth_{s}_lower", down=-1 / 30, unit="lip_length"),
-    Move("mouth_{s}_below", down=-1 / 8, unit="lip_length"),
+    Move("mouth_{s}_below", down=-1 / 20, unit="lip_length"),
 ), description="AU17, chin raiser (ours, mentalis): the chin below the mouth corners up 1/8 "
                "lip length and the lower lip pushed up with it: lip lower point up 1/14, "
                "lower left/right up 1/30")
