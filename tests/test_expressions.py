@@ -293,10 +293,14 @@ def test_generate_applies_the_limits_of_its_mode(fp):
     pts["brow_r_inner"] = (190.0, pts["brow_r_inner"][1])
     pts["brow_l_inner"] = (210.0, pts["brow_l_inner"][1])
     moved = {}
-    for mode in ("triangles", "smooth"):
+    # the paper's piecewise-affine triangles (no fade) keep FROWN_KEEP_GAP; the C1 mode and
+    # the faded field (the default in both modes) only stop short of crossing
+    for key, warp in (("triangles", {"mode": "triangles", "fade": 0.0}),
+                      ("smooth", {"mode": "smooth"}), ("faded", {"mode": "triangles"})):
         r = facegen.generate(img, pts, "frown", clamp=True,
-                             params=facegen.Params().replace(warp={"mode": mode}))
-        moved[mode] = r.displacements["brow_r_inner"][0]
+                             params=facegen.Params().replace(warp=warp))
+        moved[key] = r.displacements["brow_r_inner"][0]
+    assert moved["faded"] > moved["triangles"]
     assert moved["smooth"] > moved["triangles"] > 0
 
 
