@@ -197,7 +197,7 @@ def test_angry_is_au4_au7_au23_24(fp):
         # AU23/24 with Table 5's "lips down" (AU15 lightly): corners slightly in and down
         c = np.array(d[f"mouth_{s}_corner"])
         assert c @ inward > 0 and c @ v > 0
-        assert c @ v == pytest.approx(ANGRY_LIPS_DOWN * 0.34 * units[("lip_length", "")])
+        assert c @ v == pytest.approx(ANGRY_LIPS_DOWN * 0.4 * units[("lip_length", "")])
     # the lips thinner: the outer lip points come towards the lip line from both sides
     assert np.array(d["mouth_top"]) @ v > 0 > np.array(d["mouth_bottom"]) @ v
     assert "eye_r_below_outer" not in d and "mouth_r_below" not in d

@@ -62,13 +62,13 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
                            up CHEEK_LID_RAISE lower_lid.
 ``lid_tighten`` (AU7)      ``eye_{s}_bottom`` up LID_TIGHTEN_LOWER lower_lid, ``eye_{s}_top``
                            down LID_TIGHTEN_UPPER upper_lid.
-``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.2 and out 0.14 lip_length; the lips
+``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.26 and out 0.18 lip_length; the lips
                            stretched thin and the lower lip curved up with the corners.
-``lip_corner_depress``     ``mouth_{s}_corner`` down 0.34 and out 0.12 lip_length; the lips'
+``lip_corner_depress``     ``mouth_{s}_corner`` down 0.4 and out 0.14 lip_length; the lips'
 (AU15)                     sides arch down with them.
 ``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/8 lip_length, ``mouth_bottom`` up 1/14.
 ``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
-                           ``mouth_bottom`` up 1/12 lip_length, corners in 1/15.
+                           ``mouth_bottom`` up 1/12 lip_length, corners in 1/10.
 ===========================================================================================
 
 The safety limits (LIP_KEEP, CHEEK_KEEP, CHIN_KEEP, LID_KEEP, FROWN_KEEP_GAP) stop a move
@@ -130,10 +130,10 @@ LIGHTLY = 0.5
 TIRED_LIDS = 1.0
 #: angry (ours): Table 5's "lips move downward" as AU15 (the corners down) at this weight,
 #: beside the lips pressed (AU23/24).
-ANGRY_LIPS_DOWN = 0.4
+ANGRY_LIPS_DOWN = 0.5
 #: sad (ours): AU4 at this weight beside AU1: the brow heads come together and the brow's
 #: upper point goes a little down, so the brow slants.
-SAD_BROW_LOWER = 0.3
+SAD_BROW_LOWER = 0.7
 #: sad (ours): the upper lids a little down (eye_close at this weight).
 SAD_LIDS = 0.4
 #: eye_close moves the upper lid this fraction of the way to the corner line (1 would shut
@@ -613,7 +613,7 @@ BROW_LOWER = 1.15
 BROW_TOGETHER = 0.2
 #: AU1, inner brow raiser (frontalis, pars medialis): the brow heads up by this share of
 #: ``brow_height``.
-INNER_BROW_RAISE = 1.1
+INNER_BROW_RAISE = 1.8
 #: AU6, cheek raiser (orbicularis oculi, pars orbitalis): the cheek below the outer eye
 #: corner (``eye_{s}_below_outer``) up by this share of the eye width...
 CHEEK_RAISE = 0.12
@@ -622,8 +622,9 @@ CHEEK_LID_RAISE = 0.35
 #: AU7, lid tightener (orbicularis oculi, pars palpebralis): the lower lid up this share of its
 #: opening...
 LID_TIGHTEN_LOWER = 0.5
-#: ... and the upper lid a little down, this share of its opening.
-LID_TIGHTEN_UPPER = 0.2
+#: ... and the upper lid a little down, this share of its opening (more reads as tired, not
+#: angry: an angry face keeps its upper lids up).
+LID_TIGHTEN_UPPER = 0.1
 
 LIP_PRESS_ACTION = Expression("lip_press", (
     Move("mouth_top", down=1 / 12, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
@@ -631,11 +632,11 @@ LIP_PRESS_ACTION = Expression("lip_press", (
     Move("mouth_bottom", down=-1 / 12, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),
     Move("mouth_{s}_lower", down=-1 / 24, unit="lip_length"),
-    Move("mouth_{s}_corner", out=-1 / 15, unit="lip_length"),
+    Move("mouth_{s}_corner", out=-1 / 10, unit="lip_length"),
 ), description="AU23/24, lip tightener/presser (ours): the red of the lips thinner and pressed "
                "together: lip upper point down 1/12 lip length, lower point up 1/12 (each at "
                "most half way to the mouth centre), upper left/right down 1/20, lower "
-               "left/right up 1/24, corners in 1/15")
+               "left/right up 1/24, corners in 1/10")
 
 BROW_LOWER_ACTION = Expression("brow_lower", (
     Move("brow_{s}_inner", down=BROW_LOWER, unit="brow_height"),
@@ -673,24 +674,24 @@ LID_TIGHTEN_ACTION = Expression("lid_tighten", (
                f"opening, upper lid down {LID_TIGHTEN_UPPER:g} of its own")
 
 LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
-    Move("mouth_{s}_corner", out=0.14, down=-0.2, unit="lip_length",
+    Move("mouth_{s}_corner", out=0.18, down=-0.26, unit="lip_length",
          keep_from="contour", keep=CHEEK_KEEP),
     Move("mouth_top", down=1 / 20, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
-    Move("mouth_bottom", down=-1 / 12, unit="lip_length", keep_from="mouth_center",
+    Move("mouth_bottom", down=-1 / 16, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),
-    Move("mouth_{s}_upper", out=1 / 15, down=-1 / 30, unit="lip_length"),
-    Move("mouth_{s}_lower", out=1 / 12, down=-1 / 10, unit="lip_length"),
-), description="AU12, lip corner puller (ours): corners up 0.2 and back (out) 0.14 lip "
-               "length, towards the cheekbone; lip upper point down 1/20, lower point up 1/12 "
-               "(the lips stretched thin); upper left/right out 1/15 and up 1/30, lower "
-               "left/right out 1/12 and up 1/10 (the lower lip curves up with the corners)")
+    Move("mouth_{s}_upper", out=1 / 12, down=-1 / 30, unit="lip_length"),
+    Move("mouth_{s}_lower", out=1 / 10, down=-1 / 14, unit="lip_length"),
+), description="AU12, lip corner puller (ours): corners up 0.26 and back (out) 0.18 lip "
+               "length, towards the cheekbone; lip upper point down 1/20, lower point up 1/16 "
+               "(the lips stretched thin); upper left/right out 1/12 and up 1/30, lower "
+               "left/right out 1/10 and up 1/14 (the lower lip curves up with the corners)")
 
 LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
-    Move("mouth_{s}_corner", out=0.12, down=0.34, unit="lip_length",
+    Move("mouth_{s}_corner", out=0.14, down=0.4, unit="lip_length",
          keep_from="contour", keep=CHEEK_KEEP),
     Move("mouth_{s}_upper", down=1 / 25, unit="lip_length"),
     Move("mouth_{s}_lower", down=1 / 14, unit="lip_length"),
-), description="AU15, lip corner depressor (ours): corners down 0.34 and out 0.12 lip "
+), description="AU15, lip corner depressor (ours): corners down 0.4 and out 0.14 lip "
                "length; upper left/right down 1/25, lower left/right down 1/14 (the lips "
                "arch down at their sides)")
 
