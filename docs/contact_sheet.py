@@ -4,10 +4,13 @@ Run: ``.venv/bin/python docs/contact_sheet.py [--out docs/contact_sheet.png] [--
 
 Each row is one dev face (``../shared/dev_faces``: MIT-licensed test photos of the
 serengil/deepface repository, with the 68 points dlib found on them); the columns are the
-neutral photo, then happy, sad, angry and tired as the paper's triangles warp them and as the
-smooth (C1) mode does (``WarpParams.mode``), at intensity 1 with ``clamp=True`` (what the
-workbench and ``facegen generate`` do). Each cell is the face's box from its 68 points with a
-margin; the share of the tables' displacement applied is printed under each expression.
+neutral photo, then our presets happy, sad, angry and tired (FACS action units,
+:mod:`facegen.deformation.expressions`) in the triangles and in the smooth mode
+(``WarpParams.mode``, the other warp parameters at their defaults), at intensity 1 with
+``clamp=True`` (what the workbench and ``facegen generate`` do). Each cell is the face's box
+from its 68 points with a margin; the share of the preset's displacement applied is printed
+under each expression. ``--presets paper_happy,paper_sad,paper_angry,paper_tired`` draws the
+paper's Table 5 instead.
 """
 
 from __future__ import annotations
@@ -44,13 +47,14 @@ def _label(cell: np.ndarray, text: str, *, top: bool = False) -> np.ndarray:
     return out
 
 
-def sheet(folder: Path = DEV, side: int = 150, intensity: float = 1.0) -> np.ndarray:
+def sheet(folder: Path = DEV, side: int = 150, intensity: float = 1.0,
+          presets: tuple[str, ...] = PRESETS) -> np.ndarray:
     rows = []
     refs = sorted(folder.glob("*.ibug68.json"))
     if not refs:
         raise SystemExit(f"no dev faces in {folder}")
-    header = [np.full((22, side, 3), 255, np.uint8) for _ in range(1 + len(PRESETS) * 2)]
-    names = ["neutral"] + [f"{p} {m[:3]}" for m in MODES for p in PRESETS]
+    header = [np.full((22, side, 3), 255, np.uint8) for _ in range(1 + len(presets) * 2)]
+    names = ["neutral"] + [f"{p} {m[:3]}" for m in MODES for p in presets]
     for cell, n in zip(header, names, strict=True):
         cv2.putText(cell, n, (4, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1,
                     cv2.LINE_AA)
@@ -67,7 +71,7 @@ def sheet(folder: Path = DEV, side: int = 150, intensity: float = 1.0) -> np.nda
         cells = [_label(_cell(img, box, side), ref.name.split(".")[0], top=True)]
         for mode in MODES:
             params = facegen.Params().replace(warp={"mode": mode})
-            for preset in PRESETS:
+            for preset in presets:
                 r = facegen.generate(img, p68, preset, intensity=intensity, clamp=True,
                                      params=params)
                 cells.append(_label(_cell(r.image, box, side), f"{r.share:.0%} applied"))
@@ -81,8 +85,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cell", type=int, default=150)
     ap.add_argument("--intensity", type=float, default=1.0)
     ap.add_argument("--faces", type=Path, default=DEV)
+    ap.add_argument("--presets", default=",".join(PRESETS),
+                    help="comma-separated names of facegen.EXPRESSIONS")
     args = ap.parse_args(argv)
-    out = sheet(args.faces, args.cell, args.intensity)
+    out = sheet(args.faces, args.cell, args.intensity,
+                tuple(p for p in args.presets.split(",") if p))
     facegen.save_image(args.out, out)
     print(f"wrote {args.out} ({out.shape[1]}x{out.shape[0]})", file=sys.stderr)
     return 0
