@@ -1188,9 +1188,9 @@ except facegen.MeshError as exc:
    `facegen.Expression("smirk", moves=(expressions.Move("mouth_r_corner", out=0.15, down=-0.15,
    unit="lip_length"),))`. Save it with `.to_json("smirk.json")` and apply it with
    `facegen.generate(img, pts, expression="smirk.json")`.
-2. `SLIGHTLY` is 0.4. Which parts of *sad* use it (read `expressions.SAD.parts`: pairs of
-   expression and weight)? Rebuild sad with 0.2 and with 0.8 in its place, e.g.
-   `facegen.Expression("sad_0.8", parts=tuple((e, 0.8 if w == expressions.SLIGHTLY else w) for e, w in expressions.SAD.parts))`,
+2. `SLIGHTLY` is 0.4. Which parts of the paper's sad use it (read `expressions.PAPER_SAD.parts`:
+   pairs of expression and weight)? Rebuild it with 0.2 and with 0.8 in its place, e.g.
+   `facegen.Expression("sad_0.8", parts=tuple((e, 0.8 if w == expressions.SLIGHTLY else w) for e, w in expressions.PAPER_SAD.parts))`,
    and show the three side by side: which do you find more convincing?"""),
 ]
 
