@@ -567,8 +567,10 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     if mode not in ("triangles", "smooth"):
         raise InvalidParamsError(f"unknown warp mode {mode!r}; choose triangles or smooth")
     expr = get_expression(expression)
-    disp = dict(expr.displacements(fp, intensity=intensity))
-    table = dict(expr.displacements(fp, intensity=intensity, limits=False))
+    # the limits of the warp that will run: the faded field is as smooth as the C1 mode
+    limits_mode = mode if wp.fade == 0 else "smooth"
+    disp = dict(expr.displacements(fp, intensity=intensity, mode=limits_mode))
+    table = dict(expr.displacements(fp, intensity=intensity, limits=False, mode=limits_mode))
     if wp.fade > 0:
         disp = dict(field_limits(expr).displacements(fp, intensity=intensity))
         _add_moves(disp, table, displacements, set(fp.keys()))
