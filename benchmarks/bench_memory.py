@@ -46,8 +46,8 @@ CHILD = textwrap.dedent("""
     out = {}
     if case != "import":
         img = facegen.load_image(path)
-        if mode == "full":   # today's defaults without the working resolution
-            params = facegen.Params().replace(work={"enabled": False})
+        if mode == "full":   # the classic mode without the working resolution
+            params = facegen.Params.classic().replace(work={"enabled": False})
         else:
             params = facegen.params_for_mode(mode)
         if case == "analyze":
@@ -66,7 +66,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def run_case(case: str, path: str = "-", points: str = "-", mode: str = "default") -> dict:
+def run_case(case: str, path: str = "-", points: str = "-", mode: str = "classic") -> dict:
     """One case in a fresh interpreter; its JSON report (peak_mb, seconds, ...)."""
     proc = subprocess.run([sys.executable, "-c", CHILD, case, path, points, mode],
                           capture_output=True, text=True, cwd=ROOT)

@@ -34,6 +34,7 @@ from facegen.errors import (
 )
 from facegen.io import ImageInfo, is_grayscale, load_image, save_image
 from facegen.params import (
+    DEFAULT_MODE,
     MODES,
     BrowParams,
     CleanupParams,
@@ -84,6 +85,7 @@ __all__ = [
     "CORRECTION_POINTS",
     "EXPRESSIONS",
     "LOCATED_POINTS",
+    "DEFAULT_MODE",
     "MODES",
     "POINT_SPECS",
     "STAGES",

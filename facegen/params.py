@@ -4,6 +4,9 @@ Every number of the paper is a default here, never a literal buried in code. The
 functions take the same defaults as keyword arguments by referring to these class
 attributes, so that the paper's value lives in one place.
 
+``Params()`` is the robust mode, the default everywhere; ``Params.paper()`` and
+``Params.classic()`` are the other two (:data:`MODES`).
+
 Params are frozen and hashable (a cache key for the workbench) and round-trip through JSON::
 
     p = Params().replace(skin={"cb_range": (85, 125)})
@@ -25,7 +28,9 @@ from facegen._jsonio import dump_json, load_json
 from facegen.errors import InvalidParamsError
 
 __all__ = [
+    "DEFAULT_MODE",
     "MODES",
+    "ROBUST_STEPS",
     "BrowParams",
     "CleanupParams",
     "DetectParams",
@@ -569,11 +574,36 @@ _STAGES: dict[str, type] = {
 
 _STAGE_NAMES: dict[type, str] = {cls: name for name, cls in _STAGES.items()}
 
+#: the robust mode (``Params()``): stage -> the values that differ from the stage's own
+#: defaults (the classic mode). The chin 0.57 outer-corner distances below the lip, searched
+#: from 0.15 to 1.2: real chins lie 0.43-0.64 below, the synthetic faces' 0.18-0.38.
+ROBUST_STEPS: dict[str, dict[str, Any]] = {
+    "work": {"derotate": True},
+    "detect": {"prior": "haar", "roll_step": 15.0},
+    "face": {"prior_check": True},
+    "skin": {"constancy": "shades_of_grey", "constancy_strength": 0.5,
+             "constancy_below": 0.85, "adaptive": True},
+    "mouth": {"chin": "arc", "chin_expected": 0.57, "chin_search": (0.15, 1.2)},
+    "points": {"consistency": True},
+}
+
+
+def _robust_stage(name: str):
+    """One stage of ``Params()``: the stage's defaults with :data:`ROBUST_STEPS` applied."""
+    return _STAGES[name](**ROBUST_STEPS.get(name, {}))
+
 
 def _tupleize(value: Any) -> Any:
     if isinstance(value, list):
         return tuple(_tupleize(v) for v in value)
     return value
+
+
+def _over_default(stage: str, values: Any) -> Any:
+    """A stage's values from a dict over the stage's values in ``Params()``."""
+    if not isinstance(values, dict):
+        return values
+    return {**dataclasses.asdict(_robust_stage(stage)), **values}
 
 
 def _build(cls: type, values: dict[str, Any], where: str):
@@ -630,37 +660,52 @@ def field_specs() -> dict[str, dict[str, FieldSpec | None]]:
 
 @dataclass(frozen=True)
 class Params:
-    """All stage parameters, with the paper's defaults.
+    """All stage parameters. ``Params()`` is the robust mode, the default of every front end
+    (the library, the CLI, the workbench, ``tune`` and ``batch``); ``Params.paper()`` is the
+    paper as published (with its misprints corrected) and ``Params.classic()`` the paper's rules
+    with our named departures but no face detector, colour constancy, skin model or
+    consistency. Each stage class alone (``SkinParams()``...) holds the classic values, so that
+    the formula functions keep the paper's numbers as their defaults.
 
     Hashable and comparable; ``Params.from_json(p.to_json()) == p``.
     """
 
-    work: WorkParams = field(default_factory=WorkParams)
-    detect: DetectParams = field(default_factory=DetectParams)
-    skin: SkinParams = field(default_factory=SkinParams)
-    cleanup: CleanupParams = field(default_factory=CleanupParams)
-    face: FaceRegionParams = field(default_factory=FaceRegionParams)
-    eyes: EyeParams = field(default_factory=EyeParams)
-    brows: BrowParams = field(default_factory=BrowParams)
-    mouth: MouthParams = field(default_factory=MouthParams)
-    nose: NoseParams = field(default_factory=NoseParams)
-    points: PointsParams = field(default_factory=PointsParams)
-    warp: WarpParams = field(default_factory=WarpParams)
+    work: WorkParams = field(default_factory=lambda: _robust_stage("work"))
+    detect: DetectParams = field(default_factory=lambda: _robust_stage("detect"))
+    skin: SkinParams = field(default_factory=lambda: _robust_stage("skin"))
+    cleanup: CleanupParams = field(default_factory=lambda: _robust_stage("cleanup"))
+    face: FaceRegionParams = field(default_factory=lambda: _robust_stage("face"))
+    eyes: EyeParams = field(default_factory=lambda: _robust_stage("eyes"))
+    brows: BrowParams = field(default_factory=lambda: _robust_stage("brows"))
+    mouth: MouthParams = field(default_factory=lambda: _robust_stage("mouth"))
+    nose: NoseParams = field(default_factory=lambda: _robust_stage("nose"))
+    points: PointsParams = field(default_factory=lambda: _robust_stage("points"))
+    warp: WarpParams = field(default_factory=lambda: _robust_stage("warp"))
+
+    @classmethod
+    def classic(cls) -> Params:
+        """The paper's rules (skin colour, the face region, the organ rules) with the
+        corrections of its misprints and our named departures from it (the scaled
+        structuring element, the measured face length, the neck cut at the junction, the face
+        margin, the backdrop test, the eye and brow rules' thresholds), but none of the robust
+        steps: no face detector, colour constancy, skin model, upright turn, curved chin or
+        consistency. Every stage's own defaults (``SkinParams()``...)."""
+        return cls(**{name: stage() for name, stage in _STAGES.items()})
 
     @classmethod
     def paper(cls) -> Params:
         """The paper as printed-and-corrected (PAPER_NOTES.md), every departure of ours off.
 
-        Off: the scaled structuring element (the fixed 3x3), the measured face length (the
-        1.1 ratio), the neck cut at the junction (the ellipse's bottom), the face margin, the
-        backdrop test; the eye rules at the paper's 2/3 and 2.5, the eye/brow band at the
-        upper two fifths, brow rule 2 at 1 x the eye width, the brow start/end at the lowest
-        pixel and the upper point's ties towards the ear over the whole brow. Kept: the
-        parameters the paper gives no number for (search windows, in face widths), the
+        :meth:`classic` without: the scaled structuring element (the fixed 3x3), the measured
+        face length (the 1.1 ratio), the neck cut at the junction (the ellipse's bottom), the
+        face margin, the backdrop test; the eye rules at the paper's 2/3 and 2.5, the eye/brow
+        band at the upper two fifths, brow rule 2 at 1 x the eye width, the brow start/end at
+        the lowest pixel and the upper point's ties towards the ear over the whole brow. Kept:
+        the parameters the paper gives no number for (search windows, in face widths), the
         working resolution (the identity at the paper's image sizes, up to ``work.max_size``)
         and the corrections of misprinted formulas (PAPER_NOTES.md).
         """
-        return cls().replace(
+        return cls.classic().replace(
             cleanup={"reference_size": 0},
             face={"length_mode": "ratio", "neck_mode": "ellipse", "margin": 0.0,
                   "reject_frame": False},
@@ -671,22 +716,14 @@ class Params:
 
     @classmethod
     def robust(cls) -> Params:
-        """Today's defaults plus the steps beyond the paper for the photos people bring: a
-        face prior from OpenCV's Haar cascades that chooses the skin region and bounds the
-        searches (``detect.prior``), colour constancy and a per-image skin model before and
-        beside the skin rules (``skin.constancy``, ``skin.adaptive``), the chin's curved
-        contour (``mouth.chin="arc"``) and the geometric consistency of the points
-        (``points.consistency``)."""
-        return cls().replace(
-            work={"derotate": True},
-            detect={"prior": "haar", "roll_step": 15.0},
-            face={"prior_check": True},
-            skin={"constancy": "shades_of_grey", "constancy_strength": 0.5,
-                  "constancy_below": 0.85, "adaptive": True},
-            # the chin 0.4 outer-corner distances below the lip, searched from 0.1 to 0.85:
-            # real chins lie 0.43-0.64 below, the synthetic faces' 0.18-0.38
-            mouth={"chin": "arc", "chin_expected": 0.57, "chin_search": (0.15, 1.2)},
-            points={"consistency": True})
+        """The default, ``Params()``: :meth:`classic` plus the steps beyond the paper for the
+        photos people bring: a face prior from OpenCV's Haar cascades that chooses the skin
+        region and bounds the searches (``detect.prior``), a tilted face turned upright
+        (``work.derotate``, ``detect.roll_step``), colour constancy and a per-image skin model
+        before and beside the skin rules (``skin.constancy``, ``skin.adaptive``), the chin's
+        curved contour (``mouth.chin="arc"``) and the geometric consistency of the points
+        (``points.consistency``). Each is one parameter; :data:`ROBUST_STEPS` lists them."""
+        return cls()
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (tuples become lists), for JSON."""
@@ -698,14 +735,15 @@ class Params:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Params:
-        """Build from a (possibly partial) nested dict; missing values keep the defaults."""
+        """Build from a (possibly partial) nested dict; missing values keep the defaults of
+        ``Params()`` (a stage or a field left out)."""
         if not isinstance(data, dict):
             raise InvalidParamsError(f"parameters must be a JSON object, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_STAGES))
         if unknown:
             raise InvalidParamsError(
                 f"unknown stage(s) {', '.join(unknown)} in parameters; known: {', '.join(_STAGES)}")
-        return cls(**{k: _build(_STAGES[k], v, k) for k, v in data.items()})
+        return cls(**{k: _build(_STAGES[k], _over_default(k, v), k) for k, v in data.items()})
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> Params:
@@ -727,14 +765,30 @@ class Params:
         return dataclasses.replace(self, **changes)
 
 
-#: mode name -> the Params it starts from (the CLI's ``--mode``, the workbench's switch)
-MODES: dict[str, Any] = {"paper": Params.paper, "default": Params, "robust": Params.robust}
+#: mode name -> the Params it starts from (the CLI's ``--mode``, the workbench's switch,
+#: ``tune``'s and ``batch``'s ``--mode``); :data:`DEFAULT_MODE` is ``Params()``
+MODES: dict[str, Any] = {"paper": Params.paper, "classic": Params.classic,
+                         "robust": Params.robust}
+DEFAULT_MODE = "robust"
+#: names kept working with a DeprecationWarning: old name -> mode
+DEPRECATED_MODES: dict[str, str] = {"default": "classic"}
 
 
-def params_for_mode(mode: str) -> Params:
-    """``Params.paper()``, ``Params()`` or ``Params.robust()`` by name."""
+def params_for_mode(mode: str | None = None) -> Params:
+    """``Params.paper()``, ``Params.classic()`` or ``Params.robust()`` (= ``Params()``) by
+    name; ``None`` is :data:`DEFAULT_MODE`. ``"default"``, the classic mode's old name, still
+    works with a DeprecationWarning."""
+    if mode is None:
+        mode = DEFAULT_MODE
+    if mode in DEPRECATED_MODES:
+        import warnings
+
+        new = DEPRECATED_MODES[mode]
+        warnings.warn(f"mode {mode!r} is now called {new!r}; the default mode is "
+                      f"{DEFAULT_MODE!r}", DeprecationWarning, stacklevel=2)
+        mode = new
     try:
         return MODES[mode]()
-    except KeyError:
+    except (KeyError, TypeError):
         raise InvalidParamsError(
             f"unknown mode {mode!r}; choose from {', '.join(MODES)}") from None

@@ -259,7 +259,8 @@ pd.DataFrame(facegen.evaluate.score(found.points, easy.points)["groups"]).T'''),
 
 1. Run `facegen.analyze` on the hard face above (`hard.image`). Which stage gives up, or which
    group of points has the largest NME? Keep the answer for notebook 08.
-2. `facegen.Params()` holds every number of the paper. Print `facegen.Params().to_json()` and
+2. `facegen.Params()` (the default, robust mode) holds every number of the paper. Print
+   `facegen.Params().to_json()` and
    find the three numbers of Eq. 6 (the Cb/Cr hair filter)."""),
 ]
 
@@ -585,7 +586,7 @@ N_FACES = 6
 paper_p = face_region.paper_params()
 rows = []
 for f in list(facegen.synthetic.load_set("easy"))[:N_FACES]:
-    for name, p in (("paper", paper_p), ("default", facegen.Params())):
+    for name, p in (("paper", paper_p), ("classic", facegen.Params.classic())):
         m = facegen.analyze(f.image, p, until="face").maps["face_mask"]
         rows.append({"face": f.name, "params": name,
                      "IoU": (m & f.mask).sum() / (m | f.mask).sum()})
@@ -1223,7 +1224,7 @@ $$\text{NME} = \frac{100\,\%}{N}\sum_{i=1}^{N}\frac{\lVert \hat p_i - p_i\rVert}
 from facegen.tools import evaluate
 from facegen.analysis import skin
 
-MODES = {m: facegen.params_for_mode(m) for m in ("paper", "default", "robust")}
+MODES = {m: facegen.params_for_mode(m) for m in ("paper", "classic", "robust")}
 
 hard = list(facegen.synthetic.load_set("hard"))
 thumbs = [np.asarray(Image.fromarray(f.image).resize((112, 140))) for f in hard]
@@ -1254,8 +1255,9 @@ skin-coloured background is the opposite failure: most of the *background* is sk
 
 `facegen.Params.paper()` is the paper as printed (and corrected where the print is wrong): it
 turns facegen's named departures off (fixed 3 × 3 element, 1.1 ellipse, neck cut at the
-ellipse, no margin, no backdrop test, the eye rules' 2/3 and 2.5). `facegen.Params()` keeps
-them. `facegen.Params.robust()` adds six steps that are not in the paper at all (step 4). For
+ellipse, no margin, no backdrop test, the eye rules' 2/3 and 2.5). `facegen.Params.classic()`
+keeps them. `facegen.Params.robust()`, the default `facegen.Params()`, adds six steps that are
+not in the paper at all (step 4). For
 every hard face: did the analysis find a face, and how far are the points from the truth?"""),
     code('''\
 def run(params):
@@ -1340,9 +1342,9 @@ confident wrong answer.
 * **beard, glasses, hair over the forehead**: the face is found, but dark non-skin shapes lie
   where the rules look: a beard over the chin contour, frames around the eyes (bright in the
   EyeMap, not skin, full of Canny edges), bangs over the brows. The mean error per group
-  (facegen's defaults) shows which points suffer (the chin is the `face` group):"""),
+  (the classic mode) shows which points suffer (the chin is the `face` group):"""),
     code('''\
-t = tables["default"].copy()
+t = tables["classic"].copy()
 t["cases"] = t["image"].map(coverage["cases"])
 local = []
 for case in ("beard", "glasses", "hair_forehead"):
@@ -1362,16 +1364,16 @@ pa = facegen.analyze(f.image, facegen.Params.paper(), partial=True)
 dot = max(3, f.image.shape[0] // 60)       # point size for this picture's size
 pic = draw_ellipse(draw_points(f.image, pa.points, r=dot), pa.face.center, pa.face.axes, width=dot)
 try:
-    facegen.analyze(f.image, facegen.Params())
-    verdict = "default: found a face"
+    facegen.analyze(f.image, facegen.Params.classic())
+    verdict = "classic: found a face"
 except facegen.FaceNotFoundError as exc:
-    verdict = f"default: {exc.reason}"
+    verdict = f"classic: {exc.reason}"
 print(verdict)
 show(f.image, pa.maps["skin"], pic, titles=(f.name, "skin (Eq. 4-6)", "paper: its face and points"),
      height=260, save="08_background")'''),
     md(r"""## Step 4: what the robust mode recovers, and how
 
-`Params.robust()` is `Params()` plus six named steps, each one parameter you can switch off
+`Params.robust()` (= `Params()`, the default) is `Params.classic()` plus six named steps, each one parameter you can switch off
 (and each drawn on the workbench's stage pages beside the paper's result):
 
 | step | parameter | what it does |
@@ -1383,9 +1385,9 @@ show(f.image, pa.maps["skin"], pic, titles=(f.name, "skin (Eq. 4-6)", "paper: it
 | chin contour | `mouth.chin = "arc"` | the chin is the brightness drop along a curve shaped like a chin (rising towards the jaw), less the drop along the opposite curve: a collar or a neckline bulges up, the chin down |
 | consistency | `points.consistency` | a mean face shape fitted to the points (Tukey-weighted least squares drawn towards the shape the box predicts, affine only where a face gives it); points far from it are replaced by its estimate, those a little off drawn towards it (`points.keep`), missing ones estimated, the chin searched again below the consistent mouth (`points.keep_chin`); each change is in the trace |
 
-Which faces does the robust mode rescue (fewer points missing than with the defaults)?"""),
+Which faces does the robust mode rescue (fewer points missing than the classic mode)?"""),
     code('''\
-rescued = per_image["robust"]["missing %"].lt(per_image["default"]["missing %"])
+rescued = per_image["robust"]["missing %"].lt(per_image["classic"]["missing %"])
 cmp = pd.DataFrame({m: per_image[m]["missing %"] for m in MODES})
 cmp["NME % (robust)"] = per_image["robust"]["NME %"]
 cmp["cases"] = coverage["cases"]
@@ -1414,7 +1416,7 @@ mouth differs from it by more than its tolerance and is pulled towards the avera
 cascade misses faces turned beyond about 30° and faces smaller than about 24 px on its 320 px
 copy; and an estimate is only as good as the box, several % of the eye distance, never the
 precision of a rule that found the right edge. On the easy faces the robust mode is as good as
-the defaults or better in every group (it leaves their colours alone, and the chin rule keeps
+the classic mode or better in every group (it leaves their colours alone, and the chin rule keeps
 their short synthetic chins); on the hard ones it finds every point on all twenty; on the
 real dev photos it finds every point on all twelve instead of ten, and the mean error falls
 from about 25 % to about 7 %."""),
@@ -1427,7 +1429,7 @@ CASE = "very_dark"            # any of the cases above
 SKIN = {"cb_range": (90, 120), "cr_range": (120, 173), "min_r_minus_g": 15}   # Eq. 4 / Eq. 6
 
 f = next(x for x in hard if CASE in x.params.cases)
-p = facegen.Params().replace(skin=SKIN)
+p = facegen.Params.classic().replace(skin=SKIN)   # the paper's skin rules alone
 m = skin.skin_mask(f.image, p.skin)
 print(f"{f.name} ({', '.join(f.params.cases)}): skin found in the true face "
       f"{100 * (m & f.mask).sum() / f.mask.sum():.0f} %, outside {100 * (m & ~f.mask).sum() / (~f.mask).sum():.0f} %")
@@ -1449,8 +1451,8 @@ show(f.image, m, diff_picture(f.mask, m & f.mask), pic,
    face is found. Then run the easy set (`facegen.synthetic.load_set("easy")`) with your values:
    does the skin outside the face grow? That trade-off is why one fixed colour rule cannot fit
    every skin tone and light.
-2. For the `skin_background` faces, turn `reject_frame` off in the defaults
-   (`facegen.Params().replace(face={"reject_frame": False})`): which faces are then found, and
+2. For the `skin_background` faces, turn `reject_frame` off in the classic mode
+   (`facegen.Params.classic().replace(face={"reject_frame": False})`): which faces are then found, and
    is the skin-ratio fallback of the Conclusions enough to pick the right component?"""),
 ]
 

@@ -160,23 +160,23 @@ def _pool(faces, params):
 
 def test_robust_mode_on_the_dev_faces(dev_faces):
     """Real photos, the issue's target (measured: robust finds every point on 12 of 12, 11
-    of them with a mean error <= 10 %, 7.0 % on average over those; the default mode 4 of
+    of them with a mean error <= 10 %, 7.0 % on average over those; the classic mode 4 of
     12)."""
     faces = [(load_image(p), FeaturePoints.from_ibug68(r)) for p, r in dev_faces]
     robust = _mode_scores(faces, facegen.Params.robust())
-    default = _mode_scores(faces, facegen.Params())
+    classic = _mode_scores(faces, facegen.Params.classic())
     found = [nme for ok, nme, _ in robust if ok]
     good = [nme for nme in found if nme <= 10]
     assert len(found) == len(faces)
     assert len(good) >= 11, [round(n, 1) for n in found]
     assert np.mean(good) <= 8.0
-    assert len(good) > sum(ok and nme <= 10 for ok, nme, _ in default)
-    assert np.mean(found) < np.mean([n for ok, n, _ in default if ok])
+    assert len(good) > sum(ok and nme <= 10 for ok, nme, _ in classic)
+    assert np.mean(found) < np.mean([n for ok, n, _ in classic if ok])
 
 
 def test_robust_mode_on_the_synthetic_sets():
     """The issue's targets. Hard set: every point on >= 95 % of the faces, each group
-    <= 6 % (measured: 20 of 20; 3.9-5.4 %). Easy set: no group worse than the default
+    <= 6 % (measured: 20 of 20; 3.9-5.4 %). Easy set: no group worse than the classic
     mode's (measured: robust 2.05 / 1.89 / 1.20 / 0.59 / 0.79 against 2.42 / 2.26 / 1.21 /
     0.63 / 1.35 for brows / eyes / nose / mouth / chin)."""
     hard = [(f.image, f.points) for f in _synthetic("hard")]
@@ -187,7 +187,7 @@ def test_robust_mode_on_the_synthetic_sets():
         assert s.loc[g, "nme"] <= 6.0, (g, s.loc[g, "nme"])
     easy = [(f.image, f.points) for f in _synthetic("easy")]
     r_easy = _pool(easy, facegen.Params.robust())
-    d_easy = _pool(easy, facegen.Params())
+    d_easy = _pool(easy, facegen.Params.classic())
     for g in ("brows", "eyes", "nose", "mouth", "face", "all"):
         assert r_easy.loc[g, "nme"] <= d_easy.loc[g, "nme"] + 0.005, \
             (g, r_easy.loc[g, "nme"], d_easy.loc[g, "nme"])

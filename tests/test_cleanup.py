@@ -154,7 +154,7 @@ def test_stage_maps_and_components(astronaut):
     x0, y0, x1, y1 = comps[0]["bbox"]
     assert 160 < x0 < 190 and 250 < x1 < 290 and 40 < y0 < 80 and 170 < y1 < 210
     # the paper's fixed 3x3 keeps the blond hair joined to the face: the top is the hair
-    paper = facegen.analyze(astronaut, Params().replace(cleanup={"reference_size": 0}),
+    paper = facegen.analyze(astronaut, Params.classic().replace(cleanup={"reference_size": 0}),
                             until="cleanup")
     assert paper.info["kernel_size"] == 3
     assert paper.info["components"][0]["bbox"][1] < 30

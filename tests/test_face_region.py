@@ -141,7 +141,7 @@ def test_stage_on_a_drawn_head():
     mask[150:240, 75:125] = True                 # neck to the bottom edge
     eyes = disk(shape, 80, 90, 8, 4) | disk(shape, 120, 90, 8, 4)
     img = paint(mask & ~eyes)
-    a = facegen.analyze(img, until="face")
+    a = facegen.analyze(img, Params.classic(), until="face")
     f = a.face
     assert isinstance(f, FaceRegion) and f.rank == 0 and f.skin_ratio > 0.8
     fm, ell, neck = a.maps["face_mask"], a.maps["face_ellipse"], a.maps["neck"]
@@ -166,7 +166,7 @@ def test_fallback_takes_the_next_component():
     band = np.zeros(shape, bool)
     band[0:20, 10:290] = True                    # 5600 px of "skin" shelf: the largest
     face = disk(shape, 150, 130, 30, 36)         # about 3400 px
-    a = facegen.analyze(paint(band | face), until="face")
+    a = facegen.analyze(paint(band | face), Params.classic(), until="face")
     cands = a.info["face_candidates"]
     assert cands[0]["reason"] == "low_skin_ratio" and not cands[0]["accepted"]
     assert cands[0]["area"] > cands[1]["area"] and cands[1]["accepted"]
@@ -174,7 +174,7 @@ def test_fallback_takes_the_next_component():
     assert a.face.contains([(150, 130)]).all() and not a.face.contains([(20, 10)]).any()
     # with max_candidates=1 the fallback is off and the band is refused
     with pytest.raises(FaceNotFoundError, match="looks like a face") as info:
-        facegen.analyze(paint(band | face), Params().replace(face={"max_candidates": 1}),
+        facegen.analyze(paint(band | face), Params.classic().replace(face={"max_candidates": 1}),
                         until="face")
     assert info.value.reason == "low_skin_ratio"
     assert info.value.partial.info["face_candidates"][0]["reason"] == "low_skin_ratio"
@@ -185,7 +185,7 @@ def test_a_skin_coloured_backdrop_is_refused():
     backdrop = np.ones(shape, bool)
     backdrop[120:, 100:200] = False              # the person's (non-skin) clothes
     with pytest.raises(FaceNotFoundError, match="background") as info:
-        facegen.analyze(paint(backdrop), until="face")
+        facegen.analyze(paint(backdrop), Params.classic(), until="face")
     assert info.value.reason == "background"
     # the paper's test alone takes the backdrop for a face: its ellipse is mostly skin
     a = facegen.analyze(paint(backdrop), paper_params(), until="face")
@@ -244,11 +244,11 @@ def _dev_region_shares(dev_faces, params):
 
 def test_dev_faces_regions(dev_faces):
     """Real photos: with the face prior (robust mode) the 68 points lie in the region on
-    every dev face; the skin component alone (today's defaults) on fewer (a cold cast, a
+    every dev face; the skin component alone (the classic mode) on fewer (a cold cast, a
     hand, a beard that breaks the component), the paper's construction on fewer still."""
     robust = _dev_region_shares(dev_faces, facegen.Params.robust())
     assert min(robust) >= 0.85 and sum(s >= 0.9 for s in robust) >= len(robust) - 1, robust
-    default = _dev_region_shares(dev_faces, facegen.Params())
+    default = _dev_region_shares(dev_faces, facegen.Params.classic())
     assert sum(s >= 0.85 for s in default) >= len(default) - 4, default
     assert sum(s >= 0.85 for s in robust) > sum(s >= 0.85 for s in default)
 
@@ -326,7 +326,7 @@ def test_robust_takes_the_detected_face_when_no_skin_region_is_one():
         pytest.skip("data_synthetic/hard is absent")
     img = facegen.load_image(path)
     with pytest.raises(FaceNotFoundError) as info:
-        facegen.analyze(img, Params())
+        facegen.analyze(img, Params.classic())
     assert info.value.reason == "low_skin_ratio"
     # upright (the face is tilted 9 degrees; turned, its few skin pixels make no region)
     a = facegen.analyze(img, Params.robust().replace(work={"derotate": False}))

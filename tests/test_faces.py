@@ -79,7 +79,7 @@ def test_paper_mode_turns_every_departure_off():
                                                      "constancy_below": 0.0},
                      points={"consistency": False}, face={"prior_check": False},
                      mouth={"chin": "edge", "chin_expected": 0.5,
-                            "chin_search": (0.25, 0.95)}) == Params()
+                            "chin_search": (0.25, 0.95)}) == Params.classic()
     assert facegen.params_for_mode("paper") == p
     with pytest.raises(InvalidParamsError, match="unknown mode 'fast'"):
         facegen.params_for_mode("fast")
@@ -90,7 +90,7 @@ def test_paper_mode_turns_every_departure_off():
 
 # --- candidates --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("mode", ["default", "robust"])
+@pytest.mark.parametrize("mode", ["classic", "robust"])
 def test_find_faces_sees_both_people(two_faces, mode):
     img, pa, pb = two_faces
     faces = facegen.find_faces(img, facegen.params_for_mode(mode))
@@ -135,9 +135,9 @@ def test_bad_face_choices_are_typed_errors(two_faces):
 
 def test_small_photos_are_analysed_as_they_are():
     f = render_face(2)                                     # 512x640: the paper's sizes
-    a = facegen.analyze(f.image)
+    a = facegen.analyze(f.image, Params.classic())
     assert a.scale == 1.0 and a.origin == (0, 0) and a.work_image is f.image
-    b = facegen.analyze(f.image, Params().replace(work={"enabled": False}))
+    b = facegen.analyze(f.image, Params.classic().replace(work={"enabled": False}))
     assert dict(a.points) == dict(b.points)
     assert all(np.array_equal(a.maps[k], b.maps[k]) for k in ("skin", "cleaned", "eyemap"))
 

@@ -204,7 +204,7 @@ def easy_face():
 
 
 def test_stages_find_every_point_with_a_trace(easy_face):
-    a = facegen.analyze(easy_face.image)
+    a = facegen.analyze(easy_face.image, facegen.Params.classic())   # the rules alone
     assert a.ok and not a.missing if hasattr(a, "missing") else a.ok
     assert a.points.missing(LOCATED_POINTS) == []
     for name in LOCATED_POINTS:
@@ -227,7 +227,8 @@ def test_stages_find_every_point_with_a_trace(easy_face):
 
 
 def test_partial_result_when_the_eyes_give_up(easy_face):
-    params = facegen.Params().replace(eyes={"search_fraction": 0.01, "max_fraction": 0.01})
+    params = facegen.Params.classic().replace(eyes={"search_fraction": 0.01,
+                                                      "max_fraction": 0.01})
     with pytest.raises(FeatureNotFoundError) as info:
         facegen.analyze(easy_face.image, params)
     assert info.value.feature == "eyes" and info.value.rule == "eye band"

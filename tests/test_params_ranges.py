@@ -244,13 +244,13 @@ def test_issue_sweep_gives_results_or_typed_errors(stage, face_and_points):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("base", ["default", "robust"])
+@pytest.mark.parametrize("base", ["classic", "robust"])
 @pytest.mark.parametrize("stage", list(_STAGES))
 def test_every_value_inside_the_ranges_runs(stage, base, face_and_points):
     """The ends of every range (and every choice and flag) run on the astronaut, from the
-    default and from the robust parameters: a result or a FaceGenError, no warning. Pairs of
-    fields that must stay ordered (min <= max) are refused with InvalidParamsError, which
-    is fine."""
+    classic and from the robust (default) parameters: a result or a FaceGenError, no
+    warning. Pairs of fields that must stay ordered (min <= max) are refused with
+    InvalidParamsError, which is fine."""
     img, points = face_and_points
     start = facegen.params_for_mode(base)
     bad = []

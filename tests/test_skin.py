@@ -225,8 +225,9 @@ def test_bad_arrays_get_typed_errors():
 
 def test_params_flow_through_the_stage(astronaut):
     with pytest.raises(FaceNotFoundError, match="no skin"):
-        facegen.analyze(astronaut, Params().replace(skin={"cb_range": (0.0, 1.0)}),
+        facegen.analyze(astronaut, Params.classic().replace(skin={"cb_range": (0.0, 1.0)}),
                         until="skin")
-    wide = facegen.analyze(astronaut, Params().replace(skin={"use_cbcr": False}), until="skin")
-    base = facegen.analyze(astronaut, until="skin")
+    wide = facegen.analyze(astronaut, Params.classic().replace(skin={"use_cbcr": False}),
+                           until="skin")
+    base = facegen.analyze(astronaut, Params.classic(), until="skin")
     assert wide.maps["skin"].sum() > base.maps["skin"].sum()

@@ -500,7 +500,7 @@ def test_the_mode_switch_sets_every_parameter_and_the_reset_follows_it():
 
     at = open_page("face")
     at.slider(key="w.face.margin").set_value(0.3).run()
-    for mode in ("paper", "robust", "default"):
+    for mode in ("paper", "robust", "classic"):
         at.sidebar.button_group(key="w_mode").set_value(mode).run()
         assert not at.exception, (mode, [e.value for e in at.exception])
         want = facegen.params_for_mode(mode)

@@ -44,7 +44,7 @@ def test_params_from_deps_json_round_trips_the_stage_values():
                          face={"aspect_ratio": 1.3}, eyes={"canny_low": 30.0})
     q = logic.params_from_deps_json(logic.deps_json(p, "face"))
     assert q.skin == p.skin and q.cleanup == p.cleanup and q.face == p.face
-    assert q.eyes == Params().eyes  # not a dependency of "face": the paper's default
+    assert q.eyes == Params().eyes  # not a dependency of "face": the default
 
 
 def test_every_stage_has_deps():

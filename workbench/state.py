@@ -16,7 +16,7 @@ Session state keys (the one place they are documented; every page goes through h
     The parameters of every stage (the source of truth; the sliders mirror it). Starts as
     ``DEFAULT_PARAMS``: those of ``DEFAULT_MODE``, with ``warp.clamp`` on.
 ``mode`` : str
-    "paper", "default" or "robust": the sidebar's switch (widget ``w_mode``). Choosing a mode
+    "paper", "classic" or "robust": the sidebar's switch (widget ``w_mode``). Choosing a mode
     sets every parameter to that mode's (:func:`mode_params`); the reset buttons go back to
     the current mode's values.
 ``face_choice`` : int or None
@@ -137,10 +137,10 @@ STAGE_TITLES = {"skin": "Skin", "cleanup": "Noise filtering", "face": "Face regi
                 "nose": "Nose", "corrections": "Correction points"}
 _MAX_IMAGES = 12
 #: The modes of the sidebar's switch (``facegen.MODES``): the paper as printed and corrected,
-#: today's defaults, and the robust steps for the photos people bring.
-MODES = {"paper": "Paper", "default": "Default", "robust": "Robust"}
-#: The mode a session starts in (the one constant to change).
-DEFAULT_MODE = "robust"
+#: the paper's rules with our departures, and the robust steps for the photos people bring.
+MODES = {"paper": "Paper", "classic": "Classic", "robust": "Robust"}
+#: The mode a session starts in: the library's (``Params()``).
+DEFAULT_MODE = facegen.DEFAULT_MODE
 
 
 def mode_params(mode: str) -> Params:

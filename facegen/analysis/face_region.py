@@ -414,10 +414,10 @@ def region_of(component: np.ndarray, skin: np.ndarray, *,
 
 
 def paper_params(params: Params | None = None) -> Params:
-    """``params`` (default: the defaults) with every departure of this module turned off:
-    the fixed 3x3 element, the 1.1 ratio, the neck cut at the ellipse, no margin, no
-    backdrop test."""
-    p = params or Params()
+    """``params`` (default: ``Params.classic()``, the paper's rules with our departures)
+    with every departure of this module turned off: the fixed 3x3 element, the 1.1 ratio,
+    the neck cut at the ellipse, no margin, no backdrop test."""
+    p = params or Params.classic()
     return p.replace(cleanup={"reference_size": 0},
                      face={"length_mode": "ratio", "neck_mode": "ellipse", "margin": 0.0,
                            "reject_frame": False})

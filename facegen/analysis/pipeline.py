@@ -210,7 +210,8 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
     image : ndarray or path or bytes
         An RGB uint8 image, or anything :func:`facegen.load_image` reads.
     params : Params, optional
-        Stage parameters; today's defaults when omitted (``Params.paper()``: the paper's).
+        Stage parameters; ``Params()`` (the robust mode) when omitted (``Params.paper()``:
+        the paper's, ``Params.classic()``: its rules with our departures, no detector).
     face : int or (x0, y0, x1, y1), optional
         Which face: an index into the candidates of :func:`facegen.find_faces` (0 = the best,
         the default) or a box in full-image pixels. The analysis runs on a working copy

@@ -632,7 +632,8 @@ def prior_centre_share(mask: np.ndarray, box, *, columns: tuple[float, float] = 
 def skin_stage(a) -> None:
     """Pipeline stage ``skin``: adds maps skin_locus, skin_white, skin_rgb, skin_cbcr, skin.
 
-    With the robust steps (each off in ``Params.paper()`` and ``Params()``):
+    With the robust steps (each off in ``Params.paper()`` and ``Params.classic()``, on in
+    ``Params()``):
     ``skin.constancy`` first balances the colours (map ``balanced``, the image every later
     colour rule reads; ``info["constancy_gains"]``), with ``skin.constancy_below`` only
     when the paper's skin covers less than that share of the face prior's centre

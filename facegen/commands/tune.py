@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from facegen.commands import MODE_CHOICES
+
 EPILOG = """examples:
   facegen tune --images data_synthetic/hard --refs data_synthetic/hard \\
       --param eyes.canny_low --range 10 120 --count 12 --csv canny.csv --plot canny.png
@@ -43,9 +45,9 @@ def register(sub) -> argparse.ArgumentParser:
     start = p.add_mutually_exclusive_group()
     start.add_argument("--params", metavar="P.json",
                        help="start from these parameters (exported by the workbench)")
-    start.add_argument("--mode", choices=("paper", "default", "robust"),
-                       help="start from the paper's parameters, today's defaults or the "
-                            "robust mode (default: default)")
+    start.add_argument("--mode", choices=MODE_CHOICES,
+                       help="start from the robust mode (the default), the classic or the "
+                            "paper's parameters")
     p.add_argument("--criterion", default="mean_nme", choices=("mean_nme", "failure_first"),
                    help="how the best value is chosen (default mean_nme)")
     p.add_argument("--csv", metavar="FILE", help="write the table (one row per value)")
@@ -105,8 +107,9 @@ def _parse(name: str, text: str):
 
 
 def run(args) -> int:
+    from facegen.commands import mode_params
     from facegen.errors import InvalidParamsError
-    from facegen.params import Params, params_for_mode
+    from facegen.params import Params
     from facegen.tools.tune import tune
 
     if args.scheduler is not None and args.workers is not None:
@@ -119,7 +122,7 @@ def run(args) -> int:
             raise InvalidParamsError(f"no such parameter file: {path}")
         base = Params.from_json(path)
     else:
-        base = params_for_mode(args.mode or "default")
+        base = mode_params(args.mode)
     values, rng, count = _values(args.param, args.values, args.range, args.count, "")
     kw = dict(params=base, criterion=args.criterion,
               workers=1 if args.workers is None else args.workers, scheduler=args.scheduler,

@@ -320,7 +320,7 @@ class FaceGenPipeline:
     Parameters
     ----------
     params : Params, optional
-        Stage and warp parameters (the paper's defaults when omitted).
+        Stage and warp parameters (``Params()``, the robust mode, when omitted).
     points_dir : str, optional
         Read each image's points instead of analysing it: for ``IN_DIR/a/b.png`` the first of
         ``points_dir/a/b.json``, ``b.pts``, ``b.csv`` that exists.

@@ -872,7 +872,8 @@ def tune(images: Any, refs: Any = None, param: str | Mapping[str, Sequence[Any]]
     count : int, optional
     params : Params, mode name, JSON path or dict, optional
         Where the sweep starts (every other parameter keeps its value); ``"paper"``,
-        ``"default"`` or ``"robust"`` pick :func:`facegen.params_for_mode`. Default ``Params()``.
+        ``"classic"`` or ``"robust"`` pick :func:`facegen.params_for_mode`. Default ``Params()``,
+        the robust mode.
     criterion : {"mean_nme", "failure_first"} or callable
         How :attr:`TuneResult.best` is chosen: the row with the smallest key (on ties the
         start value when it ties, else the first); a callable gets a table row and returns a

@@ -23,7 +23,7 @@ import facegen
 REPO = Path(__file__).resolve().parents[2]
 OUT = Path(__file__).with_name("outputs.json")
 DEV_FACES = REPO.parent / "shared" / "dev_faces"
-MODES = ("paper", "default", "robust")
+MODES = ("paper", "classic", "robust")
 WARP_MODES = ("triangles", "smooth")
 
 
