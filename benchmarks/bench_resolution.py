@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     sizes = {k: v for k, v in SIZES.items() if not (args.no_40mp and k == "40 MP")}
     images = {k: scene(base, v) for k, v in sizes.items()}
     rows = []
-    for mode in ("paper", "default", "robust"):
+    for mode in ("paper", "classic", "robust"):
         p = facegen.params_for_mode(mode)
         t = {k: median_s(lambda img=img, p=p: facegen.analyze(img, p, partial=True), args.runs)
              for k, img in images.items()}

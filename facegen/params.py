@@ -588,9 +588,16 @@ ROBUST_STEPS: dict[str, dict[str, Any]] = {
 }
 
 
+_DEFAULT_STAGES: dict[str, Any] = {}
+
+
 def _robust_stage(name: str):
-    """One stage of ``Params()``: the stage's defaults with :data:`ROBUST_STEPS` applied."""
-    return _STAGES[name](**ROBUST_STEPS.get(name, {}))
+    """One stage of ``Params()``: the stage's defaults with :data:`ROBUST_STEPS` applied
+    (made once: the stages are frozen, so every ``Params()`` shares them)."""
+    stage = _DEFAULT_STAGES.get(name)
+    if stage is None:
+        stage = _DEFAULT_STAGES[name] = _STAGES[name](**ROBUST_STEPS.get(name, {}))
+    return stage
 
 
 def _tupleize(value: Any) -> Any:

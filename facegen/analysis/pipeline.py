@@ -103,6 +103,12 @@ def start(image: Any, params: Params | None = None, *, face: Any = None,
             work.info["face_prior_cascade"] = chosen.detail.get("cascade", "frontal")
         elif chosen.source == "user":          # a box drawn around the face: a bound
             work.info["face_bound"] = work.info["face_target"]
+            work.info["face_box"] = tuple(float(v) for v in chosen.box)   # full image
+            # and the face prior of the skin steps (the centre the colours are read from,
+            # the bound of the skin, the region when the skin makes none), but not of the
+            # mean shape (its proportions are a frontal cascade box's, not any box's)
+            work.info["face_prior"] = work.info["face_target"]
+            work.info["face_prior_cascade"] = "user"
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
     outer = blank_analysis(rgb, p)
@@ -265,4 +271,37 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
             a = _wrap(a, w) if a.work is not None else a
         elif not partial:
             raise a.errors[0]
+    return keep_inside_box(a, partial=partial)
+
+
+#: how far past a given face box a point may lie: the box enlarged by this share of its size
+#: (half of it on each side)
+BOX_SLACK = 0.25
+
+
+def keep_inside_box(a: Analysis, *, partial: bool = True, slack: float = BOX_SLACK) -> Analysis:
+    """With a face box given (``analyze(img, face=(x0, y0, x1, y1))``), no point outside the
+    box enlarged by ``slack`` of its size: such a point was found on something else (another
+    face, a collar), so it is removed and a FeatureNotFoundError (rule ``"outside the face
+    box"``) says which; raised unless ``partial``. Without a given box, ``a`` unchanged."""
+    w = a.work if a.work is not None else a
+    box = w.info.get("face_box")
+    if box is None or not len(a.points):
+        return a
+    x0, y0, x1, y1 = box
+    mx, my = slack * (x1 - x0) / 2.0, slack * (y1 - y0) / 2.0
+    out = [n for n in a.points
+           if not (x0 - mx <= a.points[n][0] <= x1 + mx and y0 - my <= a.points[n][1] <= y1 + my)]
+    if not out:
+        return a
+    w.points = w.points.without(out)
+    w.info["outside_box"] = sorted(out)
+    err = FeatureNotFoundError(
+        ", ".join(sorted(out)), "outside the face box",
+        f"{len(out)} point(s) lay outside the given face box enlarged by {slack:.0%}")
+    w.errors.append(err)
+    a = _wrap(a, w) if a.work is not None else a
+    if not partial:
+        err.partial = a
+        raise err
     return a

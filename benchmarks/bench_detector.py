@@ -1,0 +1,185 @@
+"""facegen's robust analysis against a trained landmark detector, side by side in one run.
+
+Run by hand::
+
+    .venv/bin/pip install dlib-bin face-recognition-models     # the anchor (benchmark only)
+    .venv/bin/python benchmarks/bench_detector.py                # 640x480, 1000x1000, 12 MP
+    .venv/bin/python benchmarks/bench_detector.py --runs 7 --scenes 4
+
+The anchor is dlib's HOG face detector (``get_frontal_face_detector``, no upsampling) plus its
+68-point shape predictor (``shape_predictor_68_face_landmarks.dat`` from
+face-recognition-models) on the largest face found: what people reach for instead of facegen.
+Both get the same scenes (skimage's astronaut and the dev photos in ../shared/dev_faces when
+present, each scaled to the height of the size and padded to its width) as decoded RGB arrays
+(decoding is excluded), one OpenCV thread, best of ``--runs`` calls per scene; the figure of
+a size is the median over its scenes of those bests. facegen's call is the whole
+``facegen.analyze(img)`` in the default (robust) mode: find_faces, the working copy, every
+stage. Each call does the whole work: no result is kept from one call to the next (the only
+caches in facegen are the loaded cascade files and the decoded astronaut, listed at the start;
+``--cold`` also empties them before every call, which times loading the cascades too, as
+dlib's row would be if its models were loaded in each call).
+
+The issue's targets: robust at most 0.5x dlib at 640x480 and 1000x1000, 0.05x at 12 MP.
+Without dlib the benchmark prints facegen's times alone and says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import gc
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import facegen
+
+ROOT = Path(__file__).resolve().parent.parent
+DEV_FACES = ROOT.parent / "shared" / "dev_faces"
+SIZES = {"640x480": (640, 480), "1000x1000": (1000, 1000), "12 MP": (4000, 3000)}
+TARGETS = {"640x480": 0.5, "1000x1000": 0.5, "12 MP": 0.05}
+
+
+def scene(base: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """``base`` scaled to fit ``size`` and padded with its edge colours to exactly ``size``."""
+    w, h = size
+    s = min(h / base.shape[0], w / base.shape[1])
+    img = cv2.resize(base, (max(1, round(base.shape[1] * s)), max(1, round(base.shape[0] * s))),
+                     interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_CUBIC)
+    ph, pw = h - img.shape[0], w - img.shape[1]
+    return np.ascontiguousarray(cv2.copyMakeBorder(img, ph // 2, ph - ph // 2, pw // 2,
+                                                   pw - pw // 2, cv2.BORDER_REPLICATE))
+
+
+def facegen_caches() -> list:
+    """Every functools cache in the loaded facegen modules (what could remember a call)."""
+    out = []
+    for name, mod in sorted(sys.modules.items()):
+        if not (name == "facegen" or name.startswith("facegen.")) or mod is None:
+            continue
+        for attr, obj in vars(mod).items():
+            if callable(obj) and hasattr(obj, "cache_info") and hasattr(obj, "cache_clear"):
+                out.append((f"{name}.{attr}", obj))
+    return out
+
+
+def best_of(fn, runs: int, before=None) -> float:
+    """The fastest of ``runs`` calls (after one warm-up call), in milliseconds."""
+    fn()
+    times = []
+    for _ in range(runs):
+        if before is not None:
+            before()
+        gc.collect()
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1000.0 * min(times)
+
+
+def load_dlib():
+    import importlib.util
+
+    try:
+        import dlib
+    except ImportError:
+        return None
+    # the model file, found without importing face_recognition_models (which needs
+    # setuptools' pkg_resources only to say where it is)
+    spec = importlib.util.find_spec("face_recognition_models")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    model = Path(list(spec.submodule_search_locations)[0]) / "models" / \
+        "shape_predictor_68_face_landmarks.dat"
+    if not model.is_file():
+        return None
+    detector = dlib.get_frontal_face_detector()
+    predictor = dlib.shape_predictor(str(model))
+
+    def landmarks(img: np.ndarray):
+        rects = detector(img, 0)
+        if len(rects) == 0:
+            return None
+        r = max(rects, key=lambda r: r.width() * r.height())
+        shape = predictor(img, r)
+        return [(shape.part(i).x, shape.part(i).y) for i in range(68)]
+
+    return landmarks
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=5, help="calls per scene (best of)")
+    ap.add_argument("--scenes", type=int, default=3, help="dev photos used (besides the astronaut)")
+    ap.add_argument("--cold", action="store_true",
+                    help="also empty facegen's caches (the loaded cascades) before every call")
+    ap.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    bases = {"astronaut": facegen.default_face()}
+    if DEV_FACES.is_dir():
+        for p in sorted(DEV_FACES.glob("*.jpg"))[:args.scenes]:
+            bases[p.stem] = facegen.load_image(p)
+    facegen.analyze(bases["astronaut"], partial=True)     # import and load everything once
+    caches = facegen_caches()
+    print("facegen's caches (cleared before every call with --cold):",
+          ", ".join(f"{n} ({c.cache_info().currsize})" for n, c in caches) or "none")
+
+    def clear() -> None:
+        for _, c in caches:
+            c.cache_clear()
+
+    before = clear if args.cold else None
+    dlib_fn = load_dlib()
+    if dlib_fn is None:
+        print("dlib / face-recognition-models are not installed: facegen's times alone "
+              "(pip install dlib-bin face-recognition-models for the anchor)")
+    params = facegen.Params()
+    rows = []
+    for size in args.sizes:
+        fg, dl, found = [], [], []
+        for name, base in bases.items():
+            img = scene(base, SIZES[size])
+            img.flags.writeable = False
+            fg.append(best_of(functools.partial(facegen.analyze, img, params, partial=True),
+                              args.runs, before))
+            a = facegen.analyze(img, params, partial=True)
+            ok = len(a.points) > 0 and not a.errors
+            d_ok = None
+            if dlib_fn is not None:
+                dl.append(best_of(functools.partial(dlib_fn, img), args.runs))
+                d_ok = dlib_fn(img) is not None
+            found.append((name, ok, d_ok))
+        rows.append((size, statistics.median(fg), statistics.median(dl) if dl else None,
+                     found))
+    print(f"\nbest of {args.runs} calls per scene, median over {len(bases)} scenes "
+          f"({', '.join(bases)}), one OpenCV thread, ms"
+          + (", caches emptied before every call" if args.cold else ""))
+    print(f"{'size':>10} {'facegen robust':>15} {'dlib HOG+68':>12} {'ratio':>7} "
+          f"{'target':>7}  result")
+    worst = True
+    for size, t_fg, t_dl, _found in rows:
+        if t_dl is None:
+            print(f"{size:>10} {t_fg:15.1f} {'-':>12} {'-':>7} {TARGETS[size]:7.2f}")
+            continue
+        ratio = t_fg / t_dl
+        ok = ratio <= TARGETS[size]
+        worst &= ok
+        print(f"{size:>10} {t_fg:15.1f} {t_dl:12.1f} {ratio:7.3f} {TARGETS[size]:7.2f}  "
+              f"{'met' if ok else 'NOT met'}")
+    print("\nfaces found (facegen every point / dlib a face):")
+    for size, _, _, found in rows:
+        print(f"  {size:>10}: " + ", ".join(
+            f"{n} {'y' if ok else 'n'}/{'-' if d is None else ('y' if d else 'n')}"
+            for n, ok, d in found))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
