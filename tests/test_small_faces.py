@@ -30,30 +30,30 @@ def synthetic():
 
 @pytest.mark.parametrize("eye_px", [30, 45])
 def test_synthetic_faces_from_30_px_beside_others(synthetic, eye_px):
-    """Measured: every point on 8 of 8 at 30 and 45 px, 3.2-4.7 % at 30 px."""
+    """Measured: every point on 6 of 6 at 30 and 45 px, 3.2-4.6 % at 30 px."""
     errors = []
     for case in cases(synthetic, [eye_px], per_size=6):
         a, nme = _run(case)
         assert not inside(a.points, case.box), (case.name, inside(a.points, case.box))
         assert a.points.missing(LOCATED_POINTS) == [], (case.name, a.errors)
         errors.append(nme)
-    assert np.median(errors) <= 10.0 and max(errors) <= 15.0, errors
+    assert np.median(errors) <= 10.0 and max(errors) <= 10.0, errors
 
 
-def test_dev_faces_at_30_px_stay_in_their_box():
-    """Real photos between two others at 30 px: no point outside the box, the median error
-    <= 10 % (measured 7.6 %; every point on 5 of 6, the sixth missing its outliers)."""
+@pytest.mark.parametrize("eye_px", [30, 60])
+def test_dev_faces_from_30_px_beside_others(eye_px):
+    """Real photos between two others: every point, no point outside the box, the median
+    error <= 10 % (measured on the first six at 30 px: 5.5-9.4 %, median 7.0 %)."""
     src = dev_sources()
     if len(src) < 3:
         pytest.skip("../shared/dev_faces is absent")
-    errors, complete = [], 0
-    for case in cases(src, [30], per_size=6):
+    errors = []
+    for case in cases(src, [eye_px], per_size=6):
         a, nme = _run(case)
         assert not inside(a.points, case.box), (case.name, inside(a.points, case.box))
-        complete += not a.points.missing(LOCATED_POINTS)
+        assert a.points.missing(LOCATED_POINTS) == [], (case.name, a.errors)
         errors.append(nme)
     assert np.median(errors) <= 10.0, errors
-    assert complete >= 4, complete
 
 
 def test_a_point_outside_the_given_box_is_missing_with_its_reason(synthetic):

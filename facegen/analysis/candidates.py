@@ -481,3 +481,45 @@ def select_face(faces: Sequence[FaceCandidate], face: Any,
     return FaceCandidate(box=box, score=float("inf"), source="user", index=-1)
 
 
+
+
+def cascade_face_in_box(rgb: np.ndarray, box: Sequence[float], params: Params | None = None,
+                        *, slack: float = 0.25, face_px: float = 160.0) -> dict | None:
+    """The cascade face inside a given face box (ours, robust mode): the frontal (then
+    profile) cascade on the box enlarged by ``slack`` of its size, scaled so that the box is
+    ``face_px`` wide (at most ``detect.prior_size`` on the long side).
+
+    Returns the detection most inside the box as a dict of :func:`haar_faces` with ``box`` in
+    ``rgb``'s pixels, or None (no detection at least half inside, or ``detect.prior`` is
+    not ``"haar"``). A box a person gives says where the face is, not how the mean face shape
+    sits in it; the cascade's own box does (the shape was fitted to it).
+    """
+    p = params or Params()
+    d = p.detect
+    if d.prior != "haar":
+        return None
+    x0, y0, x1, y1 = (float(v) for v in box)
+    mx, my = slack * (x1 - x0) / 2.0, slack * (y1 - y0) / 2.0
+    h, w = rgb.shape[:2]
+    c0, r0 = max(0, int(x0 - mx)), max(0, int(y0 - my))
+    c1, r1 = min(w, int(math.ceil(x1 + mx))), min(h, int(math.ceil(y1 + my)))
+    if c1 - c0 < 8 or r1 - r0 < 8:
+        return None
+    crop = rgb[r0:r1, c0:c1]
+    s = face_px / max(1.0, x1 - x0)
+    s = min(s, d.prior_size / max(crop.shape[:2]))
+    size = (max(1, int(round(crop.shape[1] * s))), max(1, int(round(crop.shape[0] * s))))
+    small = cv2.resize(crop, size, interpolation=cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR)
+    sx, sy = small.shape[1] / crop.shape[1], small.shape[0] / crop.shape[0]
+    # faces of at least a third of the box (a neighbour at the margin is not this face)
+    share = 0.35 * (x1 - x0) * sx / max(1, min(small.shape[:2]))
+    found = haar_faces(small, min_face=min(1.0, max(d.min_face, share)), profile=d.profile,
+                       eyes=d.eyes, roll_step=d.roll_step)
+    best, best_in = None, 0.5
+    for f in found:
+        fx0, fy0, fx1, fy1 = f["box"]
+        full = (c0 + fx0 / sx, r0 + fy0 / sy, c0 + fx1 / sx, r0 + fy1 / sy)
+        inside = _overlap(full, (x0, y0, x1, y1))
+        if inside > best_in:
+            best, best_in = dict(f, box=full), inside
+    return best

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from facegen.analysis.candidates import find_faces, select_face
+from facegen.analysis.candidates import cascade_face_in_box, find_faces, select_face
 from facegen.analysis.cleanup import cleanup_stage
 from facegen.analysis.consistency import consistency_stage, make_deformable
 from facegen.analysis.face_region import face_region_stage
@@ -104,11 +104,18 @@ def start(image: Any, params: Params | None = None, *, face: Any = None,
         elif chosen.source == "user":          # a box drawn around the face: a bound
             work.info["face_bound"] = work.info["face_target"]
             work.info["face_box"] = tuple(float(v) for v in chosen.box)   # full image
-            # and the face prior of the skin steps (the centre the colours are read from,
-            # the bound of the skin, the region when the skin makes none), but not of the
-            # mean shape (its proportions are a frontal cascade box's, not any box's)
-            work.info["face_prior"] = work.info["face_target"]
-            work.info["face_prior_cascade"] = "user"
+            # and a face prior: the cascade's face inside the box when it sees one (the
+            # mean shape's proportions are a cascade box's), else the box itself for the
+            # skin steps only (the centre the colours are read from, the skin's bound, the
+            # region when the skin makes none)
+            seen = cascade_face_in_box(rgb, chosen.box, p)
+            if seen is not None:
+                work.info["face_prior"] = tuple(float(v)
+                                                for v in geometry.box_to_work(seen["box"]))
+                work.info["face_prior_cascade"] = seen["cascade"]
+            else:
+                work.info["face_prior"] = work.info["face_target"]
+                work.info["face_prior_cascade"] = "user"
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
     outer = blank_analysis(rgb, p)

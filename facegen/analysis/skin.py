@@ -324,7 +324,9 @@ def cbcr_mask(cb: np.ndarray, cr: np.ndarray, *,
     return (cb > lo_b) & (cb < hi_b) & (cr > lo_r) & (cr < hi_r)
 
 
-def skin_masks(rgb: np.ndarray, params: SkinParams | None = None) -> dict[str, np.ndarray]:
+def skin_masks(rgb: np.ndarray, params: SkinParams | None = None, *,
+               model: dict[str, Any] | None = None,
+               radius: float = SkinParams.adaptive_radius) -> dict[str, np.ndarray]:
     """Every mask of section 2.1 at once (sharing Eq. 1 and Eq. 5 between them).
 
     Parameters
@@ -332,6 +334,9 @@ def skin_masks(rgb: np.ndarray, params: SkinParams | None = None) -> dict[str, n
     rgb : ndarray of uint8, shape (H, W, 3)
     params : SkinParams, optional
         The paper's defaults when omitted.
+    model, radius : optional
+        A skin model of :func:`fit_skin_model`: also ``skin_model``, the mask of
+        :func:`adaptive_skin_mask`, from the same r, g, Cb and Cr.
 
     Returns
     -------
@@ -351,12 +356,13 @@ def skin_masks(rgb: np.ndarray, params: SkinParams | None = None) -> dict[str, n
     rgb = np.ascontiguousarray(_check_rgb(rgb))
     p = params or SkinParams()
     h, w = rgb.shape[:2]
-    out = {k: np.empty((h, w), bool) for k in _MASKS}
+    names = _MASKS + (("skin_model",) if model is not None else ())
+    out = {k: np.empty((h, w), bool) for k in names}
     # Row blocks of about _BLOCK_PIXELS pixels keep every float32 temporary in cache (and
     # away from the allocator's fresh pages): same formulas, same results, 2-4x faster.
     step = max(1, _BLOCK_PIXELS // w)
     for y0 in range(0, h, step):
-        _skin_block(rgb[y0:y0 + step], p, out, slice(y0, y0 + step))
+        _skin_block(rgb[y0:y0 + step], p, out, slice(y0, y0 + step), model, radius)
     return out
 
 
@@ -365,7 +371,7 @@ _BLOCK_PIXELS = 16384
 
 
 def _skin_block(rgb: np.ndarray, p: SkinParams, out: dict[str, np.ndarray], rows: slice,
-                ) -> None:
+                model: dict[str, Any] | None = None, radius: float = 0.0) -> None:
     big, gch, bch = cv2.split(rgb)
     rf = big.astype(np.float32)
     gf = gch.astype(np.float32)
@@ -389,6 +395,21 @@ def _skin_block(rgb: np.ndarray, p: SkinParams, out: dict[str, np.ndarray], rows
         skin &= cbcr
     for name, mask in zip(_MASKS, (locus, white, rule, cbcr, skin), strict=True):
         out[name][rows] = mask
+    if model is not None:
+        out["skin_model"][rows] = _model_mask(r, g, cb, cr, (big, gch, bch), white, model,
+                                              radius)
+
+
+def _model_mask(r, g, cb, cr, channels, white, model, radius) -> np.ndarray:
+    """:func:`adaptive_skin_mask` from its planes (Eq. 1, Eq. 5, Eq. 3's white filter)."""
+    r2 = float(radius) ** 2
+    m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"]) < r2
+    m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"]) < r2
+    big, gch, bch = channels
+    top = cv2.max(cv2.max(big, gch), bch)
+    m &= (top > 0) & (top < 250)                      # neither black nor clipped
+    m &= white                                        # Eq. 3
+    return m
 
 
 def skin_mask(rgb: np.ndarray, params: SkinParams | None = None) -> np.ndarray:
@@ -594,14 +615,9 @@ def adaptive_skin_mask(rgb: np.ndarray, model: dict[str, Any], *,
     rgb = _check_rgb(rgb)
     r, g, _ = normalized_rgb(rgb)
     _, cb, cr = ycbcr(rgb, matrix=p.ycbcr_matrix, offset=p.ycbcr_offset)
-    r2 = float(radius) ** 2
-    m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"]) < r2
-    m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"]) < r2
-    big, gch, bch = cv2.split(np.ascontiguousarray(rgb))
-    top = cv2.max(cv2.max(big, gch), bch)
-    m &= (top > 0) & (top < 250)                      # neither black nor clipped
-    m &= white_filter_mask(r, g, center=p.white_center, radius=p.white_radius)   # Eq. 3
-    return m
+    white = white_filter_mask(r, g, center=p.white_center, radius=p.white_radius)
+    return _model_mask(r, g, cb, cr, cv2.split(np.ascontiguousarray(rgb)), white, model,
+                       radius)
 
 
 def _centre_slices(shape, box, columns: tuple[float, float] = (0.25, 0.75),
@@ -664,16 +680,16 @@ def skin_stage(a) -> None:
                                      strength=p.constancy_strength)
         a.maps["balanced"] = rgb
         a.info["constancy_gains"] = gains
-    masks = skin_masks(rgb, p)
+    model = None
     if p.adaptive and prior is not None:
         model = fit_skin_model(rgb, prior, seed=p.adaptive_seed, params=p)
-        if model is not None:
-            sm = adaptive_skin_mask(rgb, model, radius=p.adaptive_radius, params=p)
-            masks["skin_paper"] = masks["skin"]
-            masks["skin_model"] = sm
-            masks["skin"] = masks["skin"] | sm
-            a.info["skin_model"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                                    for k, v in model.items()}
+    # the model's mask (adaptive_skin_mask) from the same planes as the paper's masks
+    masks = skin_masks(rgb, p, model=model, radius=p.adaptive_radius)
+    if model is not None:
+        masks["skin_paper"] = masks["skin"]
+        masks["skin"] = masks["skin"] | masks["skin_model"]
+        a.info["skin_model"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                for k, v in model.items()}
     d = getattr(a.params, "detect", None)
     bound = None
     if prior is not None and d is not None and d.bound_search:
