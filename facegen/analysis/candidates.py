@@ -516,10 +516,33 @@ def cascade_face_in_box(rgb: np.ndarray, box: Sequence[float], params: Params | 
     found = haar_faces(small, min_face=min(1.0, max(d.min_face, share)), profile=d.profile,
                        eyes=d.eyes, roll_step=d.roll_step)
     best, best_in = None, 0.5
+    bw, bh = x1 - x0, y1 - y0
     for f in found:
         fx0, fy0, fx1, fy1 = f["box"]
         full = (c0 + fx0 / sx, r0 + fy0 / sy, c0 + fx1 / sx, r0 + fy1 / sy)
+        # where a cascade box lies in a face's box (measured on the dev and synthetic faces:
+        # as wide, centred, its centre 0.15-0.2 box heights above): not a part of the face
+        cx = ((full[0] + full[2]) / 2.0 - (x0 + x1) / 2.0) / bw
+        cy = ((full[1] + full[3]) / 2.0 - (y0 + y1) / 2.0) / bh
+        width = (full[2] - full[0]) / bw
+        if not (0.7 <= width <= 1.4 and abs(cx) <= 0.2 and -0.4 <= cy <= 0.1):
+            continue
         inside = _overlap(full, (x0, y0, x1, y1))
         if inside > best_in:
             best, best_in = dict(f, box=full), inside
     return best
+
+
+#: where a frontal cascade's box lies in a face's box (the box of its 68 points, a tenth
+#: larger on every side), measured on the dev and synthetic faces: its width, and its
+#: centre's offset from the box's centre in box heights (the cascade's box is square)
+CASCADE_IN_BOX = {"width": 1.04, "dy": -0.18}
+
+
+def cascade_box_from_box(box: Sequence[float]) -> tuple[float, float, float, float]:
+    """The box a frontal cascade would give for a face in ``box`` (:data:`CASCADE_IN_BOX`):
+    the mean shape's prior when the cascades see no face inside a given box."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    side = CASCADE_IN_BOX["width"] * (x1 - x0)
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0 + CASCADE_IN_BOX["dy"] * (y1 - y0)
+    return (cx - side / 2.0, cy - side / 2.0, cx + side / 2.0, cy + side / 2.0)

@@ -25,7 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from facegen.analysis.candidates import cascade_face_in_box, find_faces, select_face
+from facegen.analysis.candidates import (
+    cascade_box_from_box,
+    cascade_face_in_box,
+    find_faces,
+    select_face,
+)
 from facegen.analysis.cleanup import cleanup_stage
 from facegen.analysis.consistency import consistency_stage, make_deformable
 from facegen.analysis.face_region import face_region_stage
@@ -104,18 +109,15 @@ def start(image: Any, params: Params | None = None, *, face: Any = None,
         elif chosen.source == "user":          # a box drawn around the face: a bound
             work.info["face_bound"] = work.info["face_target"]
             work.info["face_box"] = tuple(float(v) for v in chosen.box)   # full image
-            # and a face prior: the cascade's face inside the box when it sees one (the
-            # mean shape's proportions are a cascade box's), else the box itself for the
-            # skin steps only (the centre the colours are read from, the skin's bound, the
-            # region when the skin makes none)
-            seen = cascade_face_in_box(rgb, chosen.box, p)
-            if seen is not None:
-                work.info["face_prior"] = tuple(float(v)
-                                                for v in geometry.box_to_work(seen["box"]))
-                work.info["face_prior_cascade"] = seen["cascade"]
-            else:
-                work.info["face_prior"] = work.info["face_target"]
-                work.info["face_prior_cascade"] = "user"
+            # and a face prior (the centre the colours are read from, the skin's bound, the
+            # region when the skin makes none, the mean shape's place): the cascade's face
+            # inside the box when it sees one, else the box a cascade would give there
+            if p.detect.prior == "haar":
+                seen = cascade_face_in_box(rgb, chosen.box, p)
+                prior = seen["box"] if seen is not None else cascade_box_from_box(chosen.box)
+                work.info["face_prior"] = tuple(float(v) for v in geometry.box_to_work(prior))
+                work.info["face_prior_cascade"] = "frontal" if seen is None else seen["cascade"]
+                work.info["face_prior_from"] = "cascade" if seen is not None else "box"
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
     outer = blank_analysis(rgb, p)
@@ -147,6 +149,10 @@ def _wrap(outer: Analysis, work: Analysis) -> Analysis:
 def _xy_full(g, xy):
     if xy is None:
         return None
+    if g.angle == 0:     # g.to_full's arithmetic on two floats, without numpy's per-call cost
+        ox, oy = g.origin
+        return (float((float(xy[0]) + 0.5) / g.sx - 0.5 + ox),
+                float((float(xy[1]) + 0.5) / g.sy - 0.5 + oy))
     x, y = g.to_full((float(xy[0]), float(xy[1])))
     return (float(x), float(y))
 
