@@ -120,11 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cold", action="store_true",
                     help="also empty facegen's caches (the loaded cascades) before every call")
     ap.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    ap.add_argument("--dev-faces", default=str(DEV_FACES), help="folder of the dev photos")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     bases = {"astronaut": facegen.default_face()}
-    if DEV_FACES.is_dir():
-        for p in sorted(DEV_FACES.glob("*.jpg"))[:args.scenes]:
+    if Path(args.dev_faces).is_dir():
+        for p in sorted(Path(args.dev_faces).glob("*.jpg"))[:args.scenes]:
             bases[p.stem] = facegen.load_image(p)
     facegen.analyze(bases["astronaut"], partial=True)     # import and load everything once
     caches = facegen_caches()
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     if dlib_fn is None:
         print("dlib / face-recognition-models are not installed: facegen's times alone "
               "(pip install dlib-bin face-recognition-models for the anchor)")
-    params = facegen.Params()
+    params = facegen.Params.robust()          # = facegen.Params(), the default
     rows = []
     for size in args.sizes:
         fg, dl, found = [], [], []

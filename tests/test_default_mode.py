@@ -133,3 +133,9 @@ def test_the_workbench_starts_in_the_default_mode():
     assert state.DEFAULT_MODE == DEFAULT_MODE
     assert state.DEFAULT_PARAMS.replace(warp=Params().warp) == Params()
     assert set(state.MODES) == set(MODES)
+
+
+def test_mode_default_on_the_command_line_is_classic_and_says_so(capsys):
+    args = build_parser().parse_args(["analyze", "face.png", "--mode", "default"])
+    assert params_from_args(args) == Params.classic()
+    assert "deprecated" in capsys.readouterr().err
