@@ -133,8 +133,8 @@ def test_reversed_pairs_of_fields_are_refused(stage, low, high):
 
 
 def test_values_are_converted_to_the_declared_type():
-    p = Params().replace(cleanup={"kernel_size": 5.0}, skin={"cb_range": [80, 130]},
-                         eyes={"canny_low": 10})
+    p = Params.classic().replace(cleanup={"kernel_size": 5.0}, skin={"cb_range": [80, 130]},
+                                 eyes={"canny_low": 10})
     assert type(p.cleanup.kernel_size) is int and p.cleanup.kernel_size == 5
     assert p.skin.cb_range == (80.0, 130.0) and isinstance(p.skin.cb_range, tuple)
     assert type(p.eyes.canny_low) is float
