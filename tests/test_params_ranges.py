@@ -133,8 +133,8 @@ def test_reversed_pairs_of_fields_are_refused(stage, low, high):
 
 
 def test_values_are_converted_to_the_declared_type():
-    p = Params().replace(cleanup={"kernel_size": 5.0}, skin={"cb_range": [80, 130]},
-                         eyes={"canny_low": 10})
+    p = Params.classic().replace(cleanup={"kernel_size": 5.0}, skin={"cb_range": [80, 130]},
+                                 eyes={"canny_low": 10})
     assert type(p.cleanup.kernel_size) is int and p.cleanup.kernel_size == 5
     assert p.skin.cb_range == (80.0, 130.0) and isinstance(p.skin.cb_range, tuple)
     assert type(p.eyes.canny_low) is float
@@ -244,13 +244,13 @@ def test_issue_sweep_gives_results_or_typed_errors(stage, face_and_points):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("base", ["default", "robust"])
+@pytest.mark.parametrize("base", ["classic", "robust"])
 @pytest.mark.parametrize("stage", list(_STAGES))
 def test_every_value_inside_the_ranges_runs(stage, base, face_and_points):
     """The ends of every range (and every choice and flag) run on the astronaut, from the
-    default and from the robust parameters: a result or a FaceGenError, no warning. Pairs of
-    fields that must stay ordered (min <= max) are refused with InvalidParamsError, which
-    is fine."""
+    classic and from the robust (default) parameters: a result or a FaceGenError, no
+    warning. Pairs of fields that must stay ordered (min <= max) are refused with
+    InvalidParamsError, which is fine."""
     img, points = face_and_points
     start = facegen.params_for_mode(base)
     bad = []

@@ -25,7 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from facegen.analysis.candidates import find_faces, select_face
+from facegen.analysis.candidates import (
+    cascade_box_from_box,
+    cascade_face_in_box,
+    find_faces,
+    select_face,
+)
 from facegen.analysis.cleanup import cleanup_stage
 from facegen.analysis.consistency import consistency_stage, make_deformable
 from facegen.analysis.face_region import face_region_stage
@@ -130,6 +135,16 @@ def start(image: Any, params: Params | None = None, *, face: Any = None,
             work.info["face_prior_cascade"] = chosen.detail.get("cascade", "frontal")
         elif chosen.source == "user":          # a box drawn around the face: a bound
             work.info["face_bound"] = work.info["face_target"]
+            work.info["face_box"] = tuple(float(v) for v in chosen.box)   # full image
+            # and a face prior (the centre the colours are read from, the skin's bound, the
+            # region when the skin makes none, the mean shape's place): the cascade's face
+            # inside the box when it sees one, else the box a cascade would give there
+            if p.detect.prior == "haar":
+                seen = cascade_face_in_box(rgb, chosen.box, p)
+                prior = seen["box"] if seen is not None else cascade_box_from_box(chosen.box)
+                work.info["face_prior"] = tuple(float(v) for v in geometry.box_to_work(prior))
+                work.info["face_prior_cascade"] = "frontal" if seen is None else seen["cascade"]
+                work.info["face_prior_from"] = "cascade" if seen is not None else "box"
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
     outer = blank_analysis(rgb, p)
@@ -161,6 +176,10 @@ def _wrap(outer: Analysis, work: Analysis) -> Analysis:
 def _xy_full(g, xy):
     if xy is None:
         return None
+    if g.angle == 0:     # g.to_full's arithmetic on two floats, without numpy's per-call cost
+        ox, oy = g.origin
+        return (float((float(xy[0]) + 0.5) / g.sx - 0.5 + ox),
+                float((float(xy[1]) + 0.5) / g.sy - 0.5 + oy))
     x, y = g.to_full((float(xy[0]), float(xy[1])))
     return (float(x), float(y))
 
@@ -237,7 +256,8 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
     image : ndarray or path or bytes
         An RGB uint8 image, or anything :func:`facegen.load_image` reads.
     params : Params, optional
-        Stage parameters; today's defaults when omitted (``Params.paper()``: the paper's).
+        Stage parameters; ``Params()`` (the robust mode) when omitted (``Params.paper()``:
+        the paper's, ``Params.classic()``: its rules with our departures, no detector).
     face : int or (x0, y0, x1, y1), optional
         Which face: an index into the candidates of :func:`facegen.find_faces` (0 = the best,
         the default) or a box in full-image pixels. The analysis runs on a working copy
@@ -291,4 +311,37 @@ def analyze(image: Any, params: Params | None = None, *, face: Any = None,
             a = _wrap(a, w) if a.work is not None else a
         elif not partial:
             raise a.errors[0]
+    return keep_inside_box(a, partial=partial)
+
+
+#: how far past a given face box a point may lie: the box enlarged by this share of its size
+#: (half of it on each side)
+BOX_SLACK = 0.25
+
+
+def keep_inside_box(a: Analysis, *, partial: bool = True, slack: float = BOX_SLACK) -> Analysis:
+    """With a face box given (``analyze(img, face=(x0, y0, x1, y1))``), no point outside the
+    box enlarged by ``slack`` of its size: such a point was found on something else (another
+    face, a collar), so it is removed and a FeatureNotFoundError (rule ``"outside the face
+    box"``) says which; raised unless ``partial``. Without a given box, ``a`` unchanged."""
+    w = a.work if a.work is not None else a
+    box = w.info.get("face_box")
+    if box is None or not len(a.points):
+        return a
+    x0, y0, x1, y1 = box
+    mx, my = slack * (x1 - x0) / 2.0, slack * (y1 - y0) / 2.0
+    out = [n for n in a.points
+           if not (x0 - mx <= a.points[n][0] <= x1 + mx and y0 - my <= a.points[n][1] <= y1 + my)]
+    if not out:
+        return a
+    w.points = w.points.without(out)
+    w.info["outside_box"] = sorted(out)
+    err = FeatureNotFoundError(
+        ", ".join(sorted(out)), "outside the face box",
+        f"{len(out)} point(s) lay outside the given face box enlarged by {slack:.0%}")
+    w.errors.append(err)
+    a = _wrap(a, w) if a.work is not None else a
+    if not partial:
+        err.partial = a
+        raise err
     return a

@@ -171,5 +171,6 @@ pd.DataFrame(facegen.evaluate.score(found.points, easy.points)["groups"]).T
 #
 # 1. Run `facegen.analyze` on the hard face above (`hard.image`). Which stage gives up, or which
 #    group of points has the largest NME? Keep the answer for notebook 08.
-# 2. `facegen.Params()` holds every number of the paper. Print `facegen.Params().to_json()` and
+# 2. `facegen.Params()` (the default, robust mode) holds every number of the paper. Print
+   `facegen.Params().to_json()` and
 #    find the three numbers of Eq. 6 (the Cb/Cr hair filter).

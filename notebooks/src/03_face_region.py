@@ -122,7 +122,7 @@ N_FACES = 6
 paper_p = face_region.paper_params()
 rows = []
 for f in list(facegen.synthetic.load_set("easy"))[:N_FACES]:
-    for name, p in (("paper", paper_p), ("default", facegen.Params())):
+    for name, p in (("paper", paper_p), ("classic", facegen.Params.classic())):
         m = facegen.analyze(f.image, p, until="face").maps["face_mask"]
         rows.append({"face": f.name, "params": name,
                      "IoU": (m & f.mask).sum() / (m | f.mask).sum()})
