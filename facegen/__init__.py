@@ -57,6 +57,7 @@ from facegen.points import (
     PointMeta,
     correction_points,
     read_points,
+    write_points,
 )
 from facegen.tools.tune import TuneResult, tune
 
@@ -131,4 +132,5 @@ __all__ = [
     "start",
     "transfer",
     "tune",
+    "write_points",
 ]

@@ -33,7 +33,9 @@ __all__ = [
     "PointMeta",
     "PointSpec",
     "correction_points",
+    "parse_pts",
     "read_points",
+    "write_points",
 ]
 
 
@@ -139,13 +141,17 @@ class FeaturePoints(Mapping):
         Missing entries get ``PointMeta(source=default_source)``.
     image : dict, optional
         Free-form facts about the image the points belong to (``{"width":..., "height":...}``).
+    points68 : (68, 2) array, optional
+        The 68-point set (iBUG order, 0-based pixel coordinates) the named points were mapped
+        from, kept as it came (:meth:`from_ibug68` sets it); written by :meth:`to_pts`.
     """
 
-    __slots__ = ("_image", "_meta", "_points")
+    __slots__ = ("_image", "_meta", "_points", "_points68")
 
     def __init__(self, points: Mapping[str, Any] | None = None,
                  meta: Mapping[str, PointMeta] | None = None, *,
-                 image: Mapping[str, Any] | None = None, default_source: str = "rule"):
+                 image: Mapping[str, Any] | None = None, default_source: str = "rule",
+                 points68: Any = None):
         pts: dict[str, tuple[float, float]] = {}
         for name, value in (points or {}).items():
             if name not in POINT_SPECS:
@@ -157,6 +163,7 @@ class FeaturePoints(Mapping):
         meta = dict(meta or {})
         self._meta = {n: meta.get(n, PointMeta(default_source)) for n in self._points}
         self._image = dict(image or {})
+        self._points68 = None if points68 is None else _as_68(points68)
 
     # Mapping protocol
     def __getitem__(self, name: str) -> tuple[float, float]:
@@ -186,6 +193,15 @@ class FeaturePoints(Mapping):
     @property
     def image(self) -> dict[str, Any]:
         return dict(self._image)
+
+    @property
+    def points68(self) -> np.ndarray | None:
+        """The 68-point set these points came from (a copy, (68, 2), 0-based), or None."""
+        return None if self._points68 is None else self._points68.copy()
+
+    def with_points68(self, points68: Any) -> FeaturePoints:
+        """The same named points carrying another 68-point set (None: none)."""
+        return FeaturePoints(self._points, self._meta, image=self._image, points68=points68)
 
     def xy(self, name: str) -> np.ndarray:
         """The point as a float64 array ``[x, y]``."""
@@ -220,7 +236,7 @@ class FeaturePoints(Mapping):
     def without(self, names: Iterable[str]) -> FeaturePoints:
         drop = set(names)
         return FeaturePoints({n: p for n, p in self._points.items() if n not in drop},
-                             self._meta, image=self._image)
+                             self._meta, image=self._image, points68=self._points68)
 
     def translated(self, offset: Mapping[str, tuple[float, float]]) -> FeaturePoints:
         """A copy with per-point ``(dx, dy)`` added (meta unchanged)."""
@@ -232,11 +248,13 @@ class FeaturePoints(Mapping):
         """A copy with every point passed through ``fn((x, y)) -> (x, y)`` (meta unchanged),
         e.g. from working to full-image coordinates; ``image`` replaces the image facts."""
         pts = {n: fn(p) for n, p in self._points.items()}
-        return FeaturePoints(pts, self._meta, image=self._image if image is None else image)
+        p68 = None if self._points68 is None else [fn(tuple(p)) for p in self._points68]
+        return FeaturePoints(pts, self._meta, image=self._image if image is None else image,
+                             points68=p68)
 
     def with_image(self, image: Mapping[str, Any]) -> FeaturePoints:
         """The same points with other image facts."""
-        return FeaturePoints(self._points, self._meta, image=image)
+        return FeaturePoints(self._points, self._meta, image=image, points68=self._points68)
 
     def with_corrections(self, *, brow_mask: np.ndarray | None = None,
                          overwrite: bool = True) -> FeaturePoints:
@@ -248,24 +266,58 @@ class FeaturePoints(Mapping):
         pts.update(corr)
         meta = dict(self._meta)
         meta.update({n: PointMeta("correction", "Table 1") for n in corr})
-        return FeaturePoints(pts, meta, image=self._image)
+        return FeaturePoints(pts, meta, image=self._image, points68=self._points68)
 
     # --- files --------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """``{"image": {...}, "points": {name: [x, y]}, "meta": {name: {...}}}``."""
-        return {
+        """``{"image": {...}, "points": {name: [x, y]}, "meta": {name: {...}}}``, and
+        ``"points68": [[x, y] * 68]`` (0-based) when the points carry a 68-point set."""
+        out = {
             "image": self._image,
             "points": {n: [round(x, 3), round(y, 3)] for n, (x, y) in self._points.items()},
             "meta": {n: {"mpeg4": POINT_SPECS[n].mpeg4, "source": m.source, "rule": m.rule}
                      for n, m in self._meta.items()},
         }
+        if self._points68 is not None:
+            out["points68"] = [[round(float(x), 3), round(float(y), 3)]
+                               for x, y in self._points68]
+        return out
+
+    def to_pts(self, path: str | Path | None = None, *, one_based: bool = True) -> str:
+        """The 68-point set as an iBUG ``.pts`` file (``version: 1``, ``n_points: 68``).
+
+        Parameters
+        ----------
+        path : path, optional
+            Also write the text here.
+        one_based : bool
+            Add 1 to every coordinate, iBUG 300-W's convention (its first pixel's centre is
+            (1, 1); menpo subtracts 1 on reading). False writes the 0-based values as they
+            are.
+
+        Raises
+        ------
+        InvalidParamsError
+            The points carry no 68-point set (a ``.pts`` holds the 68 points in iBUG order,
+            which the named points cannot be turned back into; use ``.json`` or ``.csv``).
+        """
+        if self._points68 is None:
+            raise InvalidParamsError(
+                "a .pts file holds a 68-point set, and these points were not made from one; "
+                "write .json or .csv instead")
+        off = 1.0 if one_based else 0.0
+        rows = "\n".join(f"{_num(x + off)} {_num(y + off)}" for x, y in self._points68)
+        text = f"version: 1\nn_points: 68\n{{\n{rows}\n}}\n"
+        if path is not None:
+            Path(path).write_text(text)
+        return text
 
     def to_json(self, path: str | Path | None = None, *, indent: int = 2) -> str:
         return dump_json(self.to_dict(), path, indent=indent)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> FeaturePoints:
-        if "points68" in data:
+        if "points68" in data and "points" not in data:
             return cls.from_ibug68(data["points68"], image=_image_of(data))
         if "points" not in data or not isinstance(data["points"], Mapping):
             raise InvalidParamsError(
@@ -274,7 +326,8 @@ class FeaturePoints(Mapping):
         for name, m in (data.get("meta") or {}).items():
             if isinstance(m, Mapping):
                 meta[name] = PointMeta(str(m.get("source", "file")), str(m.get("rule", "")))
-        return cls(data["points"], meta, image=_image_of(data), default_source="file")
+        return cls(data["points"], meta, image=_image_of(data), default_source="file",
+                   points68=data.get("points68"))
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> FeaturePoints:
@@ -341,7 +394,41 @@ class FeaturePoints(Mapping):
             pts["nose_l_bridge"] = (ridge_x + half, y)
             for n in ("nose_r_bridge", "nose_l_bridge"):
                 meta[n] = PointMeta("estimated", "paper rule: mid-height eyes-nose")
-        return cls(pts, meta, image=image)
+        return cls(pts, meta, image=image, points68=arr)
+
+    @classmethod
+    def from_pts(cls, text_or_path: str | Path, *, one_based: bool = True) -> FeaturePoints:
+        """A 68-point iBUG ``.pts`` (text or path), mapped as :meth:`from_ibug68`.
+
+        ``one_based`` (default): the file follows iBUG 300-W's convention, whose first pixel's
+        centre is (1, 1), so 1 is subtracted from every coordinate (as menpo does); False
+        takes the values as they are (files written 0-based, as some tools do).
+        """
+        if isinstance(text_or_path, Path) or "{" not in str(text_or_path):
+            name, text = Path(text_or_path).stem, _read_text(text_or_path)
+        else:
+            name, text = "", str(text_or_path)
+        arr = parse_pts(text)
+        if one_based:
+            arr = arr - 1.0
+        return cls.from_ibug68(arr, image={"name": name} if name else None)
+
+
+def _as_68(value: Any) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (68, 2) or not np.isfinite(arr).all():
+        raise InvalidParamsError(
+            f"a 68-point set must be 68 finite [x, y] pairs, got shape {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _num(v: float) -> str:
+    """A coordinate for a text file: at most 3 decimals, no trailing zeros."""
+    return f"{round(float(v), 3):.3f}".rstrip("0").rstrip(".")
 
 
 def _image_of(data: Mapping[str, Any]) -> dict[str, Any]:
@@ -359,34 +446,100 @@ def _read_text(path: Any) -> str:
             from None
 
 
-def _parse_pts(text: str) -> np.ndarray:
-    """An iBUG ``.pts`` file: ``version: 1 / n_points: 68 / { x y ... }``."""
-    body = text
-    if "{" in text:
-        body = text[text.index("{") + 1:text.rindex("}") if "}" in text else None]
-    try:
-        vals = np.array([[float(v) for v in line.split()] for line in body.splitlines()
-                         if line.strip()], dtype=np.float64)
-    except ValueError:
-        raise InvalidParamsError("not an iBUG .pts file (expected lines 'x y')") from None
-    return vals
+def parse_pts(text: str) -> np.ndarray:
+    """The coordinates of an iBUG ``.pts`` file, as written (``(N, 2)``, no offset taken).
+
+    The file is a header of ``key: value`` lines (``version: 1``, ``n_points: N``) and the
+    points, one ``x y`` a line, between ``{`` and ``}``. A header is checked: the version
+    must be 1 and ``n_points`` the number of points found.
+
+    Raises
+    ------
+    InvalidParamsError
+        No ``{ ... }`` block, a line that is not two numbers, another version, or a point
+        count that disagrees with ``n_points``.
+    """
+    if "{" not in text or "}" not in text:
+        raise InvalidParamsError("not an iBUG .pts file: no '{ ... }' block of points")
+    head, rest = text.split("{", 1)
+    body = rest[:rest.rindex("}")]
+    header: dict[str, str] = {}
+    for line in head.splitlines():
+        if line.strip():
+            key, sep, value = line.partition(":")
+            if not sep:
+                raise InvalidParamsError(f"not an iBUG .pts header line: {line.strip()!r}")
+            header[key.strip().lower()] = value.strip()
+    if "version" in header and header["version"] not in ("1", "1.0"):
+        raise InvalidParamsError(f"iBUG .pts version {header['version']!r}; only version 1 "
+                                 "is known")
+    rows = []
+    for line in body.splitlines():
+        if not line.strip():
+            continue
+        parts = line.split()
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            rows.append((float(parts[0]), float(parts[1])))
+        except ValueError:
+            raise InvalidParamsError(f"not an iBUG .pts point line (expected 'x y'): "
+                                     f"{line.strip()!r}") from None
+    if "n_points" in header:
+        try:
+            n = int(header["n_points"])
+        except ValueError:
+            raise InvalidParamsError(f"iBUG .pts n_points {header['n_points']!r} is not a "
+                                     "number") from None
+        if n != len(rows):
+            raise InvalidParamsError(f"the .pts header says n_points: {n} but the file holds "
+                                     f"{len(rows)} points")
+    return np.array(rows, dtype=np.float64).reshape(-1, 2)
 
 
-def read_points(path: str | Path) -> FeaturePoints:
+def read_points(path: str | Path, *, one_based: bool = True) -> FeaturePoints:
     """Read points from ``.json`` (ours, ``points68``, or a list of 68), ``.pts`` or ``.csv``.
 
-    A 68-point ``.pts`` is 1-based in iBUG's convention for pixel centres; we take its values
-    as they are, as dlib and most tools write them.
+    A ``.pts`` is a 68-point set in iBUG 300-W's 1-based convention (the first pixel's centre
+    is (1, 1)): 1 is subtracted from its coordinates, as menpo does; ``one_based=False``
+    takes them as they are. JSON and CSV coordinates are 0-based, as every facegen file.
     """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".pts":
-        return FeaturePoints.from_ibug68(_parse_pts(_read_text(path)), image={"name": path.stem})
+        return FeaturePoints.from_pts(path, one_based=one_based)
     if suffix == ".csv":
         import pandas as pd
 
         return FeaturePoints.from_frame(pd.read_csv(io.StringIO(_read_text(path))))
     return FeaturePoints.from_json(path if isinstance(path, Path) else Path(path))
+
+
+def write_points(path: str | Path, points: FeaturePoints, *, one_based: bool = True) -> Path:
+    """Write points in the format the suffix names: ``.json`` (ours, with ``points68`` when
+    the points carry a 68-point set), ``.csv`` (one row per named point) or ``.pts`` (the
+    68-point set, 1-based unless ``one_based=False``; see :meth:`FeaturePoints.to_pts`).
+
+    Returns the path. Raises InvalidParamsError for another suffix, a ``.pts`` of points that
+    carry no 68-point set, or a file that cannot be written.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".json", ".csv", ".pts"):
+        raise InvalidParamsError(f"cannot tell the points format of {path.name!r}; name it "
+                                 "*.json, *.csv or *.pts")
+    if suffix == ".pts":
+        text = points.to_pts(one_based=one_based)
+    elif suffix == ".csv":
+        text = points.to_csv()
+    else:
+        text = points.to_json() + "\n"
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        raise InvalidParamsError(f"cannot write points to {path}: {exc.strerror or exc}") \
+            from None
+    return path
 
 
 def correction_points(points: Mapping[str, tuple[float, float]], *,

@@ -289,3 +289,29 @@ def test_batch_command_on_synthetic_faces_with_points(tmp_path):
                 np.testing.assert_array_equal(facegen.load_image(out), want)
     assert res.returncode == (1 if n_failed else 0), res.stderr
     assert f"{6 - n_failed}/6 outputs ok" in res.stdout
+
+
+def test_generate_points_out_writes_the_moved_points_in_each_format(tmp_path, astronaut,
+                                                                   astronaut_ref68):
+    facegen.save_image(tmp_path / "a.png", astronaut)
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    want = facegen.generate(astronaut, facegen.read_points(pts), "happy")
+    for suffix in (".json", ".csv", ".pts"):
+        out = tmp_path / f"moved{suffix}"
+        assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(pts),
+                     "-o", str(tmp_path / "h.png"), "--points-out", str(out)]) == 0
+        back = facegen.read_points(out)
+        if suffix == ".pts":
+            np.testing.assert_allclose(back.points68, want.target_points68, atol=1e-3)
+        else:
+            np.testing.assert_allclose(back.array(), want.target_points.array(), atol=1e-3)
+    assert not np.allclose(facegen.read_points(tmp_path / "moved.json").points68,
+                           astronaut_ref68, atol=0.5)
+    # named points only (from an analysis or our JSON): a .pts cannot hold them
+    named = tmp_path / "named.json"
+    facegen.FeaturePoints(dict(want.points)).to_json(named)
+    assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(named),
+                 "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.pts")]) == 1
+    assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(named),
+                 "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.txt")]) == 1

@@ -77,10 +77,10 @@ def test_68_point_reference_skips_estimated_bridge(astronaut_ref68, tmp_path):
     assert s["groups"]["nose"]["n_ref"] == 3 and s["groups"]["nose"]["nme"] == 0.0
     # and missing bridge points are not failures either
     assert ev.score(pred.without(["nose_r_bridge"]), ref)["all"]["failure_rate"] == 0.0
-    # the same reference through an iBUG .pts, a JSON list and {"points68": ...}
+    # the same reference through an iBUG .pts (1-based), a JSON list and {"points68": ...}
     pts = tmp_path / "astro.pts"
     pts.write_text("version: 1\nn_points: 68\n{\n"
-                   + "\n".join(f"{x} {y}" for x, y in astronaut_ref68) + "\n}\n")
+                   + "\n".join(f"{x + 1} {y + 1}" for x, y in astronaut_ref68) + "\n}\n")
     lst = tmp_path / "astro_list.json"
     lst.write_text(json.dumps(astronaut_ref68.tolist()))
     obj = tmp_path / "astro_obj.json"
@@ -218,3 +218,63 @@ def test_cli_pair_and_dirs(small_set, tmp_path, capsys):
     assert "both" in capsys.readouterr().err
     assert main(["evaluate", "--images", str(d)]) == 1
     assert main(["evaluate"]) == 1
+
+
+# ---------------------------------------------------------------- FR, AUC, CED per face
+
+
+def _faces_with_errors(truth, shifts_px):
+    """A table of faces, each the truth with every located point shifted by ``shifts_px[i]``
+    pixels to the right (None: nothing found)."""
+    pairs = []
+    for i, dx in enumerate(shifts_px):
+        pred = FeaturePoints() if dx is None else _shift(truth, LOCATED_POINTS, dx, 0.0)
+        pairs.append((f"f{i}", pred, truth))
+    return ev.evaluate_pairs(pairs)
+
+
+def test_face_errors_fr_and_auc_exact(truth):
+    d = math.dist(truth["eye_r_outer"], truth["eye_l_outer"])
+    # NMEs of 2 %, 5 %, 12 % and a face that was not found at all
+    shifts = [0.02 * d, 0.05 * d, 0.12 * d, None]
+    table = _faces_with_errors(truth, shifts)
+    e = ev.face_errors(table)
+    assert list(e.index) == ["f0", "f1", "f2", "f3"]
+    np.testing.assert_allclose(e.iloc[:3], [2.0, 5.0, 12.0])
+    assert math.isinf(e.iloc[3])
+    # two of four faces over 10 %
+    assert ev.failure_rate(e) == pytest.approx(50.0)
+    assert ev.failure_rate(e, 4.0) == pytest.approx(75.0)
+    # exact step-function area: (10-2) + (10-5) over 4 faces x 10
+    assert ev.auc(e) == pytest.approx(13 / 40)
+    m = ev.face_metrics(table)
+    assert m["faces"] == 4 and m["fr"] == pytest.approx(50.0)
+    assert m["auc"] == pytest.approx(0.325)
+
+
+def test_auc_matches_a_fine_numerical_integral_of_the_ced():
+    rng = np.random.default_rng(0)
+    e = rng.uniform(0, 14, 37)
+    c = ev.ced(e, 10.0, steps=200001)
+    # the CED is a right-continuous step function: a fine Riemann sum converges to the AUC
+    num = float(np.mean(c["fraction"].to_numpy()))
+    assert ev.auc(e) == pytest.approx(num, abs=1e-4)
+    assert ev.auc(np.zeros(5)) == 1.0 and ev.auc(np.full(3, 10.0)) == 0.0
+
+
+def test_ced_values_and_long_table():
+    c = ev.ced([1.0, 3.0, np.inf, 3.0], 4.0, steps=5)
+    assert c["error_pct"].tolist() == [0, 1, 2, 3, 4]
+    assert c["fraction"].tolist() == [0.0, 0.25, 0.25, 0.75, 0.75]
+    t = ev.ced_table({"paper": [1.0], "robust": [0.0, 5.0]}, 4.0, steps=5)
+    assert set(t["label"]) == {"paper", "robust"} and len(t) == 10
+    assert t[t.label == "robust"]["fraction"].tolist() == [0.5] * 5
+    with pytest.raises(InvalidParamsError, match="NaN"):
+        ev.failure_rate([np.nan])
+
+
+def test_ced_figure_has_one_curve_per_label():
+    pytest.importorskip("plotly")
+    fig = ev.ced_figure({"paper": [1.0, 12.0], "robust": [0.5, 2.0]})
+    assert [t.name.split(":")[0] for t in fig.data] == ["paper", "robust"]
+    assert "AUC@10% 0.450" in fig.data[0].name and "FR@10% 50.0%" in fig.data[0].name

@@ -65,6 +65,34 @@ def test_cli_bad_port_env_is_one_line(tmp_path):
     assert len(lines) == 1 and "STREAMLIT_SERVER_PORT" in lines[0]
 
 
+def test_workbench_without_its_extra_names_the_install_command(monkeypatch, capsys):
+    import importlib.util
+
+    from facegen import cli
+    from facegen.commands import workbench
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "streamlit" else real(name, *a))
+    assert workbench.missing_packages() == ["streamlit"]
+    assert cli.main(["workbench"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "pip install 'facegen[workbench]'" in err[0], err
+
+
+def test_license_is_an_spdx_expression_and_the_extras_are_named():
+    proj = _pyproject()["project"]
+    assert proj["license"] == "MIT"
+    deps = [d.split(">")[0].split("[")[0] for d in proj["dependencies"]]
+    assert len(deps) == len(set(deps)), "a dependency is listed twice"
+    heavy = {"streamlit", "streamlit-image-coordinates", "numba", "plotly", "dask", "kaleido"}
+    assert not heavy & set(deps), heavy & set(deps)
+    extras = proj["optional-dependencies"]
+    assert {"workbench", "fast", "dask", "dev", "plot"} <= set(extras)
+    assert any(d.startswith("numba") for d in extras["fast"])
+    assert any(d.startswith("streamlit>=") for d in extras["workbench"])
+
+
 def test_checkout_app_found():
     assert app_path() == ROOT / "workbench" / "app.py"
 
@@ -122,9 +150,13 @@ def test_wheel_installs_a_working_workbench(tmp_path):
     for name in ("facegen", "workbench"):
         shutil.copytree(ROOT / name, src / name, ignore=ignore)
     dist = tmp_path / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
-                    "--no-build-isolation", "--no-index", "-w", str(dist), str(src)],
-                   check=True, capture_output=True, cwd=tmp_path)
+    # an isolated build (the backend pyproject.toml asks for, fresh from the index), so that
+    # the build sees what a user's pip sees; its output must carry no deprecation of ours
+    out = subprocess.run([sys.executable, "-m", "build", "--wheel", "--outdir", str(dist),
+                          str(src)], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    log = out.stdout + out.stderr
+    assert "Deprecat" not in log, [ln for ln in log.splitlines() if "eprecat" in ln]
     (wheel,) = dist.glob("facegen-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     for rel in _workbench_files():

@@ -50,6 +50,9 @@ def register(sub) -> argparse.ArgumentParser:
                         "eye_l:mouth, mouth:250,90:0.8); repeatable")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png",
                    help="where to write the new image (.png, .jpg, .webp, .tif)")
+    p.add_argument("--points-out", metavar="FILE",
+                   help="also write where every feature point went (.json with the 68-point "
+                        "set when 68 came in, .csv, or .pts for a 68-point input, 1-based)")
     p.set_defaults(func=run)
     return p
 
@@ -101,6 +104,9 @@ def run(args) -> int:
 
     displacements = parse_displacements(args.displace)
     out = Path(args.output)
+    if args.points_out and Path(args.points_out).suffix.lower() not in (".json", ".csv", ".pts"):
+        raise InvalidParamsError(f"--points-out {args.points_out}: name it *.json, *.csv or "
+                                 "*.pts")
     src = Path(args.image)
     if out.exists() and src.exists() and out.resolve() == src.resolve():
         raise InvalidParamsError(f"-o {out} is the input photo; write the result elsewhere")
@@ -136,8 +142,14 @@ def run(args) -> int:
                                 into=result.image).image
     t2 = time.perf_counter()
     save_image(out, result.image)
+    if args.points_out:
+        from facegen.points import write_points
+
+        write_points(args.points_out, result.target_points)
     h, w = result.image.shape[:2]
     extra = f", {len(displacements)} point(s) displaced" if displacements else ""
     print(f"wrote {out} ({w}x{h}): {args.expression} at intensity {args.intensity:g}{extra}; "
           f"{how}, generated in {(t2 - t1) * 1e3:.0f} ms; {result.summary()}")
+    if args.points_out:
+        print(f"moved points: {args.points_out}")
     return 0

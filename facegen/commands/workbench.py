@@ -67,9 +67,27 @@ def app_path() -> Path:
                        "); reinstall it with `pip install .` from the project's checkout")
 
 
+#: The one command that installs what the workbench needs beyond the core.
+INSTALL_HINT = "pip install 'facegen[workbench]'"
+
+
+def missing_packages() -> list[str]:
+    """The workbench's packages (the ``[workbench]`` extra) that are not installed."""
+    import importlib.util
+
+    mods = {"streamlit": "streamlit",
+            "streamlit_image_coordinates": "streamlit-image-coordinates", "plotly": "plotly"}
+    return [pkg for mod, pkg in mods.items() if importlib.util.find_spec(mod) is None]
+
+
 def run(args) -> int:
+    from facegen.errors import FaceGenError
     from facegen.io import load_image
 
+    missing = missing_packages()
+    if missing:
+        raise FaceGenError(f"the workbench needs {', '.join(missing)}, which this environment "
+                           f"lacks; install it with: {INSTALL_HINT}")
     port = resolve_port(args.port)
     env = dict(os.environ)
     if args.image:

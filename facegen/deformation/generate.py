@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from facegen.deformation.expressions import Expression, get_expression
+from facegen.deformation.landmarks import moved_points
 from facegen.deformation.mesh.build import face_meshes
 from facegen.deformation.mesh.smooth import SmoothTransform
 from facegen.deformation.mesh.transform import MeshTransform, OrganMesh, signed_areas
@@ -60,6 +61,10 @@ class GenerateResult:
     smooth : dict organ -> SmoothTransform
         With ``WarpParams.mode = "smooth"``: the C1 deformation each organ was warped by
         (its ``support`` are the triangles whose pixels can change); empty otherwise.
+    target_points68 : ndarray (68, 2) or None
+        When a 68-point set came in: where the deformation carried each of its points (the
+        ``q`` the backward warp maps exactly onto the input point,
+        :func:`facegen.deformation.landmarks.moved_points`); None otherwise.
     """
 
     image: np.ndarray
@@ -74,6 +79,14 @@ class GenerateResult:
     table: dict[str, tuple[float, float]] = field(default_factory=dict)
     applied: dict[str, float] = field(default_factory=dict)
     smooth: dict[str, SmoothTransform] = field(default_factory=dict)
+    target_points68: np.ndarray | None = None
+
+    @property
+    def target_points(self) -> FeaturePoints:
+        """Where every feature point went: each of :attr:`points` plus the displacement
+        actually applied (the backward warp maps each target exactly onto its source), with
+        :attr:`target_points68` as its 68-point set when 68 came in."""
+        return self.points.translated(self.displacements).with_points68(self.target_points68)
 
     @property
     def share(self) -> float:
@@ -406,6 +419,9 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     src_tris = np.concatenate([m.xy[m.triangles] for m in meshes.values()])
     dst_tris = np.concatenate([tr.dst[tr.triangles] for tr in transforms.values()])
     per_point, _ = applied_share(table, applied)
-    return GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
-                          timings, table, per_point, smooth)
+    result = GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
+                            timings, table, per_point, smooth)
+    if fp.points68 is not None:
+        result.target_points68 = moved_points(fp.points68, transforms, smooth)[0]
+    return result
 

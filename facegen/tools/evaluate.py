@@ -39,8 +39,16 @@ from facegen.points import LOCATED_POINTS, POINT_SPECS, FeaturePoints, read_poin
 
 __all__ = [
     "EVAL_GROUPS",
+    "FAILURE_THRESHOLD",
     "POINT_COLUMNS",
+    "auc",
     "by_image",
+    "ced",
+    "ced_figure",
+    "face_errors",
+    "ced_table",
+    "face_metrics",
+    "failure_rate",
     "evaluate_dirs",
     "evaluate_pairs",
     "format_summary",
@@ -54,6 +62,9 @@ __all__ = [
 
 #: The groups reported, in order ("face" is the lower edge of the face, face_bottom).
 EVAL_GROUPS: tuple[str, ...] = ("brows", "eyes", "nose", "mouth", "face")
+
+#: NME (% of the outer-eye distance) above which a face counts as failed (FR@10 %, AUC@10 %).
+FAILURE_THRESHOLD = 10.0
 
 #: Columns of the per-point table.
 POINT_COLUMNS = ["image", "name", "group", "ref_x", "ref_y", "pred_x", "pred_y", "found",
@@ -272,6 +283,154 @@ def score(pred: Any, ref: Any, **kwargs: Any) -> dict[str, Any]:
     norm = float(table["normalizer"].iloc[0]) if len(table) else normalizer(ref)
     return {"normalizer": norm, "groups": {g: v for g, v in rows.items() if g != "all"},
             "all": rows["all"]}
+
+
+def face_errors(table) -> Any:
+    """Each face's NME: the mean ``error_pct`` over its found points (the usual per-face
+    normalised mean error of the landmark literature, here normalised by the outer-eye
+    distance). A face none of whose points was found (no face, an unreadable prediction) has
+    an infinite error: it counts as a failure at every threshold.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        From :func:`point_table`, :func:`evaluate_pairs` or :func:`evaluate_dirs`.
+
+    Returns
+    -------
+    pandas.Series
+        Index: image, sorted; values in percent.
+    """
+    import pandas as pd
+
+    if not len(table):
+        return pd.Series([], dtype=float, name="nme", index=pd.Index([], name="image"))
+    found = table[table["found"].astype(bool)]
+    per = found.groupby("image")["error_pct"].mean()
+    images = sorted(table["image"].unique())
+    out = pd.Series([float(per.get(i, math.inf)) for i in images],
+                    index=pd.Index(images, name="image"), name="nme")
+    return out
+
+
+def _errors(errors: Any) -> np.ndarray:
+    e = np.asarray(getattr(errors, "to_numpy", lambda: errors)(), dtype=np.float64).ravel()
+    if np.isnan(e).any():
+        raise InvalidParamsError("a face error is NaN; give inf for a face that failed")
+    return e
+
+
+def failure_rate(errors: Any, threshold: float = FAILURE_THRESHOLD) -> float:
+    """FR@threshold: the share of faces whose NME exceeds ``threshold``, in percent.
+
+    Parameters
+    ----------
+    errors : array or Series
+        Per-face NME in percent (:func:`face_errors`); inf for a face that failed.
+    threshold : float
+        In percent of the outer-eye distance (10 by default, as FR@10 %).
+
+    Returns
+    -------
+    float
+        NaN for no faces.
+    """
+    e = _errors(errors)
+    return 100.0 * float(np.mean(e > threshold)) if e.size else math.nan
+
+
+def auc(errors: Any, threshold: float = FAILURE_THRESHOLD) -> float:
+    """AUC@threshold: the area under the cumulative error distribution from 0 to
+    ``threshold``, divided by ``threshold`` (1: every face exact; 0: every face over it).
+
+    The CED is the step function ``F(e) = share of faces with NME <= e``; its integral is
+    taken exactly, ``sum_i max(0, threshold - e_i) / (n * threshold)`` (each face adds
+    ``1/n`` from its own error on), rather than by the trapezoidal rule on a grid.
+
+    Parameters
+    ----------
+    errors : array or Series
+        Per-face NME in percent (:func:`face_errors`).
+    threshold : float
+        Upper end of the integral, percent.
+
+    Returns
+    -------
+    float
+        In [0, 1]; NaN for no faces.
+    """
+    if not threshold > 0:
+        raise InvalidParamsError(f"the AUC threshold must be > 0, got {threshold}")
+    e = _errors(errors)
+    if not e.size:
+        return math.nan
+    return float(np.clip(threshold - e, 0.0, None).sum() / (e.size * threshold))
+
+
+def ced(errors: Any, threshold: float = FAILURE_THRESHOLD, *, steps: int = 201) -> Any:
+    """The cumulative error distribution: for each error ``e`` from 0 to ``threshold``, the
+    share of faces whose NME is at most ``e``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``error_pct`` (``steps`` evenly spaced values, 0 and ``threshold``
+        included) and ``fraction`` (0-1).
+    """
+    import pandas as pd
+
+    e = np.sort(_errors(errors))
+    grid = np.linspace(0.0, float(threshold), int(steps))
+    frac = np.searchsorted(e, grid, side="right") / e.size if e.size else np.full(grid.shape,
+                                                                                 np.nan)
+    return pd.DataFrame({"error_pct": grid, "fraction": frac})
+
+
+def face_metrics(table, threshold: float = FAILURE_THRESHOLD) -> dict[str, float]:
+    """The per-face measures of a point table: ``faces``, ``fr`` (FR@threshold, %),
+    ``auc`` (AUC@threshold, 0-1), ``nme_median`` (median per-face NME, %) and
+    ``threshold``."""
+    e = face_errors(table)
+    return {"faces": int(e.size), "fr": failure_rate(e, threshold), "auc": auc(e, threshold),
+            "nme_median": float(np.median(e)) if e.size else math.nan,
+            "threshold": float(threshold)}
+
+
+def ced_table(errors_by_label: Mapping[str, Any], threshold: float = FAILURE_THRESHOLD,
+              *, steps: int = 201) -> Any:
+    """The CED of several runs (e.g. one per mode) in one long table: columns ``label``,
+    ``error_pct``, ``fraction``."""
+    import pandas as pd
+
+    parts = []
+    for label, errors in errors_by_label.items():
+        c = ced(errors, threshold, steps=steps)
+        c.insert(0, "label", label)
+        parts.append(c)
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+        columns=["label", "error_pct", "fraction"])
+
+
+def ced_figure(errors_by_label: Mapping[str, Any], threshold: float = FAILURE_THRESHOLD,
+               *, title: str = ""):
+    """The CED curves as a plotly Figure, one line per label, with each label's AUC and FR
+    in the legend."""
+    import plotly.graph_objects as go
+
+    fig = go.Figure()
+    for label, errors in errors_by_label.items():
+        c = ced(errors, threshold)
+        e = _errors(errors)
+        fig.add_trace(go.Scatter(
+            x=c["error_pct"], y=c["fraction"], mode="lines", line={"shape": "hv", "width": 3},
+            name=f"{label}: AUC@{threshold:g}% {auc(e, threshold):.3f}, "
+                 f"FR@{threshold:g}% {failure_rate(e, threshold):.1f}% ({e.size} faces)"))
+    fig.update_layout(
+        title=title or "Cumulative error distribution", template="plotly_white",
+        xaxis={"title": "NME, % of the outer-eye distance", "range": [0, threshold]},
+        yaxis={"title": "share of faces with at most this error", "range": [0, 1.02]},
+        legend={"orientation": "h", "y": -0.2}, width=760, height=520)
+    return fig
 
 
 def reference_stem(path: Path) -> str | None:

@@ -1,0 +1,75 @@
+"""GenerateResult.target_points: where every feature point (and each of a 68-point set) went."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import facegen
+from facegen.deformation.landmarks import moved_points
+from facegen.params import Params
+
+
+def _params(mode):
+    return Params().replace(warp={"mode": mode})
+
+
+@pytest.mark.parametrize("mode", ["triangles", "smooth"])
+def test_named_and_68_targets_are_where_the_backward_warp_comes_from(astronaut, astronaut_ref68,
+                                                                    mode):
+    r = facegen.generate(astronaut, astronaut_ref68, "happy", params=_params(mode))
+    tp = r.target_points
+    assert set(tp) == set(r.points)
+    # a named point: the input point plus what was applied
+    for n, (dx, dy) in r.displacements.items():
+        if n in tp:
+            assert tp[n] == pytest.approx((r.points[n][0] + dx, r.points[n][1] + dy))
+    # the 68: each target is mapped back exactly onto its input point by the organ's
+    # backward map (the one the warp samples through)
+    t68 = r.target_points68
+    assert t68.shape == (68, 2) and tp.points68 is not None
+    moved = np.hypot(*(t68 - astronaut_ref68).T) > 0.5
+    assert moved[48:68].sum() >= 10, "happy moves the mouth's points"
+    assert not moved[0:17].any(), "the jaw line is outside every moved triangle"
+    q, res = moved_points(astronaut_ref68, r.transforms, r.smooth)
+    np.testing.assert_array_equal(q, t68)
+    assert res.max() < 1e-6
+    for organ, tr in r.transforms.items():
+        back = r.smooth[organ].inverse if organ in r.smooth else tr.inverse
+        b = back(t68[moved])
+        ok = np.isfinite(b).all(axis=1)
+        np.testing.assert_allclose(b[ok][np.hypot(*(b[ok] - astronaut_ref68[moved][ok]).T)
+                                         < 1e-3], astronaut_ref68[moved][ok][
+            np.hypot(*(b[ok] - astronaut_ref68[moved][ok]).T) < 1e-3])
+    # the 68 mouth corners are mesh vertices' sources: they move as the named corners do
+    np.testing.assert_allclose(t68[48], tp["mouth_r_corner"], atol=1e-6)
+    np.testing.assert_allclose(t68[54], tp["mouth_l_corner"], atol=1e-6)
+
+
+def test_the_moved_68_land_on_the_moved_image(astronaut, astronaut_ref68):
+    """The output's colour at a moved 68 point's target is the input's at that point (and
+    not what the output shows where the point was)."""
+    import cv2
+
+    r = facegen.generate(astronaut, astronaut_ref68, "happy")
+    t68 = r.target_points68
+    far = np.flatnonzero(np.hypot(*(t68 - astronaut_ref68).T) > 2)
+    assert far.size >= 6
+
+    def at(img, xy):
+        f = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 1.0)
+        m = xy.astype(np.float32)[:, None, :]
+        return cv2.remap(f, m[..., 0], m[..., 1], cv2.INTER_LINEAR)[:, 0]
+
+    want = at(astronaut, astronaut_ref68[far])
+    there = np.abs(at(r.image, t68[far]) - want).mean()
+    left = np.abs(at(r.image, astronaut_ref68[far]) - want).mean()
+    assert there < 0.5 * left, (there, left)
+
+
+def test_no_68_in_no_68_out(astronaut, astronaut_ref68):
+    pts = facegen.FeaturePoints.from_ibug68(astronaut_ref68).with_points68(None)
+    r = facegen.generate(astronaut, pts, "sad")
+    assert r.target_points68 is None and r.target_points.points68 is None
+    r0 = facegen.generate(astronaut, astronaut_ref68, "happy", intensity=0.0)
+    np.testing.assert_array_equal(r0.target_points68, astronaut_ref68)
