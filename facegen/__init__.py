@@ -16,6 +16,7 @@ load on first use, and the workbench (Streamlit) is never imported by the librar
 from __future__ import annotations
 
 import importlib
+import logging
 from typing import Any
 
 from facegen.analysis.candidates import FaceCandidate, find_faces
@@ -62,6 +63,10 @@ from facegen.points import (
 from facegen.tools.tune import TuneResult, tune
 
 __version__ = "0.1.0"
+
+# what the library says goes to this logger; it prints nothing unless the application (or
+# the `facegen` command) gives it a handler
+logging.getLogger("facegen").addHandler(logging.NullHandler())
 
 # name -> module that defines it, imported on first access
 _LAZY = {

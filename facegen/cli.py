@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 
 from facegen import __version__
 from facegen.errors import FaceGenError
 
-COMMANDS = ("analyze", "generate", "batch", "evaluate", "synth", "tune", "workbench")
+COMMANDS = ("analyze", "generate", "animate", "batch", "evaluate", "synth", "tune",
+            "workbench")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,12 +43,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_HANDLER = logging.StreamHandler()
+
+
+def configure_logging(*, quiet: bool = False, debug: bool = False) -> None:
+    """The ``facegen`` logger to stderr: INFO (WARNING with ``--quiet``, DEBUG with
+    ``--debug``). Results go to stdout, so they are never mixed with it."""
+    log = logging.getLogger("facegen")
+    _HANDLER.setStream(sys.stderr)
+    _HANDLER.setFormatter(logging.Formatter("%(message)s"))
+    if _HANDLER not in log.handlers:
+        log.addHandler(_HANDLER)
+    log.setLevel(logging.DEBUG if debug else logging.WARNING if quiet else logging.INFO)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    configure_logging(quiet=bool(getattr(args, "quiet", False)), debug=args.debug)
     try:
         return int(args.func(args) or 0)
     except FaceGenError as exc:

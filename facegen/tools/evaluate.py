@@ -525,7 +525,8 @@ def evaluate_dirs(*, refs: str | Path, pred_dir: str | Path | None = None,
         Replaces :func:`facegen.analyze` (for tests or other detectors); it returns an
         object with ``.points`` or a FeaturePoints.
     progress : bool
-        Print one line per image.
+        A progress bar on stderr; each image's line goes to the ``facegen`` logger (INFO)
+        either way.
     **kwargs
         Passed to :func:`point_table`.
 
@@ -549,38 +550,51 @@ def evaluate_dirs(*, refs: str | Path, pred_dir: str | Path | None = None,
         from facegen.analysis.pipeline import analyze as analyze_fn
     else:
         analyze_fn = analyze
+    from facegen.tools.progress import logger, progress_bar
+
+    log = logger()
     tables = []
-    for stem, ref_path in ref_files.items():
-        try:
-            ref = read_points(ref_path)
-            normalizer(ref)
-        except FaceGenError as exc:
-            if progress:
-                print(f"{stem}: skipped, reference unusable: {exc}")
-            continue
-        path = src.get(stem)
-        if path is None:
-            t = _failure_rows(ref, stem, "no prediction", kwargs)
-        elif pred_dir is not None:
-            t = evaluate_pairs([(stem, path, ref)], **kwargs)
-        else:
-            try:
-                a = analyze_fn(path, params, partial=True)
-                pts = a if isinstance(a, FeaturePoints) else a.points
-                t = point_table(pts, ref, image=stem, **kwargs)
-            except Exception as exc:
-                t = _failure_rows(ref, stem, f"analysis failed: {type(exc).__name__}: "
-                                             f"{str(exc).splitlines()[0] if str(exc) else ''}",
-                                  kwargs)
-        if progress:
-            found = int(t["found"].sum())
-            nme = t["error_pct"].mean()
-            print(f"{stem}: {found}/{len(t)} points, NME {nme:.2f} %  [{t['status'].iloc[0]}]"
-                  if len(t) else f"{stem}: no scorable reference points")
-        tables.append(t)
+    with progress_bar(total=len(ref_files), desc="facegen evaluate", unit="face",
+                      disable=not progress) as bar:
+        for stem, ref_path in ref_files.items():
+            t = _evaluate_one(stem, ref_path, src, pred_dir, analyze_fn, params, kwargs, log)
+            bar.update(1)
+            if t is not None:
+                tables.append(t)
     if not tables:
         return pd.DataFrame(columns=POINT_COLUMNS)
     return pd.concat(tables, ignore_index=True)
+
+
+def _evaluate_one(stem, ref_path, src, pred_dir, analyze_fn, params, kwargs, log):
+    """One face of :func:`evaluate_dirs`: its point table, or None when its reference is
+    unusable (logged)."""
+    try:
+        ref = read_points(ref_path)
+        normalizer(ref)
+    except FaceGenError as exc:
+        log.warning("%s: skipped, reference unusable: %s", stem, exc)
+        return None
+    path = src.get(stem)
+    if path is None:
+        t = _failure_rows(ref, stem, "no prediction", kwargs)
+    elif pred_dir is not None:
+        t = evaluate_pairs([(stem, path, ref)], **kwargs)
+    else:
+        try:
+            a = analyze_fn(path, params, partial=True)
+            pts = a if isinstance(a, FeaturePoints) else a.points
+            t = point_table(pts, ref, image=stem, **kwargs)
+        except Exception as exc:
+            t = _failure_rows(ref, stem, f"analysis failed: {type(exc).__name__}: "
+                                         f"{str(exc).splitlines()[0] if str(exc) else ''}",
+                              kwargs)
+    if len(t):
+        log.info("%s: %d/%d points, NME %.2f %%  [%s]", stem, int(t["found"].sum()), len(t),
+                 t["error_pct"].mean(), t["status"].iloc[0])
+    else:
+        log.info("%s: no scorable reference points", stem)
+    return t
 
 
 def format_summary(summary) -> str:
