@@ -43,14 +43,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_HANDLER = logging.StreamHandler()
+class _StderrHandler(logging.StreamHandler):
+    """A handler writing to whatever ``sys.stderr`` is when a record comes (a test's capture,
+    a redirected stream), never to a stream closed since."""
+
+    @property
+    def stream(self):
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, _value) -> None:
+        pass
+
+
+_HANDLER = _StderrHandler()
 
 
 def configure_logging(*, quiet: bool = False, debug: bool = False) -> None:
     """The ``facegen`` logger to stderr: INFO (WARNING with ``--quiet``, DEBUG with
     ``--debug``). Results go to stdout, so they are never mixed with it."""
     log = logging.getLogger("facegen")
-    _HANDLER.setStream(sys.stderr)
     _HANDLER.setFormatter(logging.Formatter("%(message)s"))
     if _HANDLER not in log.handlers:
         log.addHandler(_HANDLER)

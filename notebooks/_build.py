@@ -1276,7 +1276,7 @@ for label, p in MODES.items():
     tables[label], status = run(p)
     bi = evaluate.by_image(tables[label])
     per_image[label] = pd.DataFrame({"status": pd.Series(status), "NME %": bi["nme_all"],
-                                     "missing %": bi["fail_all"]})
+                                     "missing %": bi["miss_all"]})
 both = pd.concat(per_image, axis=1)
 both.index = [f"{n}: {coverage.loc[n, 'cases']}" for n in both.index]
 both'''),
@@ -1287,7 +1287,7 @@ missing; "partial" means a feature stage gave up and its points are missing).
 
 Over the whole hard set, per group of points:"""),
     code('''\
-summary = pd.concat({k: evaluate.summarize(t)[["nme", "median", "failure_rate"]] for k, t in tables.items()}, axis=1)
+summary = pd.concat({k: evaluate.summarize(t)[["nme", "median", "missing_rate"]] for k, t in tables.items()}, axis=1)
 summary'''),
     md(r"""For comparison, the same two settings on the **easy** set, the pictures the paper's rules
 were made for:"""),
@@ -1296,7 +1296,7 @@ easy_rows = {}
 for label, p in MODES.items():
     pairs = [(f.name, facegen.analyze(f.image, p, partial=True).points, f.points)
              for f in facegen.synthetic.load_set("easy")]
-    easy_rows[label] = evaluate.summarize(evaluate.evaluate_pairs(pairs)).loc["all", ["nme", "median", "failure_rate"]]
+    easy_rows[label] = evaluate.summarize(evaluate.evaluate_pairs(pairs)).loc["all", ["nme", "median", "missing_rate"]]
 pd.DataFrame(easy_rows).T'''),
     md(r"""## Step 3: case by case
 
@@ -1334,7 +1334,7 @@ for label in MODES:
     found = [n for n in bg if not st.loc[n, "status"].startswith("no face")]
     print(f"{label:8s}: face 'found' in {len(found)} of {len(bg)} skin-background pictures, "
           f"median NME of those {st.loc[found, 'NME %'].median():.1f} %")'''),
-    md(r"""A refusal raises the failure rate, but it is better for anyone who uses the points than a
+    md(r"""A refusal raises the missing rate, but it is better for anyone who uses the points than a
 confident wrong answer.
 
 * **beard, glasses, hair over the forehead**: the face is found, but dark non-skin shapes lie
@@ -1434,7 +1434,7 @@ print(f"{f.name} ({', '.join(f.params.cases)}): skin found in the true face "
 try:
     a = facegen.analyze(f.image, p, partial=True)
     s = evaluate.score(a.points, f.points)
-    print(f"face found; NME {s['all']['nme']:.1f} %, missing {s['all']['failure_rate']:.0f} %")
+    print(f"face found; NME {s['all']['nme']:.1f} %, missing {s['all']['missing_rate']:.0f} %")
     dot = max(3, f.image.shape[0] // 60)
     pic = draw_points(draw_points(f.image, f.points, (0, 160, 255), r=dot), a.points, r=dot - 1)
 except facegen.FaceNotFoundError as exc:
@@ -1468,7 +1468,7 @@ $$\text{NME}_g(v) = \frac{100\,\%}{N_g(v)}\sum_{i \in g,\ \text{found}}\frac{\lV
 \qquad \text{fail}(v) = 100\,\% \cdot \frac{\#\text{true points not found at } v}{\#\text{true points}} .$$
 
 The best value minimises a named criterion: `mean_nme` (the NME over every point found) or
-`failure_first` (the failure rate, ties broken by the NME). The stages before the parameter's
+`missing_first` (the missing rate, ties broken by the NME). The stages before the parameter's
 own run once per face, not once per value, so a sweep of an eye rule costs a fraction of
 re-running everything (`benchmarks/bench_tune.py`).
 
@@ -1485,9 +1485,9 @@ print(NAME, "=", facegen.Params.paper().eyes.max_width_to_height, "in the paper;
       "first stage that reads it:", first_stage(NAME))
 t = facegen.tune(HARD, HARD, NAME, range=(1.5, 5.0), count=8, params="paper")
 print(t.summary())
-t.table[[NAME, "nme_eyes", "nme_brows", "nme", "failure_rate", "fail_eyes", "fail_brows",
+t.table[[NAME, "nme_eyes", "nme_brows", "nme", "missing_rate", "miss_eyes", "miss_brows",
          "faces_found", "seconds"]]'''),
-    md(r"""The same table as curves: the NME of each group (above) and the failure rates (below), the
+    md(r"""The same table as curves: the NME of each group (above) and the missing rates (below), the
 paper's value dashed, the best value ringed (`t.plot()` draws it with OpenCV; `t.figure()` is
 the interactive plotly version, `t.to_html(...)` writes it to a file):"""),
     code('''\
@@ -1498,15 +1498,15 @@ t.figure().show()'''),
 Rule 3 cuts candidates that are too wide for an eye. At the paper's 2.5 it also cuts real eyes
 (notebook 04: true eyes are up to about 3 : 1, wider when the lids are half closed); relaxing it
 lets them through, and the overall NME falls. But the two criteria need not agree: a looser
-rule also lets *wrong* candidates through on some faces, and the failure rate of the brows
+rule also lets *wrong* candidates through on some faces, and the missing rate of the brows
 (searched above the eyes found) moves on its own:"""),
     code('''\
-for crit in ("mean_nme", "failure_first"):
+for crit in ("mean_nme", "missing_first"):
     r = t.with_criterion(crit)
     b = r.best_row
-    print(f"{crit:14s} best {NAME} = {r.best:.2f}: NME {b['nme']:.2f} %, failure {b['failure_rate']:.1f} %")'''),
+    print(f"{crit:14s} best {NAME} = {r.best:.2f}: NME {b['nme']:.2f} %, missing {b['missing_rate']:.1f} %")'''),
     md(r"""Which faces move? The per-face table holds every face at every value (the NME over its points
-found, and its failure rate); the faces whose error changes most between the paper's value and
+found, and its missing rate); the faces whose error changes most between the paper's value and
 the best one, with the hard set's case labels:"""),
     code('''\
 cases = {f.name: ", ".join(f.params.cases) for f in facegen.synthetic.load_set("hard")}
@@ -1524,7 +1524,7 @@ moved.sort_values("change")'''),
 
 * **Faces not found** count all their points as failures at every value: the skin rule of
   Eq. 4-6 misses them (very dark or very light skin, a skin-coloured backdrop; notebook 08).
-  No eye threshold runs before the face region, so the failure rate has a floor that no value
+  No eye threshold runs before the face region, so the missing rate has a floor that no value
   of rule 3 moves: the flat part of the lower curves.
 * **A face region in the wrong place**: on some skin-coloured backdrops the face stage takes a
   piece of the backdrop for the face (an NME far above 100 % in the table above). Every point
@@ -1538,7 +1538,7 @@ moved.sort_values("change")'''),
     code('''\
 check = facegen.tune(EASY, EASY, NAME, values=[paper_v, t.best], params="paper")
 print("facegen's default for rule 3 (Params()):", facegen.Params().eyes.max_width_to_height)
-check.table[[NAME, "nme_eyes", "nme", "failure_rate", "faces_found"]]'''),
+check.table[[NAME, "nme_eyes", "nme", "missing_rate", "faces_found"]]'''),
     md(r"""If the tuned value is no worse on the easy faces, it improves the rule; if it is worse, it
 only suits the hard set's cases. Keep the tuned parameters with
 `t.best_params.to_json("tuned.json")` (the CLI: `facegen tune ... --save-params tuned.json`),
@@ -1552,7 +1552,7 @@ after the eyes, so skin, face region, maps and eyes run once per face."""),
     code('''\
 PARAM = "brows.max_gap_eye_heights"     # brow rule 4: the brow's top at most this many eye heights above the eye's
 VALUES = [1.0, 2.0, 3.0, 4.0]           # the paper: 3
-CRITERION = "mean_nme"                  # or "failure_first"
+CRITERION = "mean_nme"                  # or "missing_first"
 
 mine = facegen.tune(HARD, HARD, PARAM, values=VALUES, params="paper", criterion=CRITERION)
 print(mine.summary())

@@ -78,7 +78,7 @@ def test_easy_set_every_point_and_nme_within_4_percent(artifacts):
         assert a.points.missing(LOCATED_POINTS) == [], f"easy face {k}"
         sc = evaluate.score(a.points, f.points)
         for g in GROUPS:
-            assert sc["groups"][g]["failure_rate"] == 0.0
+            assert sc["groups"][g]["missing_rate"] == 0.0
             per_group[g].append(sc["groups"][g]["nme"])
         rows.append((f"easy {k}", sc, None))
         if k < 4:
@@ -97,7 +97,7 @@ def test_astronaut_within_10_percent(astronaut, astronaut_ref68, artifacts):
     _table([("astronaut", sc, None)], "astronaut vs dlib 68 points, NME %")
     _draw(astronaut, a.points, ref, artifacts / "features_astronaut.png")
     for g in GROUPS:
-        assert sc["groups"][g]["failure_rate"] == 0.0, g
+        assert sc["groups"][g]["missing_rate"] == 0.0, g
         assert sc["groups"][g]["nme"] <= 10.0, (g, sc["groups"][g]["nme"])
 
 
@@ -191,7 +191,7 @@ def test_robust_mode_on_the_synthetic_sets():
     for g in ("brows", "eyes", "nose", "mouth", "face", "all"):
         assert r_easy.loc[g, "nme"] <= d_easy.loc[g, "nme"] + 0.005, \
             (g, r_easy.loc[g, "nme"], d_easy.loc[g, "nme"])
-    assert r_easy.loc["all", "failure_rate"] == 0
+    assert r_easy.loc["all", "missing_rate"] == 0
 
 
 def test_robust_mode_on_the_astronaut(astronaut, astronaut_ref68):

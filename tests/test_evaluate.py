@@ -31,7 +31,7 @@ def test_identical_sets_score_zero(truth):
     s = ev.score(truth, truth)
     for g in ("brows", "eyes", "nose", "mouth", "face"):
         assert s["groups"][g]["nme"] == 0.0
-        assert s["groups"][g]["failure_rate"] == 0.0
+        assert s["groups"][g]["missing_rate"] == 0.0
     assert s["all"]["n_ref"] == len(LOCATED_POINTS)
 
 
@@ -45,12 +45,12 @@ def test_hand_made_shift(truth):
     assert s["groups"]["eyes"]["nme"] == pytest.approx(500.0 / d)
     assert s["groups"]["eyes"]["max"] == pytest.approx(500.0 / d)
     assert s["groups"]["brows"]["nme"] == 0.0
-    assert s["groups"]["brows"]["failure_rate"] == pytest.approx(100 * 2 / 6)
+    assert s["groups"]["brows"]["missing_rate"] == pytest.approx(100 * 2 / 6)
     assert (s["groups"]["brows"]["n_ref"], s["groups"]["brows"]["n_found"]) == (6, 4)
     assert s["groups"]["mouth"]["nme"] == 0.0
     # overall: 8 eye points at 5 px among the 27 found
     assert s["all"]["nme"] == pytest.approx(8 * 500.0 / d / 27)
-    assert s["all"]["failure_rate"] == pytest.approx(100 * 2 / 29)
+    assert s["all"]["missing_rate"] == pytest.approx(100 * 2 / 29)
 
 
 def test_normalised_by_the_reference_not_the_prediction(truth):
@@ -76,7 +76,7 @@ def test_68_point_reference_skips_estimated_bridge(astronaut_ref68, tmp_path):
     s = ev.score(pred, ref)
     assert s["groups"]["nose"]["n_ref"] == 3 and s["groups"]["nose"]["nme"] == 0.0
     # and missing bridge points are not failures either
-    assert ev.score(pred.without(["nose_r_bridge"]), ref)["all"]["failure_rate"] == 0.0
+    assert ev.score(pred.without(["nose_r_bridge"]), ref)["all"]["missing_rate"] == 0.0
     # the same reference through an iBUG .pts (1-based), a JSON list and {"points68": ...}
     pts = tmp_path / "astro.pts"
     pts.write_text("version: 1\nn_points: 68\n{\n"
@@ -98,7 +98,7 @@ def test_reference_without_outer_corners_is_refused(truth):
 
 def test_empty_prediction_fails_everything(truth):
     s = ev.score(FeaturePoints(), truth)
-    assert s["all"]["failure_rate"] == 100.0
+    assert s["all"]["missing_rate"] == 100.0
     assert math.isnan(s["all"]["nme"])
 
 
@@ -143,14 +143,14 @@ def test_evaluate_dirs_with_images_records_failures(small_set):
         "analysis failed: FaceNotFoundError")
     summary = ev.summarize(table)
     assert summary.loc["all", "n_images"] == 3
-    assert summary.loc["all", "failure_rate"] == pytest.approx(100 / 3)
+    assert summary.loc["all", "missing_rate"] == pytest.approx(100 / 3)
     refs = [FeaturePoints.from_json(d / f"{f.name}.json") for f in faces[::2]]   # as written
     ds = [math.dist(r["eye_r_outer"], r["eye_l_outer"]) for r in refs]
     mouth = table[(table["name"] == "mouth_top") & table["found"]]["error_pct"]
     assert sorted(mouth) == pytest.approx(sorted(600.0 / x for x in ds))
     wide = ev.by_image(table)
     assert list(wide.index) == sorted(f.name for f in faces)
-    assert wide.loc[faces[1].name, "fail_all"] == 100.0
+    assert wide.loc[faces[1].name, "miss_all"] == 100.0
     assert wide.loc[faces[0].name, "nme_mouth"] == pytest.approx(600.0 / ds[0] / 9)
     assert wide.loc[faces[0].name, "nme_eyes"] == 0.0
 
@@ -180,7 +180,21 @@ def test_real_analyze_on_synthetic_images(small_set):
     assert np.isfinite(ok["error_pct"]).all()
 
 
-def test_plot_summary(truth, tmp_path):
+def test_summary_figure_has_the_groups_bars(truth):
+    pytest.importorskip("plotly")
+    pred = _shift(truth, [n for n in LOCATED_POINTS if n.startswith("mouth")], 2.0, 0.0)
+    summary = ev.summarize(ev.point_table(pred, truth))
+    fig = ev.summary_figure(summary, title="test")
+    nme, missing = fig.data
+    assert list(nme.x) == list(summary.index)
+    np.testing.assert_allclose(nme.y, summary["nme"].to_numpy())
+    assert nme.y[list(nme.x).index("mouth")] > 0 and nme.y[list(nme.x).index("eyes")] == 0
+    assert list(missing.y) == [0.0] * len(summary)
+
+
+@pytest.mark.slow
+def test_plot_summary_png_is_the_figure_rendered(truth, tmp_path):
+    pytest.importorskip("kaleido")
     pred = _shift(truth, [n for n in LOCATED_POINTS if n.startswith("mouth")], 2.0, 0.0)
     summary = ev.summarize(ev.point_table(pred, truth))
     img = ev.plot_summary(summary, tmp_path / "chart.png", title="test")
@@ -188,8 +202,8 @@ def test_plot_summary(truth, tmp_path):
     with Image.open(tmp_path / "chart.png") as im:
         saved = np.asarray(im.convert("RGB"))
     assert np.array_equal(saved, img)
-    # the mouth bar (blue) is drawn, the zero-error eye bar is not
-    blue = np.all(img == (31, 119, 180), axis=2)
+    # plotly's blue bars are drawn (the mouth's NME)
+    blue = (np.abs(img.astype(int) - (31, 119, 180)).sum(axis=2) < 30)
     assert blue.sum() > 100
 
 
@@ -205,14 +219,18 @@ def test_cli_pair_and_dirs(small_set, tmp_path, capsys):
     dd = math.dist(faces[0].points["eye_r_outer"], faces[0].points["eye_l_outer"])
     assert float(nose.split()[1]) == pytest.approx(300.0 / dd / 5, abs=0.006)
 
-    csv, png = tmp_path / "t.csv", tmp_path / "c.png"
+    csv, html, ced = tmp_path / "t.csv", tmp_path / "c.html", tmp_path / "ced.csv"
     assert main(["evaluate", "--pred-dir", str(tmp_path), "--refs", str(d), "--csv", str(csv),
-                 "--plot", str(png), "--quiet"]) == 0
+                 "--plot", str(html), "--ced", str(ced), "--quiet"]) == 0
+    out = capsys.readouterr()
     t = pd.read_csv(csv)
     assert len(t) == 3 * len(LOCATED_POINTS)
     assert set(t["status"]) == {"no prediction"}       # pred.json matches no face id
-    with Image.open(png) as im:
-        assert im.size[0] > 300
+    assert "plotly" in html.read_text()
+    # no face has a prediction: every face fails, the CED is flat at 0
+    assert "FR@10% 100.0 %" in out.out and "AUC@10% 0.000" in out.out
+    assert pd.read_csv(ced)["fraction"].max() == 0.0
+    assert out.err == ""                                # --quiet: no bar, no per-image lines
 
     assert main(["evaluate", str(pred)]) == 1
     assert "both" in capsys.readouterr().err
@@ -278,3 +296,32 @@ def test_ced_figure_has_one_curve_per_label():
     fig = ev.ced_figure({"paper": [1.0, 12.0], "robust": [0.5, 2.0]})
     assert [t.name.split(":")[0] for t in fig.data] == ["paper", "robust"]
     assert "AUC@10% 0.450" in fig.data[0].name and "FR@10% 50.0%" in fig.data[0].name
+
+
+def test_cli_reports_fr_auc_and_writes_the_ced(tmp_path, capsys, truth):
+    """Three faces with NMEs of 2, 5 and 20 %: FR@10% 33.3 %, AUC@10% (8 + 5) / 30."""
+    d = math.dist(truth["eye_r_outer"], truth["eye_l_outer"])
+    refs, preds = tmp_path / "refs", tmp_path / "preds"
+    refs.mkdir()
+    preds.mkdir()
+    for i, nme in enumerate((2.0, 5.0, 20.0)):
+        truth.to_json(refs / f"f{i}.json")
+        _shift(truth, LOCATED_POINTS, nme / 100 * d, 0.0).to_json(preds / f"f{i}.json")
+    ced = tmp_path / "ced.csv"
+    assert main(["evaluate", "--pred-dir", str(preds), "--refs", str(refs), "--ced", str(ced),
+                 "--ced", str(tmp_path / "ced.html")]) == 0
+    out = capsys.readouterr()
+    line = next(ln for ln in out.out.splitlines() if ln.startswith("faces 3"))
+    assert "FR@10% 33.3 %" in line and f"AUC@10% {13 / 30:.3f}" in line
+    assert "median face NME 5.0 %" in line
+    c = pd.read_csv(ced)
+    assert set(c["label"]) == {"preds"}
+    at = c.set_index("error_pct")["fraction"]
+    assert at.loc[0.0] == 0.0 and at.loc[10.0] == pytest.approx(2 / 3)
+    assert at[at.index >= 5.0].min() == pytest.approx(2 / 3)
+    assert "plotly" in (tmp_path / "ced.html").read_text()
+    # the per-image lines went to stderr, not among the results
+    assert "f0:" in out.err and "f0:" not in out.out
+    assert main(["evaluate", "--pred-dir", str(preds), "--refs", str(refs), "--modes",
+                 "paper"]) == 1
+    assert "--modes needs --images" in capsys.readouterr().err

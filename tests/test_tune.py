@@ -48,15 +48,15 @@ def _assert_row_is_evaluate(row, summary, wide, per_face):
     for g in TUNE_GROUPS:
         if g in summary.index:
             assert _same(row[f"nme_{g}"], summary.loc[g, "nme"]), g
-            assert row[f"fail_{g}"] == summary.loc[g, "failure_rate"]
+            assert row[f"miss_{g}"] == summary.loc[g, "missing_rate"]
     assert _same(row["nme"], summary.loc["all", "nme"])
     assert _same(row["median"], summary.loc["all", "median"])
-    assert row["failure_rate"] == summary.loc["all", "failure_rate"]
+    assert row["missing_rate"] == summary.loc["all", "missing_rate"]
     assert row["points_found"] == summary.loc["all", "n_found"]
     pf = per_face.set_index("image").loc[wide.index]
     np.testing.assert_allclose(pf["nme_all"].to_numpy(float), wide["nme_all"].to_numpy(float),
                                rtol=1e-12, equal_nan=True)
-    np.testing.assert_array_equal(pf["fail_all"].to_numpy(float), wide["fail_all"].to_numpy(float))
+    np.testing.assert_array_equal(pf["miss_all"].to_numpy(float), wide["miss_all"].to_numpy(float))
     assert list(pf["status"]) == list(wide["status"])
 
 
@@ -137,7 +137,7 @@ def test_the_best_value_has_the_lowest_criterion(faces_dir, criterion):
 
     def key(i):
         nme = t["nme"][i] if math.isfinite(t["nme"][i]) else math.inf
-        fail = t["failure_rate"][i] if math.isfinite(t["failure_rate"][i]) else math.inf
+        fail = t["missing_rate"][i] if math.isfinite(t["missing_rate"][i]) else math.inf
         return (nme,) if criterion == "mean_nme" else (fail, nme)
 
     keys = [key(i) for i in range(len(t))]
@@ -247,7 +247,10 @@ def test_first_stage_is_never_later_than_a_read_of_the_parameter(faces_dir, monk
         assert first <= order.index(at), f"{stage}.{fld} is read by {at}, first_stage says {s}"
 
 
+@pytest.mark.slow
 def test_pictures_of_a_sweep_and_a_grid(faces_dir, artifacts):
+    """The PNGs are the plotly figures rendered by kaleido (Chromium: slow to start)."""
+    pytest.importorskip("kaleido")
     r = tune(faces_dir, faces_dir, "eyes.canny_low", range=(20, 120), count=3)
     img = r.plot(artifacts / "tune_curve.png")
     assert img.dtype == np.uint8 and img.ndim == 3 and (img != 255).any()
@@ -290,7 +293,7 @@ def test_cli_end_to_end_on_three_faces(faces_dir, tmp_path, capsys):
     out = tmp_path / "out"
     rc = main(["tune", "--images", str(three), "--refs", str(three), "--param", "eyes.canny_low",
                "--range", "20", "120", "--count", "3", "--mode", "paper",
-               "--criterion", "failure_first", "--csv", str(out / "t.csv"),
+               "--criterion", "missing_first", "--csv", str(out / "t.csv"),
                "--faces-csv", str(out / "f.csv"), "--plot", str(out / "t.png"),
                "--html", str(out / "t.html"), "--save-params", str(out / "best.json"),
                "--no-progress"])
@@ -304,7 +307,7 @@ def test_cli_end_to_end_on_three_faces(faces_dir, tmp_path, capsys):
     assert len(pd.read_csv(out / "f.csv")) == 9
     best = Params.from_json(out / "best.json")
     r = tune(three, three, "eyes.canny_low", values=[20.0, 70.0, 120.0], params="paper",
-             criterion="failure_first")
+             criterion="missing_first")
     assert best == r.best_params
     assert best.eyes.search_fraction == Params.paper().eyes.search_fraction
     assert (out / "t.png").stat().st_size > 1000 and (out / "t.html").stat().st_size > 1000
@@ -363,9 +366,9 @@ def test_a_zip_of_faces_unpacks_flat_and_tunes(faces_dir, tmp_path):
 def test_another_criterion_on_the_same_sweep(faces_dir):
     values = [0.005, 0.02, 0.04, 0.08]
     a = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="mean_nme")
-    b = a.with_criterion("failure_first")
-    c = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="failure_first")
-    assert b.best_index == c.best_index and b.criterion == "failure_first"
+    b = a.with_criterion("missing_first")
+    c = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="missing_first")
+    assert b.best_index == c.best_index and b.criterion == "missing_first"
     assert list(b.table["score"]) == list(c.table["score"])
     assert a.best_index == a.with_criterion("mean_nme").best_index
     with pytest.raises(InvalidParamsError, match="criterion"):

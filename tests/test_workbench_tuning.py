@@ -1,5 +1,5 @@
 """The Tuning page under Streamlit's AppTest: a sweep on a few synthetic faces shows the curves,
-the per-face table and the failure rate with facegen.tune's numbers; the best value goes into
+the per-face table and the missing rate with facegen.tune's numbers; the best value goes into
 the session; a face opens on its stage page; a zip of faces works; the slider ranges are the
 stage pages' own."""
 
@@ -56,7 +56,7 @@ def test_the_page_opens_and_explains_itself():
     assert (sl.min, sl.max) == (0.0, 255.0)
 
 
-def test_a_sweep_shows_the_curves_table_and_failure_rate_of_tune():
+def test_a_sweep_shows_the_curves_table_and_missing_rate_of_tune():
     at = _sweep(open_tuning())
     res = at.session_state["tune.result"]
     r = res["result"]
@@ -72,7 +72,7 @@ def test_a_sweep_shows_the_curves_table_and_failure_rate_of_tune():
     assert r.table[cols].equals(again.table[cols])
     assert at.get("plotly_chart"), "no curves"
     metrics = {m.label: m.value for m in at.metric}
-    assert metrics["failure rate"] == f"{r.best_row['failure_rate']:.1f} %"
+    assert metrics["missing rate"] == f"{r.best_row['missing_rate']:.1f} %"
     assert metrics["NME (every point)"] == f"{r.best_row['nme']:.2f} %"
     per_face = [d for d in at.dataframe if "image" in d.value.columns]
     assert per_face and sorted(per_face[0].value["image"]) == list(faces)

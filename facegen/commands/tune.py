@@ -9,15 +9,15 @@ EPILOG = """examples:
   facegen tune --images data_synthetic/hard --refs data_synthetic/hard \\
       --param eyes.canny_low --range 10 120 --count 12 --csv canny.csv --plot canny.png
   facegen tune --images faces/ --refs faces/ --param brows.threshold --values 0.6 0.8 1.0 \\
-      --mode paper --criterion failure_first --save-params best.json --workers 2
+      --mode paper --criterion missing_first --save-params best.json --workers 2
   facegen tune --images faces/ --refs faces/ --param eyes.canny_low --values 30 50 80 \\
       --param2 eyes.canny_high --values2 100 150 200 --html grid.html
 
 Every face is analysed once per value (the stages before the parameter's first stage run
 once per face) and scored as 'facegen evaluate' scores it: per group the normalised mean error
-(% of the reference's outer-eye distance) over the points found, and the failure rate. The
+(% of the reference's outer-eye distance) over the points found, and the missing rate. The
 best value is the one with the lowest criterion: mean_nme (the NME over every point) or
-failure_first (the failure rate, ties broken by the NME). A range gives COUNT evenly spaced
+missing_first (the missing rate, ties broken by the NME). A range gives COUNT evenly spaced
 values, both ends included; skin.cb_range[0] names one bound of a range parameter."""
 
 
@@ -46,7 +46,7 @@ def register(sub) -> argparse.ArgumentParser:
     start.add_argument("--mode", choices=("paper", "default", "robust"),
                        help="start from the paper's parameters, today's defaults or the "
                             "robust mode (default: default)")
-    p.add_argument("--criterion", default="mean_nme", choices=("mean_nme", "failure_first"),
+    p.add_argument("--criterion", default="mean_nme", choices=("mean_nme", "missing_first"),
                    help="how the best value is chosen (default mean_nme)")
     p.add_argument("--csv", metavar="FILE", help="write the table (one row per value)")
     p.add_argument("--faces-csv", metavar="FILE", help="write the per-face, per-value table")
@@ -139,7 +139,7 @@ def run(args) -> int:
             v2 = sweep_values(args.param2, rng2[0], rng2[1], count2, base)
         r = tune(args.images, refs, {args.param: values, args.param2: v2}, **kw)
 
-    cols = [*r.names, "nme", "median", "failure_rate", "faces_found", "seconds"]
+    cols = [*r.names, "nme", "median", "missing_rate", "faces_found", "seconds"]
     print(r.table[cols].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     print(r.summary())
     for stem, why in r.skipped:

@@ -8,7 +8,7 @@ face's lower edge) we report
 * the **normalised mean error** (NME): the mean Euclidean distance between predicted and
   reference points, divided by the distance between the reference's two outer eye corners
   (``eye_r_outer``-``eye_l_outer``), in percent; only points present in both sets count;
-* the **failure rate**: the share of reference points the prediction does not have, in percent.
+* the **missing rate**: the share of reference points the prediction does not have, in percent.
 
 Reference points whose source is ``"estimated"`` (the nose bridge points of a 68-point set,
 which that scheme does not have) are left out of both. By default only the located points are
@@ -19,7 +19,7 @@ Examples
 --------
 >>> from facegen import evaluate                                    # doctest: +SKIP
 >>> evaluate.score("pred.json", "truth.json")["groups"]["eyes"]     # doctest: +SKIP
-{'nme': 2.1, 'failure_rate': 0.0, 'n_ref': 8, 'n_found': 8, 'max': 3.4}
+{'nme': 2.1, 'missing_rate': 0.0, 'n_ref': 8, 'n_found': 8, 'max': 3.4}
 >>> table = evaluate.evaluate_dirs(images="data_synthetic/easy",
 ...                                refs="data_synthetic/easy")     # doctest: +SKIP
 >>> evaluate.summarize(table)                                       # doctest: +SKIP
@@ -45,19 +45,21 @@ __all__ = [
     "by_image",
     "ced",
     "ced_figure",
-    "face_errors",
     "ced_table",
-    "face_metrics",
-    "failure_rate",
     "evaluate_dirs",
     "evaluate_pairs",
+    "face_errors",
+    "face_metrics",
+    "failure_rate",
     "format_summary",
+    "format_face_metrics",
     "match_files",
     "normalizer",
     "plot_summary",
     "point_table",
     "score",
     "summarize",
+    "summary_figure",
 ]
 
 #: The groups reported, in order ("face" is the lower edge of the face, face_bottom).
@@ -147,7 +149,7 @@ def point_table(pred: Any, ref: Any, *, image: str = "", include_corrections: bo
     Parameters
     ----------
     pred, ref : FeaturePoints, path, mapping name -> (x, y) or (68, 2) array
-        The prediction may be empty (nothing found: every reference point is a failure).
+        The prediction may be empty (nothing found: every reference point is missing).
     image : str
         Label for the ``image`` column.
     include_corrections : bool
@@ -189,7 +191,7 @@ def point_table(pred: Any, ref: Any, *, image: str = "", include_corrections: bo
 
 
 def summarize(table) -> Any:
-    """Per-group NME and failure rate of a point table (one image or many).
+    """Per-group NME and missing rate of a point table (one image or many).
 
     Parameters
     ----------
@@ -201,7 +203,7 @@ def summarize(table) -> Any:
     pandas.DataFrame
         Index: the groups present (in :data:`EVAL_GROUPS` order) and ``"all"``; columns
         ``nme`` (mean of ``error_pct`` over found points, %), ``median``, ``max``,
-        ``failure_rate`` (% of reference points not found), ``n_ref``, ``n_found``,
+        ``missing_rate`` (% of reference points not found), ``n_ref``, ``n_found``,
         ``n_images``.
     """
     import pandas as pd
@@ -212,7 +214,7 @@ def summarize(table) -> Any:
         return {"nme": float(found["error_pct"].mean()) if len(found) else math.nan,
                 "median": float(found["error_pct"].median()) if len(found) else math.nan,
                 "max": float(found["error_pct"].max()) if len(found) else math.nan,
-                "failure_rate": 100.0 * (n_ref - len(found)) / n_ref if n_ref else math.nan,
+                "missing_rate": 100.0 * (n_ref - len(found)) / n_ref if n_ref else math.nan,
                 "n_ref": n_ref, "n_found": int(len(found)),
                 "n_images": int(df["image"].nunique())}
 
@@ -225,12 +227,12 @@ def summarize(table) -> Any:
     rows.append(one(table))
     index.append("all")
     return pd.DataFrame(rows, index=pd.Index(index, name="group"),
-                        columns=["nme", "median", "max", "failure_rate", "n_ref", "n_found",
+                        columns=["nme", "median", "max", "missing_rate", "n_ref", "n_found",
                                  "n_images"])
 
 
 def by_image(table) -> Any:
-    """Per-image NME and failure rate of each group (wide table, for finding the bad faces).
+    """Per-image NME and missing rate of each group (wide table, for finding the bad faces).
 
     Parameters
     ----------
@@ -240,8 +242,8 @@ def by_image(table) -> Any:
     Returns
     -------
     pandas.DataFrame
-        Index: image; columns ``nme_<group>``, ``fail_<group>`` (percent) for the groups
-        present, then ``nme_all``, ``fail_all`` and ``status``.
+        Index: image; columns ``nme_<group>``, ``miss_<group>`` (percent) for the groups
+        present, then ``nme_all``, ``miss_all`` and ``status``.
     """
     import pandas as pd
 
@@ -251,7 +253,7 @@ def by_image(table) -> Any:
         row: dict[str, Any] = {"image": image}
         for g in s.index:
             row[f"nme_{g}"] = s.loc[g, "nme"]
-            row[f"fail_{g}"] = s.loc[g, "failure_rate"]
+            row[f"miss_{g}"] = s.loc[g, "missing_rate"]
         row["status"] = df["status"].iloc[0]
         rows.append(row)
     out = pd.DataFrame(rows)
@@ -272,8 +274,8 @@ def score(pred: Any, ref: Any, **kwargs: Any) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"normalizer": px, "groups": {group: {"nme", "median", "max", "failure_rate",
-        "n_ref", "n_found"}}, "all": {...}}``; NME and failure rate in percent.
+        ``{"normalizer": px, "groups": {group: {"nme", "median", "max", "missing_rate",
+        "n_ref", "n_found"}}, "all": {...}}``; NME and missing rate in percent.
     """
     table = point_table(pred, ref, **kwargs)
     summary = summarize(table)
@@ -597,80 +599,73 @@ def _evaluate_one(stem, ref_path, src, pred_dir, analyze_fn, params, kwargs, log
     return t
 
 
+def format_face_metrics(metrics: Mapping[str, float]) -> str:
+    """One line of :func:`face_metrics`."""
+    t = metrics["threshold"]
+
+    def pct(v):
+        return "-" if math.isnan(v) else f"{v:.1f} %"
+
+    auc_s = "-" if math.isnan(metrics["auc"]) else f"{metrics['auc']:.3f}"
+    return (f"faces {metrics['faces']}: FR@{t:g}% {pct(metrics['fr'])} (faces whose NME is over "
+            f"{t:g} %), AUC@{t:g}% {auc_s}, median face NME {pct(metrics['nme_median'])}")
+
+
 def format_summary(summary) -> str:
     """The summary as a small fixed-width text table (for the terminal)."""
-    lines = [f"{'group':<8}{'NME %':>9}{'median %':>10}{'max %':>9}{'fail %':>9}"
+    lines = [f"{'group':<8}{'NME %':>9}{'median %':>10}{'max %':>9}{'missing %':>11}"
              f"{'found':>10}{'images':>8}"]
     for g, row in summary.iterrows():
-        def f(v):
-            return f"{v:9.2f}" if not math.isnan(v) else f"{'-':>9}"
+        def f(v, w=9):
+            return f"{v:{w}.2f}" if not math.isnan(v) else f"{'-':>{w}}"
         lines.append(f"{g:<8}{f(row['nme'])}{f(row['median'])[-10:]:>10}{f(row['max'])}"
-                     f"{f(row['failure_rate'])}{int(row['n_found']):>5}/{int(row['n_ref']):<4}"
+                     f"{f(row['missing_rate'], 11)}{int(row['n_found']):>5}/{int(row['n_ref']):<4}"
                      f"{int(row['n_images']):>8}")
     return "\n".join(lines)
 
 
-def plot_summary(summary, path: str | Path | None = None, *, title: str = "") -> np.ndarray:
-    """A bar chart of the per-group NME and failure rate, drawn with OpenCV.
+def summary_figure(summary, *, title: str = ""):
+    """The per-group NME and missing rate of :func:`summarize` as a plotly bar chart."""
+    from facegen.tools.figures import require_plotly
 
-    Parameters
-    ----------
-    summary : pandas.DataFrame
-        From :func:`summarize`.
-    path : path, optional
-        Write the chart here (PNG).
-    title : str
-        Drawn above the bars.
+    require_plotly()
+    import plotly.graph_objects as go
+
+    groups = [str(g) for g in summary.index]
+
+    def vals(col):
+        return [None if math.isnan(float(v)) else float(v) for v in summary[col]]
+
+    fig = go.Figure([
+        go.Bar(name="NME, % of the outer-eye distance", x=groups, y=vals("nme"),
+               marker_color="rgb(31,119,180)", texttemplate="%{y:.1f}", textposition="outside"),
+        go.Bar(name="missing rate, % of the reference points", x=groups,
+               y=vals("missing_rate"), marker_color="rgb(255,127,14)",
+               texttemplate="%{y:.1f}", textposition="outside")])
+    fig.update_layout(barmode="group", template="plotly_white", title=title or None,
+                      yaxis={"title": "%", "rangemode": "tozero"}, xaxis={"title": "group"},
+                      legend={"orientation": "h", "y": 1.12}, width=max(520, 130 * len(groups)),
+                      height=440)
+    return fig
+
+
+def plot_summary(summary, path: str | Path | None = None, *, title: str = "") -> np.ndarray:
+    """:func:`summary_figure` as an RGB image (kaleido), also written to ``path`` when given
+    (``.png``, ``.svg``, ``.pdf`` or ``.html``).
 
     Returns
     -------
     ndarray, uint8 (H, W, 3)
-        The chart (RGB).
     """
-    import cv2
+    from facegen.tools.figures import figure_image, save_figure
 
-    groups = list(summary.index)
-    nme = [float(summary.loc[g, "nme"]) for g in groups]
-    fail = [float(summary.loc[g, "failure_rate"]) for g in groups]
-    finite = [v for v in nme + fail if not math.isnan(v)]
-    top = max(5.0, max(finite) if finite else 5.0)
-    step = next(s for s in (1, 2, 5, 10, 20, 25, 50, 100) if top / s <= 8)
-    top = math.ceil(top / step) * step
-    W, H = 120 + 110 * len(groups), 420
-    x0, y0, y1 = 70, 60, H - 60      # plot area: x from x0, y from y0 (top) to y1 (0 %)
-    img = np.full((H, W, 3), 255, np.uint8)
-    font = cv2.FONT_HERSHEY_SIMPLEX
-    black, grey = (30, 30, 30), (200, 200, 200)
-    blue, orange = (31, 119, 180), (255, 127, 14)
-
-    def ypos(v: float) -> int:
-        return int(round(y1 - (y1 - y0) * v / top))
-
-    for k in range(0, int(top / step) + 1):
-        v = k * step
-        y = ypos(v)
-        cv2.line(img, (x0, y), (W - 20, y), grey, 1)
-        cv2.putText(img, f"{v:g}", (x0 - 40, y + 5), font, 0.45, black, 1, cv2.LINE_AA)
-    cv2.line(img, (x0, y0), (x0, y1), black, 1)
-    for i, g in enumerate(groups):
-        cx = x0 + 30 + 110 * i
-        for j, (v, col) in enumerate(((nme[i], blue), (fail[i], orange))):
-            bx = cx + 40 * j
-            if math.isnan(v):
-                cv2.putText(img, "n/a", (bx, y1 - 6), font, 0.4, black, 1, cv2.LINE_AA)
-                continue
-            cv2.rectangle(img, (bx, ypos(v)), (bx + 34, y1), col, -1)
-            cv2.putText(img, f"{v:.1f}", (bx, ypos(v) - 6), font, 0.42, black, 1, cv2.LINE_AA)
-        cv2.putText(img, g, (cx + 4, y1 + 22), font, 0.55, black, 1, cv2.LINE_AA)
-    cv2.rectangle(img, (x0 + 10, 18), (x0 + 24, 32), blue, -1)
-    cv2.putText(img, "NME (% of outer-eye distance)", (x0 + 30, 31), font, 0.45, black, 1,
-                cv2.LINE_AA)
-    cv2.rectangle(img, (x0 + 290, 18), (x0 + 304, 32), orange, -1)
-    cv2.putText(img, "failure rate (%)", (x0 + 310, 31), font, 0.45, black, 1, cv2.LINE_AA)
-    if title:
-        cv2.putText(img, title, (x0, H - 14), font, 0.45, black, 1, cv2.LINE_AA)
+    fig = summary_figure(summary, title=title)
+    img = figure_image(fig)
     if path is not None:
-        from facegen.io import save_image
+        if Path(path).suffix.lower() == ".png":
+            from facegen.io import save_image
 
-        save_image(path, img)
+            save_image(path, img)
+        else:
+            save_figure(fig, path)
     return img

@@ -1,5 +1,5 @@
 """Tuning: sweep one threshold over a set of faces, see the error curve of every feature group
-and the failure rate, open the worst faces, and keep the best value.
+and the missing rate, open the worst faces, and keep the best value.
 
 Session keys of this page (all ``tune.*``): ``tune.set`` (which faces), ``tune.zip`` (the
 uploaded zip), ``tune.n`` (how many faces), ``tune.stage``, ``tune.param``,
@@ -49,7 +49,7 @@ t0 = ui.page(
          "between the reference's outer eye corners:",
          r"\mathrm{NME}=\frac{100}{N}\sum_{i=1}^{N}\frac{\lVert \hat p_i-p_i\rVert}"
          r"{\lVert p_{\text{eye r outer}}-p_{\text{eye l outer}}\rVert}"),
-        ("The failure rate: the share of reference points the analysis does not find.",
+        ("The missing rate: the share of reference points the analysis does not find.",
          r"\mathrm{fail}=100\,\frac{N_{\text{ref}}-N_{\text{found}}}{N_{\text{ref}}}"),
     ],
     expanded=False,
@@ -282,7 +282,7 @@ with controls:
         st.caption(f"Every value: {', '.join(map(str, values))}.")
     criterion = st.radio("Best value by", list(CRITERIA), key="tune.criterion",
                          format_func=lambda c: {"mean_nme": "lowest NME (every point)",
-                                                "failure_first": "fewest failures, then NME"}
+                                                "missing_first": "fewest failures, then NME"}
                          .get(c, c))
     fs = first_stage(pname)
     st.caption(f"Reruns from the **{state.STAGE_TITLES.get(fs, 'start').lower()}** stage for "
@@ -343,7 +343,7 @@ with view:
 
         m2.metric("NME (every point)", f"{b['nme']:.2f} %", delta("nme", "+.2f"),
                   delta_color="inverse")
-        m3.metric("failure rate", f"{b['failure_rate']:.1f} %", delta("failure_rate", "+.1f"),
+        m3.metric("missing rate", f"{b['missing_rate']:.1f} %", delta("missing_rate", "+.1f"),
                   delta_color="inverse")
         m4.metric("faces found", f"{int(b['faces_found'])} / {int(b['faces'])}")
         st.caption(f"{len(r.table)} values x {int(b['faces'])} faces ({res['label']}) in "
@@ -367,13 +367,13 @@ with view:
         pf = r.per_face
         best_v = r.best
         at_best = pf[pf[name] == best_v].set_index("image")
-        cols = {"nme_all": "NME % at best", "fail_all": "fail % at best", "status": "status"}
+        cols = {"nme_all": "NME % at best", "miss_all": "missing % at best", "status": "status"}
         tab = at_best[list(cols)].rename(columns=cols)
         if cur_rows:
             at_cur = pf[pf[name] == r.current].set_index("image")
             tab.insert(0, "NME % at start", at_cur["nme_all"])
-            tab.insert(1, "fail % at start", at_cur["fail_all"])
-        tab = tab.sort_values(["fail % at best", "NME % at best"], ascending=False)
+            tab.insert(1, "missing % at start", at_cur["miss_all"])
+        tab = tab.sort_values(["missing % at best", "NME % at best"], ascending=False)
         tab = tab.reset_index().round(2)
         page = STAGE_PAGE.get(stage_r, "input")
 

@@ -4,14 +4,14 @@ A threshold judged on the one photo on screen is overfitted to it. :func:`tune` 
 analysis of every face of a set once per value of one parameter (or per cell of a grid over
 two), scores each run against the references exactly as :mod:`facegen.evaluate` does, and
 returns a :class:`TuneResult`: a pandas table with one row per value (per-group NME, median,
-failure rate, faces found, seconds), the best value by a named criterion, the parameters with
+missing rate, faces found, seconds), the best value by a named criterion, the parameters with
 that value, a PNG chart (drawn with OpenCV) and an interactive plotly HTML::
 
     import facegen
     t = facegen.tune("data_synthetic/hard", "data_synthetic/hard", "eyes.eyemap_threshold",
                      range=(0.3, 0.9), count=13)
     t.table                     # one row per value
-    t.best, t.best_params       # by criterion="mean_nme" (or "failure_first")
+    t.best, t.best_params       # by criterion="mean_nme" (or "missing_first")
     t.plot("curve.png"); t.to_html("curve.html")
 
 It reuses work: the analysis runs stage by stage (:data:`facegen.analysis.STAGES`), so the

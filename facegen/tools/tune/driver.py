@@ -21,7 +21,7 @@ from facegen.tools.tune.work import SweepPlan, failed_face, sweep_steps, tune_jo
 # --- the driver ------------------------------------------------------------------------------
 
 def _per_face(points, names: Sequence[str], face_found: list[bool]):
-    """Per value and face: ``nme_<group>``, ``fail_<group>``, ``nme_all``, ``fail_all`` (as
+    """Per value and face: ``nme_<group>``, ``miss_<group>``, ``nme_all``, ``miss_all`` (as
     facegen.evaluate.by_image gives them), ``status`` and ``face_found``."""
     import pandas as pd
 
@@ -31,13 +31,13 @@ def _per_face(points, names: Sequence[str], face_found: list[bool]):
     both = pd.concat([df, df.assign(group="all")], ignore_index=True)
     g = both.groupby([*keys, "group"], sort=False, dropna=False)
     agg = g.agg(nme=("err_found", "mean"), n=("found", "size"), k=("found", "sum"))
-    agg["fail"] = 100.0 * (agg["n"] - agg["k"]) / agg["n"]
-    wide = agg[["nme", "fail"]].unstack("group")
+    agg["miss"] = 100.0 * (agg["n"] - agg["k"]) / agg["n"]
+    wide = agg[["nme", "miss"]].unstack("group")
     order = [x for x in (*TUNE_GROUPS, "all") if x in wide.columns.get_level_values(1)]
     out = pd.DataFrame(index=wide.index)
     for grp in order:
         out[f"nme_{grp}"] = wide[("nme", grp)]
-        out[f"fail_{grp}"] = wide[("fail", grp)]
+        out[f"miss_{grp}"] = wide[("miss", grp)]
     out["status"] = df.groupby(keys, sort=False, dropna=False)["status"].first()
     out = out.reset_index()
     out["face_found"] = face_found
@@ -63,9 +63,9 @@ def _aggregate(faces: list[TuneFace], per_face_results: list[list[tuple]], plan:
             row[f"nme_{g}"] = float(s.loc[g, "nme"]) if g in s.index else math.nan
         row["nme"] = float(s.loc["all", "nme"])
         row["median"] = float(s.loc["all", "median"])
-        row["failure_rate"] = float(s.loc["all", "failure_rate"])
+        row["missing_rate"] = float(s.loc["all", "missing_rate"])
         for g in TUNE_GROUPS:
-            row[f"fail_{g}"] = float(s.loc[g, "failure_rate"]) if g in s.index else math.nan
+            row[f"miss_{g}"] = float(s.loc[g, "missing_rate"]) if g in s.index else math.nan
         row["points_found"] = int(s.loc["all", "n_found"])
         row["points"] = int(s.loc["all", "n_ref"])
         row["faces_found"] = int(sum(bool(r[1]) for r in res))
@@ -127,7 +127,7 @@ def tune(images: Any, refs: Any = None, param: str | Mapping[str, Sequence[Any]]
     params : Params, mode name, JSON path or dict, optional
         Where the sweep starts (every other parameter keeps its value); ``"paper"``,
         ``"default"`` or ``"robust"`` pick :func:`facegen.params_for_mode`. Default ``Params()``.
-    criterion : {"mean_nme", "failure_first"} or callable
+    criterion : {"mean_nme", "missing_first"} or callable
         How :attr:`TuneResult.best` is chosen: the row with the smallest key (on ties the
         start value when it ties, else the first); a callable gets a table row and returns a
         number or tuple.

@@ -16,7 +16,7 @@ from facegen.analysis.records import STAGES
 from facegen.errors import FaceGenError, InvalidParamsError
 from facegen.params import Params
 
-#: The groups of the table's ``nme_<group>`` / ``fail_<group>`` columns (evaluate's groups).
+#: The groups of the table's ``nme_<group>`` / ``miss_<group>`` columns (evaluate's groups).
 TUNE_GROUPS: tuple[str, ...] = ("brows", "eyes", "nose", "mouth", "face")
 
 #: Parameter stage -> the analysis stage that reads it first. A stage not listed here is

@@ -20,11 +20,11 @@ from facegen.tools.tune.plot import plot_curves, plotly_figure
 
 #: Named criteria: the best value has the smallest key (ties: the start value if it ties, else
 #: the first). ``mean_nme``: the NME over every
-#: scored point of every face (NaN, nothing found, counts as worst); ``failure_first``: the
-#: lowest failure rate, ties broken by that NME.
+#: scored point of every face (NaN, nothing found, counts as worst); ``missing_first``: the
+#: lowest missing rate, ties broken by that NME.
 CRITERIA: dict[str, Callable[[Mapping[str, Any]], tuple[float, ...]]] = {
     "mean_nme": lambda row: (finite_or_inf(row["nme"]),),
-    "failure_first": lambda row: (finite_or_inf(row["failure_rate"]), finite_or_inf(row["nme"])),
+    "missing_first": lambda row: (finite_or_inf(row["missing_rate"]), finite_or_inf(row["nme"])),
 }
 
 
@@ -40,8 +40,8 @@ class TuneResult:
     table : pandas.DataFrame
         One row per value (per cell of a grid), in sweep order: a column per swept parameter
         (its dotted name), ``nme_<group>`` (% of the outer-eye distance, over the points
-        found), ``nme`` (over every point found), ``median``, ``failure_rate`` (% of the
-        reference points not found), ``fail_<group>``, ``points_found``, ``points``,
+        found), ``nme`` (over every point found), ``median``, ``missing_rate`` (% of the
+        reference points not found), ``miss_<group>``, ``points_found``, ``points``,
         ``faces_found`` (faces whose face region was found), ``faces``, ``seconds`` (the
         analysis and scoring time of every face at this value, the shared stages included:
         what one analysis per face costs) and ``score`` (the criterion's first key).
@@ -52,7 +52,7 @@ class TuneResult:
         The parameters the sweep started from.
     per_face : pandas.DataFrame
         One row per value and face: the parameter columns, ``image``, ``nme_<group>``,
-        ``fail_<group>``, ``nme_all``, ``fail_all``, ``status``, ``face_found``.
+        ``miss_<group>``, ``nme_all``, ``miss_all``, ``status``, ``face_found``.
     points : pandas.DataFrame
         Every per-point row (facegen.evaluate.POINT_COLUMNS) of every value, with the
         parameter columns.
@@ -139,13 +139,13 @@ class TuneResult:
             c = self.table.iloc[cur_rows[0]]
             lines.append(f"start   {format_values(self.names, self.current)}: NME "
                          f"{format_number(c['nme'])} %, "
-                         f"failure {format_number(c['failure_rate'])} %")
+                         f"missing {format_number(c['missing_rate'])} %")
         else:
             lines.append(f"start   {format_values(self.names, self.current)} (not among the "
                          "values swept)")
         lines.append(f"best    {format_values(self.names, self.best)}: "
                      f"NME {format_number(best['nme'])} %, "
-                     f"failure {format_number(best['failure_rate'])} %, faces found "
+                     f"missing {format_number(best['missing_rate'])} %, faces found "
                      f"{int(best['faces_found'])}/{int(best['faces'])}")
         return "\n".join(lines)
 
@@ -159,10 +159,15 @@ class TuneResult:
         return out
 
     def plot(self, path: str | Path | None = None) -> np.ndarray:
-        """The error curves (one parameter) or heat maps (a grid) as an RGB image drawn with
-        OpenCV; also written to ``path`` (PNG) when given. See :func:`plot_curves`."""
+        """The error curves (one parameter) or heat maps (a grid): :meth:`figure` as an RGB
+        image (kaleido); also written to ``path`` when given (``.png``, ``.svg``, ``.pdf`` or
+        ``.html``, :func:`facegen.tools.figures.save_figure`). See :func:`plot_curves`."""
+        if path is not None and Path(path).suffix.lower() != ".png":
+            from facegen.tools.figures import save_figure
+
+            save_figure(self.figure(), path)
         img = plot_curves(self)
-        if path is not None:
+        if path is not None and Path(path).suffix.lower() == ".png":
             from facegen.io import save_image
 
             save_image(path, img)
