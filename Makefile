@@ -8,7 +8,9 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 PORT   ?= 8501
 
-.PHONY: workbench test test-fast notebooks bench lint clean setup
+FLOORS := .venv-floors
+
+.PHONY: workbench test test-fast test-floors notebooks bench lint clean setup
 
 setup: $(STAMP)
 
@@ -33,6 +35,21 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
 
+# the declared minimum of every direct dependency (uv's lowest-direct resolution: each
+# package of pyproject.toml at its floor, theirs as the resolver finds), in a second venv
+$(FLOORS)/.installed: pyproject.toml
+	rm -rf $(FLOORS)
+	$(PYTHON) -m venv $(FLOORS)
+	$(FLOORS)/bin/python -m pip install --quiet uv
+	$(FLOORS)/bin/uv pip install --quiet --python $(FLOORS)/bin/python \
+		--resolution lowest-direct -e ".[dev]"
+	touch $@
+
+## make test-floors: the fast tests on the oldest versions pyproject.toml allows
+test-floors: $(FLOORS)/.installed
+	$(FLOORS)/bin/python -m pip list --format=freeze > $(FLOORS)/versions.txt
+	$(FLOORS)/bin/python -m pytest -m "not slow" -q -p no:cacheprovider
+
 $(VENV)/.notebooks: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[dev,notebooks]"
 	touch $(VENV)/.notebooks
@@ -51,4 +68,4 @@ lint: $(STAMP)
 	$(BIN)/lint-imports
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache test-artifacts
+	rm -rf $(VENV) $(FLOORS) .pytest_cache .ruff_cache test-artifacts

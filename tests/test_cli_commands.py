@@ -315,3 +315,22 @@ def test_generate_points_out_writes_the_moved_points_in_each_format(tmp_path, as
                  "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.pts")]) == 1
     assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(named),
                  "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.txt")]) == 1
+
+
+def test_batch_points_out_writes_the_moved_points_beside_each_output(tmp_path, astronaut,
+                                                                    astronaut_ref68):
+    in_dir, pts_dir, out = tmp_path / "in", tmp_path / "pts", tmp_path / "out"
+    in_dir.mkdir()
+    pts_dir.mkdir()
+    facegen.save_image(in_dir / "astro.png", astronaut)
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts_dir / "astro.pts")
+    want = facegen.generate(astronaut, facegen.read_points(pts_dir / "astro.pts"), "happy")
+    for fmt in ("pts", "json"):
+        assert main(["batch", str(in_dir), str(out / fmt), "-e", "happy", "--points-dir",
+                     str(pts_dir), "--points-out", fmt, "--quiet"]) == 0
+        moved = facegen.read_points(out / fmt / f"astro__happy.{fmt}")
+        np.testing.assert_allclose(moved.points68, want.target_points68, atol=1e-3)
+        np.testing.assert_array_equal(facegen.load_image(out / fmt / "astro__happy.png"),
+                                      want.image)
+    np.testing.assert_allclose(facegen.read_points(out / "json" / "astro__happy.json").array(),
+                               want.target_points.array(), atol=1e-3)

@@ -775,13 +775,11 @@ def displacement_range(points: FeaturePoints, *, fraction: float = 0.12) -> int:
 
 # --- exports ---------------------------------------------------------------------------------
 def gif_bytes(frames: list[np.ndarray], *, duration: float = 0.12, loop: int = 0) -> bytes:
-    """An animated GIF (imageio) of RGB uint8 frames, played forth and back."""
-    import imageio.v3 as iio
+    """An animated GIF of RGB uint8 frames, played forth and back (the encoder of
+    ``facegen animate``)."""
+    from facegen.tools.animate import encode
 
-    seq = list(frames) + list(frames[-2:0:-1])
-    buf = io.BytesIO()
-    iio.imwrite(buf, np.stack(seq), extension=".gif", duration=int(duration * 1000), loop=loop)
-    return buf.getvalue()
+    return encode(frames, ".gif", duration=duration, loop=loop)
 
 
 def _png(arr: np.ndarray) -> bytes:

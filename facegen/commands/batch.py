@@ -47,9 +47,14 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--points-dir", metavar="DIR",
                    help="read each image's points from DIR/<same relative path>.json or .pts "
                         "instead of analysing it")
+    p.add_argument("--points-out", choices=("json", "csv", "pts"), metavar="FORMAT",
+                   help="also write where every feature point went beside each output "
+                        "(x__happy.png -> x__happy.json): json, csv, or pts (68-point "
+                        "inputs, 1-based)")
     p.add_argument("--exclude", action="append", default=[], metavar="GLOB",
                    help="leave out files matching GLOB (path or name; repeatable)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", "--quiet", "-q", dest="no_progress", action="store_true",
+                   help="no progress bar")
     p.set_defaults(func=run)
     return p
 
@@ -68,7 +73,8 @@ def run(args) -> int:
     s = run_batch(args.in_dir, args.out_dir, args.expressions, intensity=args.intensity,
                   workers=1 if args.workers is None else args.workers,
                   scheduler=args.scheduler, params=params, points_dir=args.points_dir,
-                  exclude=args.exclude, progress=not args.no_progress, faces=args.faces)
+                  exclude=args.exclude, progress=not args.no_progress, faces=args.faces,
+                  points_out=args.points_out)
     done = s.ok + s.resumed
     print(f"{done}/{s.total} outputs ok ({s.ok} made now, {s.resumed} done before), "
           f"{s.failed} failed, {s.skipped} non-image file(s) skipped; "

@@ -1,7 +1,6 @@
 """Expression: a preset with its intensity, per-point displacements, before/after, a GIF."""
 
 import logic
-import numpy as np
 import state
 import streamlit as st
 import transfer_ui
@@ -10,6 +9,7 @@ import ui_smooth
 
 from facegen.errors import FaceGenError, MeshError
 from facegen.points import POINT_SPECS
+from facegen.tools import animate
 
 t0 = ui.page(
     "Expression",
@@ -182,7 +182,7 @@ with view:
             if st.button("Make the animated GIF", key="make_gif", disabled=expr == "none"):
                 with st.spinner("Warping 9 frames..."):
                     frames = []
-                    for t in np.linspace(0.0, 1.0, 9):
+                    for t in animate.intensities(9):
                         r, _ = state.generate(pts, expr, float(t), disp, view=zoom)
                         frames.append(logic.fit_width(r.image, 360))
                     ss["gif"], ss["gif_key"] = logic.gif_bytes(frames), gif_key

@@ -56,7 +56,7 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
               workers: int = 1, scheduler: str | None = None,
               pipeline: Pipeline | None = None, params: Any = None,
               points_dir: str | os.PathLike | None = None, exclude: Sequence[str] = (),
-              progress: bool = True, faces: str = "best",
+              progress: bool = True, faces: str = "best", points_out: str | None = None,
               on_result: Callable[[Job, list[dict[str, Any]]], None] | None = None,
               ) -> BatchSummary:
     """Every image of ``in_dir`` times every expression, into ``out_dir``, resumably.
@@ -78,6 +78,9 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
         default.
     exclude : sequence of str, optional
         Glob patterns (matched against the relative path and the file name) to leave out.
+    points_out : {"json", "csv", "pts"}, optional
+        Also write each output's moved feature points beside it in this format
+        (:class:`FaceGenPipeline`'s ``points_out``).
     progress : bool, optional
         Show a tqdm progress bar on stderr.
     on_result : callable, optional
@@ -115,9 +118,15 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
     if pipeline is None:
         if faces not in ("best", "largest", "all"):
             raise InvalidParamsError(f"faces must be best, largest or all, got {faces!r}")
+        fmt = None
+        if points_out:
+            fmt = "." + str(points_out).lower().lstrip(".")
+            if fmt not in (".json", ".csv", ".pts"):
+                raise InvalidParamsError(f"points_out must be json, csv or pts, got "
+                                         f"{points_out!r}")
         pipeline = FaceGenPipeline(params=params,
                                    points_dir=str(Path(points_dir).resolve()) if points_dir
-                                   else None, faces=faces)
+                                   else None, faces=faces, points_out=fmt)
     pipeline.check(exprs)
     settings = hashlib.sha1(f"{pipeline.fingerprint()}|{float(intensity)!r}".encode()
                             ).hexdigest()[:12]

@@ -62,11 +62,17 @@ class FaceGenPipeline:
         :func:`facegen.find_faces` (the default), the largest one, or every one that is a
         face (:func:`facegen.analysis.candidates.faces_to_use`), one after the other in the same
         output.
+    points_out : {".json", ".csv", ".pts"}, optional
+        Also write where every feature point went (``GenerateResult.target_points``)
+        beside each output image, in this format: ``x__happy.png`` -> ``x__happy.json``
+        (several faces: ``x__happy.face1.json``, ``x__happy.face2.json``...). ``.pts``
+        needs 68-point inputs (``points_dir`` of ``.pts`` or 68-point JSON).
     """
 
     params: Any = None
     points_dir: str | None = None
     faces: str = "best"
+    points_out: str | None = None
 
     def check(self, expressions: Sequence[str]) -> None:
         import facegen
@@ -84,7 +90,8 @@ class FaceGenPipeline:
     def fingerprint(self) -> str:
         params = self.params.to_dict() if self.params is not None else None
         return json.dumps({"params": params, "points_dir": self.points_dir,
-                           "faces": self.faces}, sort_keys=True)
+                           "faces": self.faces, "points_out": self.points_out},
+                          sort_keys=True)
 
     def prepare(self, image, job: Job):
         from facegen.analysis.candidates import faces_to_use, find_faces
@@ -119,11 +126,30 @@ class FaceGenPipeline:
     def render(self, image, state, expression: str, intensity: float):
         from facegen.deformation.generate import generate
 
-        out = image
+        out, moved = image, []
         for points in state:        # one face after the other, each warp is local
-            out = generate(out, points, expression=expression, intensity=intensity,
-                           params=self.params).image
-        return out
+            r = generate(out, points, expression=expression, intensity=intensity,
+                         params=self.params)
+            out = r.image
+            moved.append(r.target_points)
+        return Rendered(out, moved) if self.points_out else out
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """What a pipeline's ``render`` may give instead of the image alone: the image and the
+    moved points of each face, written beside the output in ``points_out``'s format."""
+
+    image: Any
+    points: Sequence[Any]
+
+
+def points_paths(output: Path, n_faces: int, suffix: str) -> list[Path]:
+    """Where the moved points of an output go: its name with ``suffix``, or one file per
+    face (``.face1``, ``.face2``...) when there are several."""
+    if n_faces == 1:
+        return [output.with_suffix(suffix)]
+    return [output.with_suffix(f".face{i + 1}{suffix}") for i in range(n_faces)]
 
 
 def _worker_id() -> str:
@@ -181,8 +207,17 @@ def run_job(job: Job, pipeline: Pipeline) -> list[dict[str, Any]]:
         row = {**base, "expression": expr, "output": Path(out).name}
         try:
             result = pipeline.render(image, state, expr, job.intensity)
+            moved = None
+            if isinstance(result, Rendered):
+                result, moved = result.image, result.points
             t1 = time.perf_counter()
             path = safe_output_path(Path(out).parent, Path(out).name)  # again, just before
+            if moved is not None:       # the points first: an ok row has both files
+                from facegen.points import write_points
+
+                suffix = getattr(pipeline, "points_out", None) or ".json"
+                for pts, p in zip(moved, points_paths(path, len(moved), suffix), strict=True):
+                    write_points(p, pts)
             save_image(path, result, compress_level=1)  # PNG is lossless: speed first
             t2 = time.perf_counter()
             row.update(status="ok", error="", generate_s=format_seconds(t1 - t0),
