@@ -178,6 +178,25 @@ class FeaturePoints(Mapping):
     def __repr__(self) -> str:
         return f"FeaturePoints({len(self)} points: {', '.join(list(self)[:4])}...)"
 
+    def picture(self, image: np.ndarray | None = None) -> np.ndarray:
+        """The points as dots coloured by group, on ``image`` (shrunk for display) or on a
+        white canvas around them: what Jupyter shows (:mod:`facegen.display`)."""
+        from facegen.display import points_canvas
+
+        return points_canvas(self._points, {n: POINT_SPECS[n].group for n in self._points},
+                             image)
+
+    def _repr_png_(self) -> bytes:
+        from facegen.display import png_bytes
+
+        return png_bytes(self.picture())
+
+    def _repr_html_(self) -> str:
+        from facegen.display import html_figure
+
+        extra = ", with its 68-point set" if self._points68 is not None else ""
+        return html_figure(self.picture(), f"{len(self)} feature points{extra}")
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, FeaturePoints):
             return NotImplemented

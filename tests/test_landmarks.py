@@ -73,3 +73,30 @@ def test_no_68_in_no_68_out(astronaut, astronaut_ref68):
     assert r.target_points68 is None and r.target_points.points68 is None
     r0 = facegen.generate(astronaut, astronaut_ref68, "happy", intensity=0.0)
     np.testing.assert_array_equal(r0.target_points68, astronaut_ref68)
+
+
+def test_rich_display_of_points_analysis_and_result(astronaut, astronaut_ref68):
+    import cv2
+
+    from facegen.display import MAX_SIDE
+
+    def decode(png):
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+        return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+
+    pts = facegen.FeaturePoints.from_ibug68(astronaut_ref68)
+    img = decode(pts._repr_png_())
+    assert max(img.shape[:2]) <= MAX_SIDE and (img != 255).any()
+    assert "68-point set" in pts._repr_html_() and "<img" in pts._repr_html_()
+    big = cv2.resize(astronaut, (2048, 2048))
+    a = facegen.analyze(big, partial=True)
+    pic = decode(a._repr_png_())
+    assert max(pic.shape[:2]) == MAX_SIDE             # a 2048 px photo is shown at 640
+    assert "face region" in a._repr_html_()
+    r = facegen.generate(astronaut, astronaut_ref68, "happy")
+    both = decode(r._repr_png_())
+    half = (both.shape[1] - 6) // 2                   # before | 6 px | after
+    left, right = both[:, :half], both[:, -half:]
+    assert (both[:, half:half + 6] == 255).all()
+    assert np.abs(left.astype(int) - right.astype(int)).max() > 20   # they differ
+    assert "before | after" in r._repr_html_()

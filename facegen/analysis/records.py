@@ -245,6 +245,36 @@ class Analysis:
         return np.asarray(xy, np.float64) if self.geometry is None else \
             self.geometry.to_full(xy)
 
+    def picture(self) -> np.ndarray:
+        """The photo (shrunk for display) with the face region's ellipse and the feature
+        points (:mod:`facegen.display`): what Jupyter shows."""
+        import cv2
+
+        from facegen.display import draw_points, shrink
+
+        img, s = shrink(self.image)
+        if self.face is not None:
+            (cx, cy), (ax, ay) = self.face.center, self.face.axes
+            cv2.ellipse(img, (round(cx * s), round(cy * s)), (round(ax * s), round(ay * s)), 0,
+                        0, 360, (255, 215, 0), max(1, round(max(img.shape) / 320)), cv2.LINE_AA)
+        from facegen.points import POINT_SPECS
+
+        return draw_points(img, dict(self.points),
+                           {n: POINT_SPECS[n].group for n in self.points}, scale=s)
+
+    def _repr_png_(self) -> bytes:
+        from facegen.display import png_bytes
+
+        return png_bytes(self.picture())
+
+    def _repr_html_(self) -> str:
+        from facegen.display import html_figure
+
+        h, w = self.image.shape[:2]
+        found = "no face region" if self.face is None else "face region (yellow)"
+        return html_figure(self.picture(), f"{w}x{h}: {found}, {len(self.points)} points"
+                           + (f", {len(self.errors)} stage(s) gave up" if self.errors else ""))
+
     def copy(self) -> Analysis:
         """A shallow copy: new containers, the same arrays (stages never write in place)."""
         return dataclasses.replace(

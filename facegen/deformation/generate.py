@@ -65,6 +65,8 @@ class GenerateResult:
         When a 68-point set came in: where the deformation carried each of its points (the
         ``q`` the backward warp maps exactly onto the input point,
         :func:`facegen.deformation.landmarks.moved_points`); None otherwise.
+    source : uint8 ndarray (H, W, 3) or None
+        The input image (the "before" of the rich display; not a copy).
     """
 
     image: np.ndarray
@@ -80,6 +82,36 @@ class GenerateResult:
     applied: dict[str, float] = field(default_factory=dict)
     smooth: dict[str, SmoothTransform] = field(default_factory=dict)
     target_points68: np.ndarray | None = None
+    source: np.ndarray | None = field(default=None, repr=False)
+
+    def picture(self) -> np.ndarray:
+        """Before (``source``) and after side by side, cropped to the face (the meshes'
+        extent, with a margin) and shrunk for display (:mod:`facegen.display`): what
+        Jupyter shows."""
+        from facegen.display import shrink, side_by_side
+
+        h, w = self.image.shape[:2]
+        x0, y0, x1, y1 = 0, 0, w, h
+        if self.source_mesh.size:
+            lo, hi = self.source_mesh.reshape(-1, 2).min(0), self.source_mesh.reshape(-1, 2).max(0)
+            pad = 0.25 * (hi - lo)
+            x0, y0 = (max(0, int(v)) for v in lo - pad)
+            x1, y1 = min(w, int(hi[0] + pad[0]) + 1), min(h, int(hi[1] + pad[1]) + 1)
+        after = shrink(self.image[y0:y1, x0:x1], 480)[0]
+        if self.source is None:
+            return after
+        return side_by_side(shrink(self.source[y0:y1, x0:x1], 480)[0], after)
+
+    def _repr_png_(self) -> bytes:
+        from facegen.display import png_bytes
+
+        return png_bytes(self.picture())
+
+    def _repr_html_(self) -> str:
+        from facegen.display import html_figure
+
+        return html_figure(self.picture(), ("before | after: " if self.source is not None
+                                             else "") + self.summary())
 
     @property
     def target_points(self) -> FeaturePoints:
@@ -421,6 +453,7 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     per_point, _ = applied_share(table, applied)
     result = GenerateResult(out, src_tris, dst_tris, meshes, transforms, fp, applied, clamped,
                             timings, table, per_point, smooth)
+    result.source = img
     if fp.points68 is not None:
         result.target_points68 = moved_points(fp.points68, transforms, smooth)[0]
     return result
