@@ -334,3 +334,66 @@ def test_batch_points_out_writes_the_moved_points_beside_each_output(tmp_path, a
                                       want.image)
     np.testing.assert_allclose(facegen.read_points(out / "json" / "astro__happy.json").array(),
                                want.target_points.array(), atol=1e-3)
+
+
+def test_animate_writes_0_to_1_and_back_as_the_workbench_encodes_it(tmp_path, astronaut,
+                                                                   astronaut_ref68):
+    import imageio.v3 as iio
+
+    from facegen.tools import animate
+
+    facegen.save_image(tmp_path / "a.png", astronaut)
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    gif = tmp_path / "happy.gif"
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "happy", "--frames", "4",
+                 "--points", str(pts), "-o", str(gif), "--quiet"]) == 0
+    frames = iio.imread(gif, index=None)[..., :3]
+    assert frames.shape[0] == 6                      # 0, 1/3, 2/3, 1, 2/3, 1/3
+    pts_in = facegen.read_points(pts)
+    made = animate.expression_frames(astronaut, pts_in, "happy", 4)
+    np.testing.assert_array_equal(made[0], astronaut)       # intensity 0: the photo itself
+    assert np.abs(frames[0].astype(int) - astronaut).mean() < 3
+    full = facegen.generate(astronaut, pts_in, "happy").image
+    third = facegen.generate(astronaut, pts_in, "happy", intensity=1 / 3).image
+    # the GIF palette quantises: the frames are the generated ones to within its error
+    assert np.abs(frames[3].astype(int) - full).mean() < 3
+    assert np.abs(frames[1].astype(int) - third).mean() < 3
+    assert np.abs(frames[1].astype(int) - frames[5]).max() == 0   # and back
+    # the workbench encodes its frames with the same function
+    import sys as _sys
+
+    _sys.path.insert(0, str(REPO / "workbench"))
+    try:
+        import logic
+    finally:
+        _sys.path.remove(str(REPO / "workbench"))
+    fr = [astronaut, third, full]
+    assert logic.gif_bytes(fr) == animate.encode(fr, ".gif")
+    np.testing.assert_allclose(animate.intensities(9), np.linspace(0, 1, 9))
+
+
+def test_animate_mp4_and_errors(tmp_path, astronaut, astronaut_ref68):
+    pytest.importorskip("imageio_ffmpeg")
+
+    facegen.save_image(tmp_path / "a.png", astronaut[:301, :401])
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    mp4 = tmp_path / "sad.mp4"
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--frames", "3",
+                 "--points", str(pts), "-o", str(mp4), "-q"]) == 0
+    import cv2  # OpenCV's own FFmpeg reads it back
+
+    cap = cv2.VideoCapture(str(mp4))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    cap.release()
+    assert len(frames) == 4 and frames[0].shape[:2] == (300, 400)   # even sizes for H.264
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--frames", "1",
+                 "--points", str(pts), "-o", str(mp4)]) == 1
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--points", str(pts),
+                 "-o", str(tmp_path / "x.avi")]) == 1

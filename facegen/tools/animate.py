@@ -107,34 +107,28 @@ def encode(frames: Sequence[np.ndarray], suffix: str = ".gif", *, duration: floa
         iio.imwrite(buf, seq, extension=".gif", duration=int(round(duration * 1000)),
                     loop=loop)
         return buf.getvalue()
-    try:
-        import imageio_ffmpeg  # noqa: F401
-    except ImportError:
-        raise InvalidParamsError("an .mp4 needs the imageio-ffmpeg package: pip install "
-                                 "'facegen[video]' (or write a .gif)") from None
-    h, w = seq.shape[1] // 2 * 2, seq.shape[2] // 2 * 2
-    seq = np.ascontiguousarray(seq[:, :h, :w])
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "a.mp4"
-        iio.imwrite(path, seq, plugin="pyav" if _has_pyav() else None,
-                    **_mp4_kwargs(1.0 / duration))
-        return path.read_bytes()
-
-
-def _has_pyav() -> bool:
     import importlib.util
 
-    return importlib.util.find_spec("av") is not None
+    if importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise InvalidParamsError("an .mp4 needs the imageio-ffmpeg package: pip install "
+                                 "'facegen[video]' (or write a .gif)")
+    import tempfile
 
+    import imageio_ffmpeg
 
-def _mp4_kwargs(fps: float) -> dict[str, Any]:
-    if _has_pyav():
-        return {"codec": "libx264", "fps": fps}
-    # imageio's ffmpeg plugin: exact size (no resize to a multiple of 16), quiet
-    return {"extension": ".mp4", "fps": fps, "macro_block_size": 1, "codec": "libx264",
-            "ffmpeg_log_level": "error"}
+    h, w = seq.shape[1] // 2 * 2, seq.shape[2] // 2 * 2
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "a.mp4"
+        writer = imageio_ffmpeg.write_frames(str(path), (w, h), fps=1.0 / duration,
+                                             codec="libx264", pix_fmt_out="yuv420p",
+                                             macro_block_size=1, ffmpeg_log_level="error")
+        writer.send(None)
+        try:
+            for frame in seq:
+                writer.send(np.ascontiguousarray(frame[:h, :w]))
+        finally:
+            writer.close()
+        return path.read_bytes()
 
 
 def write_animation(path: str | Path, frames: Sequence[np.ndarray], *,
