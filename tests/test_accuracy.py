@@ -1,23 +1,23 @@
-"""Accuracy of the located points (issue 5), measured with facegen.evaluate.
+"""Accuracy of the located points, measured with facegen.evaluate.
 
 * synthetic easy set: every located point found on every face, each group's normalised mean
   error (NME, % of the reference's outer-eye-corner distance) <= 4 %;
 * skimage astronaut against its 68 dlib points: each group <= 10 %;
-* synthetic hard set and the six dev photos: the figures are printed (``pytest -s``) and each
+* synthetic hard set and the dev photos: the figures are printed (``pytest -s``) and each
   face's points are drawn into test-artifacts/; no exception other than FaceNotFoundError or
-  FeatureNotFoundError.
+  FeatureNotFoundError; a face on half the hard set and on every dev photo, and the median
+  eye error of the faces found within bounds.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
 import facegen
-from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints
+from facegen import FaceNotFoundError, FeatureNotFoundError, FeaturePoints, draw
 from facegen.io import load_image
 from facegen.points import LOCATED_POINTS
 from facegen.tools import evaluate
@@ -35,15 +35,11 @@ def _synthetic(name):
 
 
 def _draw(img, pred, ref, path: Path) -> None:
-    im = np.ascontiguousarray(img.copy())
+    """The reference points as green dots, the found ones as red crosses."""
     r = max(2, img.shape[1] // 300)
-    for n in ref:
-        if n in LOCATED_POINTS:
-            cv2.circle(im, tuple(int(round(v)) for v in ref[n]), r, (0, 255, 0), -1)
-    for n in pred:
-        if n in LOCATED_POINTS:
-            cv2.drawMarker(im, tuple(int(round(v)) for v in pred[n]), (255, 0, 0),
-                           cv2.MARKER_CROSS, 4 * r, max(1, r // 2))
+    im = draw.draw_points(img, ref, names=LOCATED_POINTS, color=(0, 255, 0), radius=r)
+    im = draw.draw_points(im, pred, names=LOCATED_POINTS, color=(255, 0, 0), radius=r,
+                          marker="cross")
     facegen.save_image(path, im)
 
 
@@ -54,6 +50,13 @@ def _run(img):
     except FaceNotFoundError as exc:
         return FeaturePoints(), exc
     return a.points, (a.errors[0] if a.errors else None)
+
+
+def _median_nme(scores, group: str) -> float:
+    """The median NME of ``group`` over the faces where it was scored (inf when none)."""
+    vals = [sc["groups"][group]["nme"] for sc in scores if group in sc["groups"]]
+    vals = [v for v in vals if np.isfinite(v)]
+    return float(np.median(vals)) if vals else float("inf")
 
 
 def _table(rows, title):
@@ -111,9 +114,12 @@ def test_hard_set_figures_and_no_crash(artifacts):
         if k < 4 and len(pts):
             _draw(f.image, pts, f.points, artifacts / f"features_hard_{k}.png")
     _table(rows, "synthetic hard set, NME % (figures for the issue note)")
-    assert len(rows) > 0
+    found = [sc for _, sc, _ in rows if sc is not None]
+    assert len(rows) == 20 and len(found) >= 10, f"a face on {len(found)} of {len(rows)}"
+    assert _median_nme(found, "eyes") <= 5.0     # 2.4 % with the defaults
 
 
+@pytest.mark.slow
 def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
     rows = []
     for path, p68 in dev_faces:
@@ -125,10 +131,12 @@ def test_dev_faces_figures_and_no_crash(dev_faces, artifacts):
         rows.append((path.stem, sc, err))
         _draw(img, pts, ref, artifacts / f"features_{path.stem}.png")
     _table(rows, "dev faces vs dlib 68 points, NME % (figures for the issue note)")
-    assert len(rows) == len(dev_faces)
+    found = [sc for _, sc, _ in rows if sc is not None]
+    assert len(found) == len(dev_faces), "a dev face whose face was not found"
+    assert _median_nme(found, "eyes") <= 20.0    # 10.6 % with the defaults
 
 
-# --- the three modes (issue 12) ----------------------------------------------------------------
+# --- the three modes ------------------------------------------------------------------------------
 
 def _mode_scores(faces, params):
     """Per face: (found every located point, mean NME %, per-group NME %)."""
@@ -158,6 +166,7 @@ def _pool(faces, params):
     return evaluate.summarize(table)
 
 
+@pytest.mark.slow
 def test_robust_mode_on_the_dev_faces(dev_faces):
     """Real photos, the issue's target (measured: robust finds every point on 12 of 12, 11
     of them with a mean error <= 10 %, 7.0 % on average over those; the default mode 4 of
@@ -174,6 +183,7 @@ def test_robust_mode_on_the_dev_faces(dev_faces):
     assert np.mean(found) < np.mean([n for ok, n, _ in default if ok])
 
 
+@pytest.mark.slow
 def test_robust_mode_on_the_synthetic_sets():
     """The issue's targets. Hard set: every point on >= 95 % of the faces, each group
     <= 6 % (measured: 20 of 20; 3.9-5.4 %). Easy set: no group worse than the default
