@@ -45,7 +45,8 @@ $(FLOORS)/.installed: pyproject.toml
 		--resolution lowest-direct -e ".[dev]"
 	touch $@
 
-## make test-floors: the fast tests on the oldest versions pyproject.toml allows
+## make test-floors: the fast tests on the oldest versions pyproject.toml allows (not green
+## yet: with numpy 1.26 the newest pyarrow, which streamlit pulls in, refuses to import)
 test-floors: $(FLOORS)/.installed
 	$(FLOORS)/bin/python -m pip list --format=freeze > $(FLOORS)/versions.txt
 	$(FLOORS)/bin/python -m pytest -m "not slow" -q -p no:cacheprovider
