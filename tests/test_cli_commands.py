@@ -289,3 +289,111 @@ def test_batch_command_on_synthetic_faces_with_points(tmp_path):
                 np.testing.assert_array_equal(facegen.load_image(out), want)
     assert res.returncode == (1 if n_failed else 0), res.stderr
     assert f"{6 - n_failed}/6 outputs ok" in res.stdout
+
+
+def test_generate_points_out_writes_the_moved_points_in_each_format(tmp_path, astronaut,
+                                                                   astronaut_ref68):
+    facegen.save_image(tmp_path / "a.png", astronaut)
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    want = facegen.generate(astronaut, facegen.read_points(pts), "happy")
+    for suffix in (".json", ".csv", ".pts"):
+        out = tmp_path / f"moved{suffix}"
+        assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(pts),
+                     "-o", str(tmp_path / "h.png"), "--points-out", str(out)]) == 0
+        back = facegen.read_points(out)
+        if suffix == ".pts":
+            np.testing.assert_allclose(back.points68, want.target_points68, atol=1e-3)
+        else:
+            np.testing.assert_allclose(back.array(), want.target_points.array(), atol=1e-3)
+    assert not np.allclose(facegen.read_points(tmp_path / "moved.json").points68,
+                           astronaut_ref68, atol=0.5)
+    # named points only (from an analysis or our JSON): a .pts cannot hold them
+    named = tmp_path / "named.json"
+    facegen.FeaturePoints(dict(want.points)).to_json(named)
+    assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(named),
+                 "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.pts")]) == 1
+    assert main(["generate", str(tmp_path / "a.png"), "-e", "happy", "--points", str(named),
+                 "-o", str(tmp_path / "h.png"), "--points-out", str(tmp_path / "x.txt")]) == 1
+
+
+def test_batch_points_out_writes_the_moved_points_beside_each_output(tmp_path, astronaut,
+                                                                    astronaut_ref68):
+    in_dir, pts_dir, out = tmp_path / "in", tmp_path / "pts", tmp_path / "out"
+    in_dir.mkdir()
+    pts_dir.mkdir()
+    facegen.save_image(in_dir / "astro.png", astronaut)
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts_dir / "astro.pts")
+    want = facegen.generate(astronaut, facegen.read_points(pts_dir / "astro.pts"), "happy")
+    for fmt in ("pts", "json"):
+        assert main(["batch", str(in_dir), str(out / fmt), "-e", "happy", "--points-dir",
+                     str(pts_dir), "--points-out", fmt, "--quiet"]) == 0
+        moved = facegen.read_points(out / fmt / f"astro__happy.{fmt}")
+        np.testing.assert_allclose(moved.points68, want.target_points68, atol=1e-3)
+        np.testing.assert_array_equal(facegen.load_image(out / fmt / "astro__happy.png"),
+                                      want.image)
+    np.testing.assert_allclose(facegen.read_points(out / "json" / "astro__happy.json").array(),
+                               want.target_points.array(), atol=1e-3)
+
+
+def test_animate_writes_0_to_1_and_back_as_the_workbench_encodes_it(tmp_path, astronaut,
+                                                                   astronaut_ref68):
+    import imageio.v3 as iio
+
+    from facegen.tools import animate
+
+    facegen.save_image(tmp_path / "a.png", astronaut)
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    gif = tmp_path / "happy.gif"
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "happy", "--frames", "4",
+                 "--points", str(pts), "-o", str(gif), "--quiet"]) == 0
+    frames = iio.imread(gif, index=None)[..., :3]
+    assert frames.shape[0] == 6                      # 0, 1/3, 2/3, 1, 2/3, 1/3
+    pts_in = facegen.read_points(pts)
+    made = animate.expression_frames(astronaut, pts_in, "happy", 4)
+    np.testing.assert_array_equal(made[0], astronaut)       # intensity 0: the photo itself
+    assert np.abs(frames[0].astype(int) - astronaut).mean() < 3
+    full = facegen.generate(astronaut, pts_in, "happy").image
+    third = facegen.generate(astronaut, pts_in, "happy", intensity=1 / 3).image
+    # the GIF palette quantises: the frames are the generated ones to within its error
+    assert np.abs(frames[3].astype(int) - full).mean() < 3
+    assert np.abs(frames[1].astype(int) - third).mean() < 3
+    assert np.abs(frames[1].astype(int) - frames[5]).max() == 0   # and back
+    # the workbench encodes its frames with the same function
+    import sys as _sys
+
+    _sys.path.insert(0, str(REPO / "workbench"))
+    try:
+        import logic
+    finally:
+        _sys.path.remove(str(REPO / "workbench"))
+    fr = [astronaut, third, full]
+    assert logic.gif_bytes(fr) == animate.encode(fr, ".gif")
+    np.testing.assert_allclose(animate.intensities(9), np.linspace(0, 1, 9))
+
+
+def test_animate_mp4_and_errors(tmp_path, astronaut, astronaut_ref68):
+    pytest.importorskip("imageio_ffmpeg")
+
+    facegen.save_image(tmp_path / "a.png", astronaut[:301, :401])
+    pts = tmp_path / "a.pts"
+    facegen.FeaturePoints.from_ibug68(astronaut_ref68).to_pts(pts)
+    mp4 = tmp_path / "sad.mp4"
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--frames", "3",
+                 "--points", str(pts), "-o", str(mp4), "-q"]) == 0
+    import cv2  # OpenCV's own FFmpeg reads it back
+
+    cap = cv2.VideoCapture(str(mp4))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    cap.release()
+    assert len(frames) == 4 and frames[0].shape[:2] == (300, 400)   # even sizes for H.264
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--frames", "1",
+                 "--points", str(pts), "-o", str(mp4)]) == 1
+    assert main(["animate", str(tmp_path / "a.png"), "-e", "sad", "--points", str(pts),
+                 "-o", str(tmp_path / "x.avi")]) == 1

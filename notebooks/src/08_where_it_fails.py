@@ -121,7 +121,7 @@ for label, p in MODES.items():
     tables[label], status = run(p)
     bi = evaluate.by_image(tables[label])
     per_image[label] = pd.DataFrame({"status": pd.Series(status), "NME %": bi["nme_all"],
-                                     "missing %": bi["fail_all"]})
+                                     "missing %": bi["miss_all"]})
 both = pd.concat(per_image, axis=1)
 both.index = [f"{n}: {coverage.loc[n, 'cases']}" for n in both.index]
 both
@@ -135,7 +135,7 @@ both
 # Over the whole hard set, per group of points:
 
 # %%
-summary = pd.concat({k: evaluate.summarize(t)[["nme", "median", "failure_rate"]] for k, t in tables.items()}, axis=1)
+summary = pd.concat({k: evaluate.summarize(t)[["nme", "median", "missing_rate"]] for k, t in tables.items()}, axis=1)
 summary
 
 # %% [markdown]
@@ -147,7 +147,7 @@ easy_rows = {}
 for label, p in MODES.items():
     pairs = [(f.name, facegen.analyze(f.image, p, partial=True).points, f.points)
              for f in facegen.synthetic.load_set("easy")]
-    easy_rows[label] = evaluate.summarize(evaluate.evaluate_pairs(pairs)).loc["all", ["nme", "median", "failure_rate"]]
+    easy_rows[label] = evaluate.summarize(evaluate.evaluate_pairs(pairs)).loc["all", ["nme", "median", "missing_rate"]]
 pd.DataFrame(easy_rows).T
 
 # %% [markdown]
@@ -194,7 +194,7 @@ for label in MODES:
           f"median NME of those {st.loc[found, 'NME %'].median():.1f} %")
 
 # %% [markdown]
-# A refusal raises the failure rate, but it is better for anyone who uses the points than a
+# A refusal raises the missing rate, but it is better for anyone who uses the points than a
 # confident wrong answer.
 #
 # * **beard, glasses, hair over the forehead**: the face is found, but dark non-skin shapes lie
@@ -309,7 +309,7 @@ print(f"{f.name} ({', '.join(f.params.cases)}): skin found in the true face "
 try:
     a = facegen.analyze(f.image, p, partial=True)
     s = evaluate.score(a.points, f.points)
-    print(f"face found; NME {s['all']['nme']:.1f} %, missing {s['all']['failure_rate']:.0f} %")
+    print(f"face found; NME {s['all']['nme']:.1f} %, missing {s['all']['missing_rate']:.0f} %")
     dot = max(3, f.image.shape[0] // 60)
     pic = draw.draw_points(draw.draw_points(f.image, f.points, (0, 160, 255), radius=dot), a.points, radius=dot - 1)
 except facegen.FaceNotFoundError as exc:

@@ -25,7 +25,7 @@
 # \qquad \text{fail}(v) = 100\,\% \cdot \frac{\#\text{true points not found at } v}{\#\text{true points}} .$$
 #
 # The best value minimises a named criterion: `mean_nme` (the NME over every point found) or
-# `failure_first` (the failure rate, ties broken by the NME). The stages before the parameter's
+# `missing_first` (the missing rate, ties broken by the NME). The stages before the parameter's
 # own run once per face, not once per value, so a sweep of an eye rule costs a fraction of
 # re-running everything (`benchmarks/bench_tune.py`).
 #
@@ -60,11 +60,11 @@ print(NAME, "=", facegen.Params.paper().eyes.max_width_to_height, "in the paper;
       "first stage that reads it:", first_stage(NAME))
 t = facegen.tune(HARD, HARD, NAME, range=(1.5, 5.0), count=8, params="paper")
 print(t.summary())
-t.table[[NAME, "nme_eyes", "nme_brows", "nme", "failure_rate", "fail_eyes", "fail_brows",
+t.table[[NAME, "nme_eyes", "nme_brows", "nme", "missing_rate", "miss_eyes", "miss_brows",
          "faces_found", "seconds"]]
 
 # %% [markdown]
-# The same table as curves: the NME of each group (above) and the failure rates (below), the
+# The same table as curves: the NME of each group (above) and the missing rates (below), the
 # paper's value dashed, the best value ringed (`t.plot()` draws it with OpenCV; `t.figure()` is
 # the interactive plotly version, `t.to_html(...)` writes it to a file):
 
@@ -78,18 +78,18 @@ t.figure().show()
 # Rule 3 cuts candidates that are too wide for an eye. At the paper's 2.5 it also cuts real eyes
 # (notebook 04: true eyes are up to about 3 : 1, wider when the lids are half closed); relaxing it
 # lets them through, and the overall NME falls. But the two criteria need not agree: a looser
-# rule also lets *wrong* candidates through on some faces, and the failure rate of the brows
+# rule also lets *wrong* candidates through on some faces, and the missing rate of the brows
 # (searched above the eyes found) moves on its own:
 
 # %%
-for crit in ("mean_nme", "failure_first"):
+for crit in ("mean_nme", "missing_first"):
     r = t.with_criterion(crit)
     b = r.best_row
-    print(f"{crit:14s} best {NAME} = {r.best:.2f}: NME {b['nme']:.2f} %, failure {b['failure_rate']:.1f} %")
+    print(f"{crit:14s} best {NAME} = {r.best:.2f}: NME {b['nme']:.2f} %, missing {b['missing_rate']:.1f} %")
 
 # %% [markdown]
 # Which faces move? The per-face table holds every face at every value (the NME over its points
-# found, and its failure rate); the faces whose error changes most between the paper's value and
+# found, and its missing rate); the faces whose error changes most between the paper's value and
 # the best one, with the hard set's case labels:
 
 # %%
@@ -110,7 +110,7 @@ moved.sort_values("change")
 #
 # * **Faces not found** count all their points as failures at every value: the skin rule of
 #   Eq. 4-6 misses them (very dark or very light skin, a skin-coloured backdrop; notebook 08).
-#   No eye threshold runs before the face region, so the failure rate has a floor that no value
+#   No eye threshold runs before the face region, so the missing rate has a floor that no value
 #   of rule 3 moves: the flat part of the lower curves.
 # * **A face region in the wrong place**: on some skin-coloured backdrops the face stage takes a
 #   piece of the backdrop for the face (an NME far above 100 % in the table above). Every point
@@ -125,7 +125,7 @@ moved.sort_values("change")
 # %%
 check = facegen.tune(EASY, EASY, NAME, values=[paper_v, t.best], params="paper")
 print("facegen's default for rule 3 (Params()):", facegen.Params().eyes.max_width_to_height)
-check.table[[NAME, "nme_eyes", "nme", "failure_rate", "faces_found"]]
+check.table[[NAME, "nme_eyes", "nme", "missing_rate", "faces_found"]]
 
 # %% [markdown]
 # If the tuned value is no worse on the easy faces, it improves the rule; if it is worse, it
@@ -144,7 +144,7 @@ check.table[[NAME, "nme_eyes", "nme", "failure_rate", "faces_found"]]
 # %%
 PARAM = "brows.max_gap_eye_heights"     # brow rule 4: the brow's top at most this many eye heights above the eye's
 VALUES = [1.0, 2.0, 3.0, 4.0]           # the paper: 3
-CRITERION = "mean_nme"                  # or "failure_first"
+CRITERION = "mean_nme"                  # or "missing_first"
 
 mine = facegen.tune(HARD, HARD, PARAM, values=VALUES, params="paper", criterion=CRITERION)
 print(mine.summary())

@@ -17,7 +17,7 @@ from facegen.analysis.records import STAGES
 from facegen.errors import FaceGenError, InvalidParamsError
 from facegen.params import Params
 
-#: The groups of the table's ``nme_<group>`` / ``fail_<group>`` columns (evaluate's groups).
+#: The groups of the table's ``nme_<group>`` / ``miss_<group>`` columns (evaluate's groups).
 TUNE_GROUPS: tuple[str, ...] = ("brows", "eyes", "nose", "mouth", "face")
 
 #: Parameter stages that do not change the points (nothing to tune against references).
