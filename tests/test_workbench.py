@@ -554,12 +554,12 @@ def test_streamlit_settings_are_the_same_for_every_way_of_starting_the_workbench
 
     seen = {}
 
-    def call(cmd, env=None):
+    def serve(cmd, env=None):
         seen["cmd"] = cmd
         return 0
 
-    monkeypatch.setattr(command.subprocess, "call", call)
-    assert command.run(argparse.Namespace(image=None, port=8599)) == 0
+    monkeypatch.setattr(command, "serve", serve)
+    assert command.run(argparse.Namespace(image=None, port=8599, host=None, cache_mb=None)) == 0
     cmd = seen["cmd"]
     flags = {a: cmd[i + 1] for i, a in enumerate(cmd[:-1]) if a.startswith("--")}
     for section, values in cfg.items():

@@ -5,6 +5,7 @@ environment variable ``FACEGEN_IMAGE``; the default face is scikit-image's astro
 Session state keys and the per-stage caches are documented in ``workbench/state.py``.
 """
 
+import state
 import streamlit as st
 
 st.set_page_config(page_title="facegen workbench", page_icon=":performing_arts:", layout="wide")
@@ -28,4 +29,7 @@ PAGES = {
     ],
 }
 
-st.navigation(PAGES).run()
+try:
+    st.navigation(PAGES).run()
+finally:  # what this run changed is kept for a reload (state.remember)
+    state.remember()

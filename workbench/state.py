@@ -69,6 +69,13 @@ Session state keys (the one place they are documented; every page goes through h
     The parameter widgets; primed from ``params`` whenever a page draws them, so they survive
     switching pages (Streamlit forgets the state of widgets not drawn on a run).
 
+``session_key`` : str
+    The random key of the session kept on the server for a reload (:func:`remember`,
+    :func:`restore`), in the URL as the query parameter ``s``. A reload or a reconnect with
+    it brings back the photo, face, points and parameters (:data:`KEPT`); a key the server
+    no longer has (restarted, or evicted within the byte budget) opens the Input page with
+    one line saying so.
+
 ``face_drag_done`` : int
     The time stamp of the last click or drag on the Input page's photo already applied.
 
@@ -92,7 +99,16 @@ Tuning ``tune.*`` (the sweep's settings and its last result ``tune.result``, eac
 
 Caching
 -------
-Each analysis stage is one :func:`st.cache_resource` entry keyed on the image key, the
+Every picture the workbench keeps for its sessions (the photos by content key, each stage's
+outcome, the views, the deformations, the sessions kept for a reload) is one entry of one
+cache bounded in bytes (:func:`pictures`, ``bytecache.ByteLRU``; the budget is
+``facegen workbench --cache-mb`` / ``FACEGEN_CACHE_MB``, :data:`DEFAULT_CACHE_MB` by
+default). It is shared by every session's thread: one lock, each entry computed once however
+many sessions ask for it at the same time; an entry evicted is computed again when asked for;
+an outcome of an unexpected error is not kept. The small memos of points objects
+(:class:`_Memo`) have a lock each.
+
+Each analysis stage is one entry keyed on the image key, the
 chosen face (``face_choice``), the stage name and the JSON of the parameters of that stage
 and the stages before it (see ``logic.STAGE_DEPS``): moving an eye slider reruns the eye
 stage and what follows, never skin or cleanup. The start of the analysis (the candidate
@@ -111,13 +127,18 @@ full photo, and send pictures at screen size only (``ui.DISPLAY_SIDE``).
 
 from __future__ import annotations
 
+import copy
 import functools
 import os
+import re
+import secrets
+import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
+import bytecache
 import logic
 import numpy as np
 import streamlit as st
@@ -135,7 +156,6 @@ BLOCKING = ("skin", "cleanup", "face", "maps")
 STAGE_TITLES = {"skin": "Skin", "cleanup": "Noise filtering", "face": "Face region",
                 "maps": "Feature maps", "eyes": "Eyes", "brows": "Brows", "mouth": "Mouth",
                 "nose": "Nose", "corrections": "Correction points"}
-_MAX_IMAGES = 12
 #: The modes of the sidebar's switch (``facegen.MODES``): the paper as printed and corrected,
 #: today's defaults, and the robust steps for the photos people bring.
 MODES = {"paper": "Paper", "default": "Default", "robust": "Robust"}
@@ -183,46 +203,79 @@ class Outcome:
         return any(self.status.get(s) not in (None, "ok") for s in BLOCKING)
 
 
-# --- the image store -------------------------------------------------------------------------
+# --- the pictures' cache ---------------------------------------------------------------------
+#: The byte budget of everything the workbench keeps for its sessions (photos, analyses,
+#: views, deformations, the sessions kept for a reload), in MB, when neither
+#: ``facegen workbench --cache-mb`` nor ``FACEGEN_CACHE_MB`` says otherwise: a tenth of a
+#: 24 GB machine's memory, a dozen full analyses of a 40 MP photo or hundreds of a phone's.
+DEFAULT_CACHE_MB = 2048
+
+
+def cache_budget_mb(environ=None) -> int:
+    """The byte budget in MB: ``FACEGEN_CACHE_MB`` (a whole number >= 64; ``facegen
+    workbench`` checks it and passes ``--cache-mb`` in it), else :data:`DEFAULT_CACHE_MB`."""
+    environ = os.environ if environ is None else environ
+    text = str(environ.get("FACEGEN_CACHE_MB", "")).strip()
+    try:
+        mb = int(text)
+    except ValueError:
+        return DEFAULT_CACHE_MB
+    return mb if mb >= 64 else DEFAULT_CACHE_MB
+
+
 @st.cache_resource(show_spinner=False)
-def _image_store() -> OrderedDict:
-    return OrderedDict()
+def pictures() -> bytecache.ByteLRU:
+    """The one cache of every session's pictures, bounded in bytes (``bytecache.ByteLRU``,
+    :func:`cache_budget_mb`): the photos by content key, each stage's outcome, the views,
+    the deformations and the sessions kept for a reload. An entry evicted is computed again
+    when a session asks for it."""
+    return bytecache.ByteLRU(cache_budget_mb() * 2**20)
 
 
 def register_image(rgb: np.ndarray) -> str:
-    """Put an image in the shared store (bounded, oldest out) and return its key."""
+    """Put an image in the shared store (within the byte budget) and return its key."""
     key = logic.image_key(rgb)
-    store = _image_store()
-    store[key] = rgb
-    store.move_to_end(key)
-    while len(store) > _MAX_IMAGES:
-        store.popitem(last=False)
+    pictures().put(("image", key), rgb)
     return key
+
+
+def _stored_image(key: str) -> np.ndarray:
+    """The image with ``key`` for a cached computation: from the store, or the session's own
+    photo when its key is ``key`` (put back in the store). Never another photo: a key nobody
+    holds raises KeyError (which no cache keeps)."""
+    rgb = pictures().get(("image", key))
+    if rgb is not None:
+        return rgb
+    ss = st.session_state
+    own = ss.get("image") if ss.get("image_key") == key else None
+    if own is None:
+        raise KeyError(f"no photo with key {key} in this session or the store")
+    register_image(own)
+    return own
 
 
 def image(key: str | None = None) -> np.ndarray:
     """The current image (or the one with ``key``), RGB uint8.
 
     The session holds its own image (``image``); the shared store only lets the cached
-    stages find it by key. When other sessions' images pushed it out of the store, it is put
-    back from the session: a session never loses its photo to another one."""
+    stages find it by key. When other sessions' pictures pushed it out of the store, it is
+    put back from the session: a session never loses its photo to another one. A key this
+    session does not hold, and the store no longer has, gives the session's own photo."""
     ss = st.session_state
     if key is None:
         if "image_key" not in ss:
             init()
         key = ss["image_key"]
-    store = _image_store()
-    if key not in store:
-        own = ss.get("image") if ss.get("image_key") == key else None
-        if own is None:  # a key of no image this session holds: the session's own image
-            own = ss.get("image")
-            if own is None:
-                set_image(_default_image()[0], "astronaut", "default")
-                own = ss["image"]
-            key = register_image(own)
-        else:
-            register_image(own)
-    return store[key]
+    try:
+        return _stored_image(key)
+    except KeyError:
+        pass
+    own = ss.get("image")
+    if own is None:
+        set_image(_default_image()[0], "astronaut", "default")
+        own = ss["image"]
+    register_image(own)
+    return own
 
 
 def _default_image() -> tuple[np.ndarray, str, str]:
@@ -273,13 +326,106 @@ def set_mode(mode: str) -> None:
     st.session_state["mode"] = mode
     set_params(mode_params(mode))
 
+# --- the session kept for a reload -----------------------------------------------------------
+#: The URL's query parameter that names the session kept on the server (a random key; it is
+#: only ever looked up in :func:`pictures`, never made into a path or anything else).
+SESSION_PARAM = "s"
+_SESSION_KEY = re.compile(r"[A-Za-z0-9_-]{16,64}")
+#: The session keys a reload brings back (with the photo itself).
+KEPT = ("image", "image_key", "image_name", "image_source", "face_choice", "points_override",
+        "points_origin", "manual_points", "manual_undo", "truth_points", "mode", "params",
+        "expression", "intensity", "displacements")
+#: The one line a page shows when the URL names a session the server no longer has.
+STALE_SESSION = ("This link's session is no longer on the server (the server restarted, or "
+                 "dropped it to stay within its memory budget): starting again with the "
+                 "astronaut.")
+
+
+def _url_key() -> str | None:
+    """The session key in the URL: None when there is none, "" when it is not one of ours."""
+    try:
+        text = st.query_params.get(SESSION_PARAM)
+    except Exception:  # no Streamlit run (a test calling the functions directly)
+        return None
+    if text is None:
+        return None
+    return text if _SESSION_KEY.fullmatch(text) else ""
+
+
+def session_key() -> str:
+    """This session's key (in the URL as ``?s=...``), made when the session starts."""
+    ss = st.session_state
+    if "session_key" not in ss:
+        init()
+    return ss["session_key"]
+
+
+def remember() -> None:
+    """Keep this session's photo, face, points and parameters (:data:`KEPT`) on the server
+    under its key, within the pictures' byte budget, for a reload or a reconnect to bring
+    back (:func:`restore`). Cheap: the record holds the session's own objects, no copies,
+    and its photo is counted once with the photo's entry in the store. Called at the start
+    and the end of every run."""
+    ss = st.session_state
+    key = ss.get("session_key")
+    if not key or "image_key" not in ss:
+        return
+    pictures().put(("session", key), {k: ss[k] for k in KEPT if k in ss})
+
+
+def restore(key: str) -> bool:
+    """Put back the session kept under ``key`` (:func:`remember`); False when the server has
+    none (it restarted, or the record was evicted)."""
+    rec = pictures().get(("session", key)) if key else None
+    if rec is None or "image" not in rec:
+        return False
+    ss = st.session_state
+    for k, v in rec.items():
+        # lists and dicts are this session's own from now on (the undo stack grows in place)
+        ss[k] = copy.copy(v) if isinstance(v, (list, dict)) else v
+    ss["image_key"] = register_image(ss["image"])
+    ss["session_key"] = key
+    ss["notice"] = ("info", f"Restored this session from the server: {ss.get('image_name')}, "
+                            "its face, points and parameters.")
+    return True
+
+
+def _keep_key_in_url() -> None:
+    key = st.session_state.get("session_key")
+    try:
+        if key and st.query_params.get(SESSION_PARAM) != key:
+            st.query_params[SESSION_PARAM] = key
+    except Exception:  # no Streamlit run
+        pass
+
+
+def _new_session() -> None:
+    """A session's first run: the one its URL names, or a new one (with one line saying so
+    when the URL names a session the server no longer has, on the Input page)."""
+    ss = st.session_state
+    key = _url_key()
+    if key and restore(key):
+        return
+    rgb, name, source = _default_image()
+    ss["params"] = DEFAULT_PARAMS
+    set_image(rgb, name, source)
+    ss["session_key"] = secrets.token_urlsafe(18)
+    if key is not None:
+        ss["notice"] = ("warning", STALE_SESSION)
+        _keep_key_in_url()
+        remember()
+        try:
+            st.switch_page("app_pages/input.py")
+        except st.errors.StreamlitAPIException:  # no such page here (a test's own script)
+            pass
+
+
 def init() -> None:
-    """Fill in the defaults of every session key (called at the top of each page)."""
+    """Fill in the defaults of every session key (called at the top of each page); on a
+    session's first run, bring back the session its URL names (:func:`restore`)."""
     ss = st.session_state
     if "image_key" not in ss:
-        rgb, name, source = _default_image()
-        ss["params"] = DEFAULT_PARAMS
-        set_image(rgb, name, source)
+        _new_session()
     ss.setdefault("mode", DEFAULT_MODE)
     ss.setdefault("params", mode_params(ss["mode"]))
     ss.setdefault("face_choice", None)
@@ -293,6 +439,10 @@ def init() -> None:
     ss.setdefault("gif", None)
     ss.setdefault("gif_key", None)
     ss.setdefault("notice", None)
+    if "session_key" not in ss:
+        ss["session_key"] = secrets.token_urlsafe(18)
+    _keep_key_in_url()
+    remember()
 
 
 def params() -> Params:
@@ -332,20 +482,26 @@ def _describe(exc: BaseException) -> str:
     return text[0].upper() + text[1:] if text else text
 
 
-@st.cache_resource(max_entries=24, show_spinner=False)
+def _no_error(o: Outcome) -> bool:
+    """Keep an outcome unless a stage hit an unexpected error (which may be of this session's
+    moment only, e.g. memory, and must not be handed to another session)."""
+    return "error" not in o.status.values()
+
+
+@bytecache.cached(lambda: pictures(), "start", keep=_no_error)
 def _start(image_key: str, face, deps: str) -> Outcome:
     """The start of an analysis: the candidate faces and the working copy around the chosen
     one (``facegen.analysis.start``), cached on the image, the face and what it reads."""
     p = logic.params_from_deps_json(deps)
     try:
-        return Outcome(start(image(image_key), p, face=face))
+        return Outcome(start(_stored_image(image_key), p, face=face))
     except FaceGenError as exc:  # e.g. a grayscale photo: nothing can run
-        rgb = image(image_key)
+        rgb = _stored_image(image_key)
         return Outcome(Analysis(image=rgb, params=p), {"skin": "failed"},
                        {"skin": _describe(exc)})
 
 
-@st.cache_resource(max_entries=96, show_spinner=False)
+@bytecache.cached(lambda: pictures(), "stage", keep=_no_error)
 def _stage(image_key: str, stage: str, deps: str, face=None) -> Outcome:
     """Run ``stage`` on the cached result of the stage before it (cache key: the arguments)."""
     i = STAGES.index(stage)
@@ -426,7 +582,38 @@ def base_points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
     return o.a.points, "detected"
 
 
-_MERGED: OrderedDict = OrderedDict()
+class _Memo:
+    """A small memo of values made from immutable objects (points), keyed on the object's
+    identity and keeping the object (so that its id cannot be reused while remembered); at
+    most ``size`` entries, oldest out; shared by every session's thread, hence one lock."""
+
+    def __init__(self, size: int = 16):
+        self.size = size
+        self._lock = threading.Lock()
+        self._data: OrderedDict = OrderedDict()
+
+    def get(self, key, obj):
+        """The value remembered for ``key`` when it was made from ``obj`` itself, else None."""
+        with self._lock:
+            hit = self._data.get(key)
+            if hit is None or hit[0] is not obj:
+                return None
+            self._data.move_to_end(key)
+            return hit[1]
+
+    def put(self, key, obj, value) -> None:
+        with self._lock:
+            self._data[key] = (obj, value)
+            self._data.move_to_end(key)
+            while len(self._data) > self.size:
+                self._data.popitem(last=False)
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._data)
+
+
+_MERGED = _Memo(16)
 
 
 def points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
@@ -438,13 +625,11 @@ def points(o: Outcome | None = None) -> tuple[FeaturePoints, str]:
         return base, origin
     # the same merged object while neither changes (the warp's cache key is its JSON)
     key = (id(base), tuple(sorted(manual.items())))
-    hit = _MERGED.get(key)
-    if hit is None or hit[0] is not base:
-        hit = (base, logic.merge_manual(base, manual))
-        _MERGED[key] = hit
-        while len(_MERGED) > 16:
-            _MERGED.popitem(last=False)
-    return hit[1], f"{origin} + {len(manual)} placed by hand"
+    merged = _MERGED.get(key, base)
+    if merged is None:
+        merged = logic.merge_manual(base, manual)
+        _MERGED.put(key, base, merged)
+    return merged, f"{origin} + {len(manual)} placed by hand"
 
 
 def _points_state() -> tuple:
@@ -490,14 +675,14 @@ def reset_points() -> None:
 
 
 # --- the deformation -------------------------------------------------------------------------
-@st.cache_resource(max_entries=48, show_spinner=False)
+@bytecache.cached(lambda: pictures(), "generate")
 def _generate(image_key: str, points_json: str, expression: str, intensity: float,
               disp: tuple, warp_json: str, view: tuple | None = None):
     """``facegen.generate`` on the image, or with ``view = (box, scale)`` on that view of it
     (the crop at screen size the Expression page shows)."""
     p = Params.from_json(warp_json)
     pts = FeaturePoints.from_json(points_json)
-    img = image(image_key) if view is None else _view_rgb(image_key, *view)
+    img = _stored_image(image_key) if view is None else _view_rgb(image_key, *view)
     t0 = time.perf_counter()
     try:
         r = facegen.generate(img, pts,
@@ -508,9 +693,9 @@ def _generate(image_key: str, points_json: str, expression: str, intensity: floa
     return r, time.perf_counter() - t0
 
 
-@st.cache_resource(max_entries=24, show_spinner=False)
+@bytecache.cached(lambda: pictures(), "view")
 def _view_rgb(image_key: str, box: tuple, scale: float, sharp: bool = False) -> np.ndarray:
-    return logic.render_view(image(image_key), logic.View(box, scale), sharp=sharp)
+    return logic.render_view(_stored_image(image_key), logic.View(box, scale), sharp=sharp)
 
 
 def view_rgb(view: logic.View, *, sharp: bool = False) -> np.ndarray:
@@ -520,30 +705,28 @@ def view_rgb(view: logic.View, *, sharp: bool = False) -> np.ndarray:
                      float(view.scale), bool(sharp))
 
 
-_VIEW_POINTS: OrderedDict = OrderedDict()
+_VIEW_POINTS = _Memo(16)
 
 
 def _points_in_view(pts: FeaturePoints, view: logic.View) -> FeaturePoints:
     """``pts`` in the pixels of ``view`` (the same object while neither changes)."""
     key = (id(pts), view)
-    hit = _VIEW_POINTS.get(key)
-    if hit is not None and hit[0] is pts:
-        return hit[1]
+    hit = _VIEW_POINTS.get(key, pts)
+    if hit is not None:
+        return hit
     x0, y0 = view.box[:2]
     s = float(view.scale)
     w = round((view.box[2] - x0) * s)
     h = round((view.box[3] - y0) * s)
     moved = pts.mapped(lambda q: ((q[0] - x0 + 0.5) * s - 0.5, (q[1] - y0 + 0.5) * s - 0.5),
                        image={"width": w, "height": h})
-    _VIEW_POINTS[key] = (pts, moved)
-    while len(_VIEW_POINTS) > 16:
-        _VIEW_POINTS.popitem(last=False)
+    _VIEW_POINTS.put(key, pts, moved)
     return moved
 
 
-@st.cache_resource(max_entries=16, show_spinner=False)
+@bytecache.cached(lambda: pictures(), "screen")
 def _screen_copy(image_key: str, side: int) -> np.ndarray:
-    return logic.fit_width(image(image_key), side)
+    return logic.fit_width(_stored_image(image_key), side)
 
 
 def screen_copy(side: int = 900) -> tuple[np.ndarray, logic.View]:
@@ -554,11 +737,12 @@ def screen_copy(side: int = 900) -> tuple[np.ndarray, logic.View]:
     return small, logic.View((0, 0, w, h), small.shape[1] / w)
 
 
-@st.cache_resource(max_entries=16, show_spinner=False)
+@bytecache.cached(lambda: pictures(), "encoded")
 def _view_encoded(image_key: str, box: tuple, scale: float, side: int) -> tuple[bytes, str]:
     import ui
 
-    return ui.encode(logic.render_view(image(image_key), logic.View(box, scale)), side=side)
+    return ui.encode(logic.render_view(_stored_image(image_key), logic.View(box, scale)),
+                     side=side)
 
 
 def view_encoded(view: logic.View, side: int = 720) -> tuple[bytes, str]:
@@ -597,25 +781,22 @@ def generate(pts: FeaturePoints, expression: str, intensity: float,
     warp_json = _warp_json(params().warp)
     r, seconds = _generate(st.session_state["image_key"], points_json(pts), expression,
                            round(float(intensity), 4), disp, warp_json, key_view)
-    if isinstance(r, BaseException):
-        raise r.with_traceback(None)
+    if isinstance(r, BaseException):  # a copy: the cached one may be raised in another thread
+        raise copy.copy(r).with_traceback(None)
     return r, seconds
 
 
-_POINTS_JSON: OrderedDict = OrderedDict()
+_POINTS_JSON = _Memo(16)
 
 
 def points_json(pts: FeaturePoints) -> str:
     """``pts.to_json(indent=None)``, made once per points object (FeaturePoints never change;
     the cached analyses and the session hand out the same objects on every rerun). The memo
     keeps the object itself so that its id cannot be reused while remembered."""
-    hit = _POINTS_JSON.get(id(pts))
-    if hit is not None and hit[0] is pts:
-        return hit[1]
-    text = pts.to_json(indent=None)
-    _POINTS_JSON[id(pts)] = (pts, text)
-    while len(_POINTS_JSON) > 16:
-        _POINTS_JSON.popitem(last=False)
+    text = _POINTS_JSON.get(id(pts), pts)
+    if text is None:
+        text = pts.to_json(indent=None)
+        _POINTS_JSON.put(id(pts), pts, text)
     return text
 
 

@@ -1,0 +1,588 @@
+"""The workbench for a class: one ``facegen workbench`` server, N real browser sessions at once.
+
+Each session (a Playwright context in headless chromium) uploads its own photo (640x480, 12 MP
+and 40 MP in turn, made from the dev faces or scikit-image's astronaut), switches the mode to
+Paper and back to Robust, moves a threshold slider and the expression slider, clicks a point
+into place on the Points page and exports the points (JSON) and the result (PNG). Then, for a
+fixed time, it keeps moving sliders (a threshold slider of another page each round, three
+steps up and three back, and the intensity three down and three up) and exports again.
+
+Printed, in one run:
+
+* **errors**: exceptions shown in any page (``stException``), errors raised in the page's
+  JavaScript, connection-error dialogs (target 0);
+* **cross-talk**: whether every session's two exports (after its actions, and after the timed
+  moves, which end where they started) are bit-identical to the same actions done by that
+  session alone on a fresh server (target: all);
+* **slider moves**: p50/p95 of the time from the key press to the page done (its run over and
+  every image loaded), N at once against each session alone (the same moves), and the ratio
+  (target p95 <= 4x);
+* **memory**: the server's peak RSS (the ``facegen workbench`` process and its Streamlit
+  child), and its RSS after the sessions left (target peak <= 4 GB);
+* **soak** (``--soak``): sessions arriving and leaving (each with a new photo, a fresh content
+  key) for that many seconds, N at a time; the RSS where it settled after the first minute
+  against the RSS at the end (target: within 10 %).
+
+Run: ``.venv/bin/python benchmarks/bench_load.py --sessions 8 --seconds 120 --soak 600``
+(the CI's short version is tests/test_browser.py's load test: 3 sessions, under a minute:
+``--sessions 3 --seconds 10 --sizes small --soak 0``). The machine may be shared: compare
+the ratios of one run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import hashlib
+import json
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import urllib.request
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync"]
+#: (name, width, height) of the photo sizes, in the order the sessions take them
+SIZES = {"small": (640, 480), "12mp": (4000, 3000), "40mp": (7680, 5120)}
+#: The threshold sliders the timed rounds move, one per round (page, label on the page)
+SLIDERS = [("skin", "White radius"), ("cleanup", "Smallest component"),
+           ("face", "Least skin ratio"), ("eyes", "Canny low threshold"),
+           ("mouth", "eta factor")]
+TITLES = {"input": "Input", "skin": "Skin", "cleanup": "Noise filtering",
+          "face": "Face region", "eyes": "Eyes and brows", "mouth": "Mouth and nose",
+          "points": "Points", "expression": "Expression", "export": "Export"}
+CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordinates"]'
+#: Counts the app's runs (the attribute Streamlit sets on its root while a script runs)
+RUNS_SCRIPT = """
+(() => {
+  window.__runs = 0; window.__dones = 0;
+  const hook = () => {
+    const app = document.querySelector('[data-testid="stApp"]');
+    if (!app) { setTimeout(hook, 50); return; }
+    let last = app.getAttribute('data-test-script-state');
+    new MutationObserver(() => {
+      const now = app.getAttribute('data-test-script-state');
+      if (now === last) return;
+      if (now === 'running') window.__runs += 1; else if (last === 'running') window.__dones += 1;
+      last = now;
+    }).observe(app, {attributes: true, attributeFilter: ['data-test-script-state']});
+  };
+  if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', hook);
+  else hook();
+})();
+"""
+IDLE = """(n) => {
+  const app = document.querySelector('[data-testid="stApp"]');
+  if (!app || window.__runs === undefined || window.__runs <= n) return false;
+  if (app.getAttribute('data-test-script-state') === 'running') return false;
+  if (document.querySelector('[data-testid="stSkeleton"]')) return false;
+  if (document.querySelector('[data-testid="stSpinner"]')) return false;
+  return Array.from(document.images).every(i => i.complete);
+}"""
+ERRORS = """() => {
+  const out = [];
+  for (const e of document.querySelectorAll('[data-testid="stException"]'))
+    out.push('exception: ' + e.innerText.slice(0, 300));
+  for (const e of document.querySelectorAll('[role="dialog"]'))
+    if (/error|miss|connect/i.test(e.innerText)) out.push('dialog: ' + e.innerText.slice(0, 300));
+  return out;
+}"""
+
+
+# --- photos ----------------------------------------------------------------------------------
+def sources() -> list[tuple[str, np.ndarray]]:
+    """The faces the photos are made of: the dev faces when present, else the astronaut
+    (flipped and cropped in turn, so that each session's photo differs)."""
+    out = []
+    for d in (REPO.parent / "shared" / "dev_faces", Path("/work/shared/dev_faces")):
+        if d.is_dir():
+            for name in ("df_img13", "df_img57", "df_img15", "df_img24", "df_img58",
+                         "df_img59", "df_img14", "df_img61"):
+                p = d / f"{name}.jpg"
+                if p.exists():
+                    bgr = cv2.imread(str(p))
+                    out.append((name, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)))
+            break
+    if not out:
+        from skimage import data
+
+        a = data.astronaut()
+        out = [("astronaut", a), ("astronaut_flip", a[:, ::-1].copy()),
+               ("astronaut_crop", a[20:500, 10:490].copy())]
+    return out
+
+
+def make_photo(src: np.ndarray, width: int, height: int, variant: int) -> np.ndarray:
+    """``src`` scaled to 80 % of the photo's height (or its width), placed off centre by
+    ``variant`` and the rest filled by replicating its border (no mirrored faces); the
+    variant also writes a small mark in a corner so that every photo has its own content key."""
+    h, w = src.shape[:2]
+    s = min(0.8 * height / h, 0.95 * width / w)
+    interp = cv2.INTER_AREA if s < 1 else cv2.INTER_CUBIC
+    im = cv2.resize(src, (max(1, round(w * s)), max(1, round(h * s))), interpolation=interp)
+    ih, iw = im.shape[:2]
+    x0 = (width - iw) // 2 + (variant % 5 - 2) * (width - iw) // 8
+    y0 = (height - ih) // 2
+    x0 = min(max(0, x0), width - iw)
+    out = cv2.copyMakeBorder(im, y0, height - ih - y0, x0, width - iw - x0, cv2.BORDER_REPLICATE)
+    rng = np.random.default_rng(variant)
+    out[:8, :8] = rng.integers(0, 255, (8, 8, 3), dtype=np.uint8)
+    return np.ascontiguousarray(out)
+
+
+def write_photo(rgb: np.ndarray, folder: Path, name: str) -> Path:
+    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+    if rgb.shape[0] * rgb.shape[1] <= 1_000_000:
+        path = folder / f"{name}.png"
+        cv2.imwrite(str(path), bgr)
+    else:  # a phone's JPEG
+        path = folder / f"{name}.jpg"
+        cv2.imwrite(str(path), bgr, [cv2.IMWRITE_JPEG_QUALITY, 92])
+    return path
+
+
+@dataclass
+class Plan:
+    """One session's photo and actions."""
+
+    index: int
+    photo: Path
+    size: tuple[int, int]
+    slider: int                       # the first threshold slider it moves (index of SLIDERS)
+
+
+def plans(n: int, sizes: list[str], folder: Path, start: int = 0) -> list[Plan]:
+    srcs = sources()
+    out = []
+    for i in range(start, start + n):
+        w, h = SIZES[sizes[i % len(sizes)]]
+        name, src = srcs[i % len(srcs)]
+        photo = write_photo(make_photo(src, w, h, i), folder, f"s{i:03d}_{name}_{w}x{h}")
+        out.append(Plan(i, photo, (w, h), i % len(SLIDERS)))
+    return out
+
+
+# --- the server ------------------------------------------------------------------------------
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def server(cache_mb: int | None = None, log: Path | None = None):
+    """``facegen workbench`` on a free port (its own command, as a teacher starts it); yields
+    (url, pid). Stopped with SIGTERM (which ends its Streamlit child)."""
+    port = free_port()
+    cmd = [sys.executable, "-m", "facegen.cli", "workbench", "--port", str(port)]
+    if cache_mb:
+        cmd += ["--cache-mb", str(cache_mb)]
+    out = open(log, "wb") if log else subprocess.DEVNULL
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT,
+                            env={**os.environ, "STREAMLIT_SERVER_FILE_WATCHER_TYPE": "none"})
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"facegen workbench exited with {proc.returncode}")
+            try:
+                with urllib.request.urlopen(f"{url}/_stcore/health", timeout=2) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError("the workbench did not start within 120 s")
+            time.sleep(0.3)
+        yield url, proc.pid
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        if log:
+            out.close()
+
+
+def tree_rss(pid: int) -> int:
+    """RSS in bytes of ``pid`` and its descendants."""
+    import psutil
+
+    try:
+        p = psutil.Process(pid)
+        procs = [p, *p.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return 0
+    total = 0
+    for q in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            total += q.memory_info().rss
+    return total
+
+
+class Sampler(threading.Thread):
+    """The server's RSS every ``every`` seconds, with time stamps."""
+
+    def __init__(self, pid: int, every: float = 1.0):
+        super().__init__(daemon=True)
+        self.pid, self.every = pid, every
+        self.samples: list[tuple[float, int]] = []
+        self._stop = threading.Event()
+
+    def run(self):
+        while not self._stop.is_set():
+            self.samples.append((time.monotonic(), tree_rss(self.pid)))
+            self._stop.wait(self.every)
+
+    def stop(self):
+        self._stop.set()
+        self.join(5)
+
+    def peak(self, since: float = 0.0) -> int:
+        return max((r for t, r in self.samples if t >= since), default=0)
+
+    def mean(self, t0: float, t1: float) -> float:
+        v = [r for t, r in self.samples if t0 <= t <= t1]
+        return statistics.fmean(v) if v else float("nan")
+
+
+# --- one session -----------------------------------------------------------------------------
+@dataclass
+class Result:
+    plan: Plan
+    moves: list[float] = field(default_factory=list)       # seconds per slider move
+    exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
+    errors: list[str] = field(default_factory=list)
+    rounds: int = 0
+
+
+class Session:
+    def __init__(self, browser, url: str, plan: Plan, res: Result):
+        self.browser, self.url, self.plan, self.res = browser, url, plan, res
+
+    async def __aenter__(self):
+        self.ctx = await self.browser.new_context(viewport={"width": 1440, "height": 1000},
+                                                  accept_downloads=True)
+        await self.ctx.add_init_script(RUNS_SCRIPT)
+        self.page = await self.ctx.new_page()
+        self.page.set_default_timeout(300_000)
+        self.page.on("pageerror", lambda exc: self.res.errors.append(f"pageerror: {exc}"))
+        return self
+
+    async def __aexit__(self, *exc):
+        await self.ctx.close()
+
+    async def runs(self) -> int:
+        return await self.page.evaluate("window.__runs || 0")
+
+    async def act(self, action, *, rerun: bool = True) -> float:
+        """Do ``action`` (a coroutine function) and wait for the app's run it starts to end
+        with every image loaded; the seconds it took."""
+        n = await self.runs()
+        t0 = time.perf_counter()
+        await action()
+        if rerun:
+            await self.page.wait_for_function(IDLE, arg=n, polling=50, timeout=600_000)
+        dt = time.perf_counter() - t0
+        await self.check()
+        return dt
+
+    async def check(self) -> None:
+        for e in await self.page.evaluate(ERRORS):
+            if e not in self.res.errors:
+                self.res.errors.append(e)
+
+    async def open(self) -> None:
+        await self.act(lambda: self.page.goto(self.url))
+
+    async def goto(self, name: str) -> None:
+        link = self.page.locator('[data-testid="stSidebarNav"] a', has_text=TITLES[name]).first
+        await self.act(link.click)
+
+    async def upload(self) -> None:
+        w, h = self.plan.size
+        box = self.page.locator('[data-testid="stFileUploader"]').filter(
+            has_text="Upload a photo").first
+        await box.locator('input[type="file"]').set_input_files(str(self.plan.photo))
+        await self.page.wait_for_function(
+            """(want) => Array.from(document.querySelectorAll('[data-testid="stSidebar"] *'))
+                .some(e => e.children.length === 0 && e.textContent.includes(want))""",
+            arg=f"{w} x {h}", polling=200, timeout=600_000)
+        await self.page.wait_for_function(IDLE, arg=-1, polling=100, timeout=600_000)
+        await self.check()
+
+    async def mode(self, label: str) -> None:
+        button = self.page.locator('[data-testid="stSidebar"] [data-testid="stButtonGroup"]') \
+            .get_by_text(label, exact=True)
+        await self.act(button.click)
+
+    async def slider_key(self, label: str, key: str) -> float:
+        thumb = self.page.locator('[data-testid="stSlider"]').filter(has_text=label) \
+            .locator('[role="slider"]').first
+        await thumb.focus()
+        dt = await self.act(lambda: self.page.keyboard.press(key))
+        self.res.moves.append(dt)
+        return dt
+
+    async def place_point(self, name: str = "mouth_r_corner") -> None:
+        box = self.page.locator('[data-testid="stSelectbox"]').filter(has_text="Point to place")
+
+        async def pick():
+            await box.click()
+            await self.page.keyboard.type(name)
+            await self.page.keyboard.press("Enter")
+        await self.act(pick)
+        img = self.page.frame_locator(CLICK_FRAME).first.locator("img")
+        await img.wait_for()
+        b = await img.bounding_box()
+        await self.act(lambda: img.click(position={"x": b["width"] * 0.45,
+                                                   "y": b["height"] * 0.7}))
+
+    async def export(self) -> None:
+        await self.goto("export")
+        digests = []
+        for label in ("Points (JSON)", "Result image (PNG)"):
+            async with self.page.expect_download(timeout=600_000) as dl:
+                await self.page.get_by_role("button", name=label).click()
+            d = await dl.value
+            data = Path(await d.path()).read_bytes()
+            digests.append(hashlib.sha1(data).hexdigest())
+        self.res.exports.append(tuple(digests))
+        await self.check()
+
+    async def round(self, r: int) -> None:
+        """One timed round: a threshold slider three steps up and back, the intensity three
+        steps down and back (ending where it started)."""
+        page, label = SLIDERS[(self.plan.slider + r) % len(SLIDERS)]
+        await self.goto(page)
+        for key in ("ArrowRight",) * 3 + ("ArrowLeft",) * 3:
+            await self.slider_key(label, key)
+        await self.goto("expression")
+        for key in ("ArrowLeft",) * 3 + ("ArrowRight",) * 3:
+            await self.slider_key("Intensity", key)
+        self.res.rounds += 1
+
+    async def actions(self) -> None:
+        """The fixed actions: upload, modes, a threshold slider, the expression, a point,
+        an export."""
+        await self.open()
+        await self.upload()
+        await self.mode("Paper")
+        await self.mode("Robust")
+        page, label = SLIDERS[self.plan.slider]
+        await self.goto(page)
+        await self.slider_key(label, "ArrowRight")
+        await self.goto("expression")
+        await self.slider_key("Intensity", "End")
+        await self.goto("points")
+        await self.place_point()
+        await self.export()
+
+
+async def run_session(browser, url: str, plan: Plan, seconds: float, rounds: int | None = None,
+                      ) -> Result:
+    res = Result(plan)
+    try:
+        async with Session(browser, url, plan, res) as s:
+            await s.actions()
+            t_end = time.monotonic() + seconds
+            r = 0
+            while (rounds is None and time.monotonic() < t_end) or \
+                    (rounds is not None and r < rounds):
+                await s.round(r)
+                r += 1
+            await s.export()
+    except Exception as exc:  # a timeout, a missing widget: the page did not work
+        res.errors.append(f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}")
+    return res
+
+
+async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path) -> list[Result]:
+    """Each session's actions and one timed round by itself, on a fresh server."""
+    from playwright.async_api import async_playwright
+
+    out = []
+    with server(cache_mb, log) as (url, _pid):
+        async with async_playwright() as pw:
+            b = await pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            for p in plans_:
+                t0 = time.monotonic()
+                out.append(await run_session(b, url, p, 0, rounds=rounds))
+                print(f"  alone {p.photo.name}: {time.monotonic() - t0:.0f} s, "
+                      f"{len(out[-1].errors)} errors", flush=True)
+            await b.close()
+    return out
+
+
+async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: int | None,
+                   sizes: list[str], folder: Path, log: Path) -> dict:
+    from playwright.async_api import async_playwright
+
+    report: dict = {}
+    with server(cache_mb, log) as (url, pid):
+        sampler = Sampler(pid)
+        sampler.start()
+        report["rss_idle"] = tree_rss(pid)
+        async with async_playwright() as pw:
+            b = await pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            t0 = time.monotonic()
+            results = await asyncio.gather(*(run_session(b, url, p, seconds) for p in plans_))
+            report["together_s"] = time.monotonic() - t0
+            report["results"] = results
+            report["peak"] = sampler.peak()
+            await asyncio.sleep(20)
+            report["rss_after"] = tree_rss(pid)
+            if soak > 0:
+                report["soak"] = await soak_run(b, url, len(plans_), soak, sizes, folder,
+                                                sampler, start=len(plans_))
+                report["peak_soak"] = sampler.peak()
+            await b.close()
+        await asyncio.sleep(30)   # Streamlit forgets a closed session's state after a while
+        report["rss_left"] = tree_rss(pid)
+        sampler.stop()
+        report["samples"] = sampler.samples
+    return report
+
+
+async def soak_run(b, url: str, n: int, seconds: float, sizes: list[str], folder: Path,
+                   sampler: Sampler, start: int) -> dict:
+    """For ``seconds``: ``n`` sessions at a time, each arriving with a new photo, doing the
+    actions and one round, exporting and leaving; a new one arrives in its place."""
+    t0 = time.monotonic()
+    t_end = t0 + seconds
+    counter = [start]
+    done: list[Result] = []
+
+    async def lane():
+        while time.monotonic() < t_end:
+            i = counter[0]
+            counter[0] += 1
+            p = (await asyncio.to_thread(plans, 1, sizes, folder, i))[0]
+            done.append(await run_session(b, url, p, 0, rounds=1))
+            with contextlib.suppress(OSError):
+                p.photo.unlink()
+
+    await asyncio.gather(*(lane() for _ in range(n)))
+    t1 = time.monotonic()
+    return {"t0": t0, "t1": t1, "sessions": done,
+            "settled": sampler.mean(t0 + 50, t0 + 70),
+            "end": sampler.mean(t1 - 30, t1)}
+
+
+# --- the report ------------------------------------------------------------------------------
+def pct(v: list[float], q: float) -> float:
+    if not v:
+        return float("nan")
+    v = sorted(v)
+    i = min(len(v) - 1, max(0, round(q / 100 * (len(v) - 1))))
+    return v[i]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sessions", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=120,
+                    help="the timed phase: each session moves sliders this long")
+    ap.add_argument("--soak", type=float, default=0,
+                    help="then sessions arriving and leaving for this many seconds")
+    ap.add_argument("--sizes", default="small,12mp,40mp",
+                    help=f"photo sizes the sessions take in turn, of {', '.join(SIZES)}")
+    ap.add_argument("--cache-mb", type=int, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    args = ap.parse_args(argv)
+    sizes = args.sizes.split(",")
+    if not Path(CHROMIUM).exists():
+        print(f"{CHROMIUM} is missing", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory(prefix="facegen-load-") as tmp:
+        folder = Path(tmp)
+        ps = plans(args.sessions, sizes, folder)
+        print(f"{args.sessions} sessions, photos: " +
+              ", ".join(f"{p.size[0]}x{p.size[1]}" for p in ps), flush=True)
+        t = time.monotonic()
+        solo = asyncio.run(alone(ps, 1, args.cache_mb, folder / "alone.log"))
+        print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
+        rep = asyncio.run(together(ps, args.seconds, args.soak, args.cache_mb, sizes, folder,
+                                   folder / "together.log"))
+        log_tail = (folder / "together.log").read_text(errors="replace")[-3000:]
+    return report(args, solo, rep, log_tail)
+
+
+def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
+    GB = 2**30
+    results: list[Result] = rep["results"]
+    errors = [(r.plan.photo.name, e) for r in results + solo for e in r.errors]
+    same = []
+    for a, r in zip(solo, results, strict=True):
+        want = a.exports[0] if a.exports else None
+        ok = bool(r.exports) and want is not None and all(e == want for e in r.exports)
+        same.append(ok)
+    solo_moves = [m for r in solo for m in r.moves]
+    moves = [m for r in results for m in r.moves]
+    p50a, p95a, p50, p95 = (pct(solo_moves, 50), pct(solo_moves, 95), pct(moves, 50),
+                            pct(moves, 95))
+    print()
+    print(f"N = {len(results)} sessions at once for {args.seconds:.0f} s of slider moves "
+          f"(+ the actions: {rep['together_s']:.0f} s in all); "
+          f"rounds per session: {[r.rounds for r in results]}")
+    print(f"errors in any page: {len(errors)}   (target 0)")
+    for name, e in errors[:20]:
+        print(f"  {name}: {e}")
+    print(f"exports bit-identical to the session alone: {sum(same)}/{len(same)}   "
+          "(target: all)")
+    for r, ok in zip(results, same, strict=True):
+        if not ok:
+            print(f"  {r.plan.photo.name}: {len(r.exports)} exports differ or missing")
+    print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
+          f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 {p95:.2f} s "
+          f"({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
+    print(f"server RSS: idle {rep['rss_idle'] / GB:.2f} GB, peak {rep['peak'] / GB:.2f} GB "
+          f"(target <= 4 GB), 20 s after the sessions left {rep['rss_after'] / GB:.2f} GB")
+    out = {"sessions": len(results), "seconds": args.seconds, "errors": len(errors),
+           "identical": sum(same), "p50_alone": p50a, "p95_alone": p95a, "p50": p50,
+           "p95": p95, "p95_ratio": p95 / p95a, "rss_idle_gb": rep["rss_idle"] / GB,
+           "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB}
+    soak = rep.get("soak")
+    if soak:
+        ss = soak["sessions"]
+        serr = [(r.plan.photo.name, e) for r in ss for e in r.errors]
+        drift = soak["end"] / soak["settled"] - 1
+        print(f"soak {soak['t1'] - soak['t0']:.0f} s: {len(ss)} sessions arrived and left, "
+              f"{len(serr)} errors; RSS settled after the first minute "
+              f"{soak['settled'] / GB:.2f} GB, at the end {soak['end'] / GB:.2f} GB "
+              f"({drift:+.1%}, target within 10 %), peak {rep['peak_soak'] / GB:.2f} GB")
+        for name, e in serr[:10]:
+            print(f"  {name}: {e}")
+        out.update(soak_sessions=len(ss), soak_errors=len(serr),
+                   soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
+                   soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
+        errors += serr
+    print(f"server RSS 30 s after the last session left: {rep['rss_left'] / GB:.2f} GB")
+    out["rss_left_gb"] = rep["rss_left"] / GB
+    if "Traceback" in log_tail:
+        print("the server's log ends with a traceback:\n" + log_tail)
+    if args.json:
+        args.json.write_text(json.dumps(out, indent=2))
+    return 0 if not errors and all(same) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
