@@ -25,7 +25,7 @@ Printed, in one run:
 
 Run: ``.venv/bin/python benchmarks/bench_load.py --sessions 8 --seconds 120 --soak 600``
 (the CI's short version is tests/test_browser.py's load test: 3 sessions, under a minute:
-``--sessions 3 --seconds 10 --sizes small --soak 0``). The machine may be shared: compare
+``--sessions 3 --seconds 0 --sizes small --soak 0 --settle 5``). The machine may be shared: compare
 the ratios of one run.
 """
 
@@ -75,12 +75,20 @@ RUNS_SCRIPT = """
     const app = document.querySelector('[data-testid="stApp"]');
     if (!app) { setTimeout(hook, 50); return; }
     let last = app.getAttribute('data-test-script-state');
-    new MutationObserver(() => {
-      const now = app.getAttribute('data-test-script-state');
-      if (now === last) return;
-      if (now === 'running') window.__runs += 1; else if (last === 'running') window.__dones += 1;
-      last = now;
-    }).observe(app, {attributes: true, attributeFilter: ['data-test-script-state']});
+    if (last === 'running') window.__runs += 1;
+    // every value the attribute took, from the records (a run may start and end between
+    // two calls of the observer)
+    new MutationObserver((records) => {
+      const seq = records.map(r => r.oldValue).concat(
+        [app.getAttribute('data-test-script-state')]).slice(1);
+      for (const now of seq) {
+        if (now === last) continue;
+        if (now === 'running') window.__runs += 1;
+        else if (last === 'running') window.__dones += 1;
+        last = now;
+      }
+    }).observe(app, {attributes: true, attributeOldValue: true,
+                     attributeFilter: ['data-test-script-state']});
   };
   if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', hook);
   else hook();
@@ -300,7 +308,14 @@ class Session:
         t0 = time.perf_counter()
         await action()
         if rerun:
-            await self.page.wait_for_function(IDLE, arg=n, polling=50, timeout=600_000)
+            try:
+                await self.page.wait_for_function("(n) => (window.__runs || 0) > n", arg=n,
+                                                  polling=20, timeout=120_000)
+            except Exception:   # no run came of it
+                self.res.errors.append(f"no run of the app within 120 s of {action}")
+                n = -1
+            await self.page.wait_for_function(IDLE, arg=min(n, await self.runs() - 1),
+                                              polling=50, timeout=600_000)
         dt = time.perf_counter() - t0
         await self.check()
         return dt
@@ -336,7 +351,7 @@ class Session:
 
     async def slider_key(self, label: str, key: str) -> float:
         thumb = self.page.locator('[data-testid="stSlider"]').filter(has_text=label) \
-            .locator('[role="slider"]').first
+            .locator('input[type="range"]').first
         await thumb.focus()
         dt = await self.act(lambda: self.page.keyboard.press(key))
         self.res.moves.append(dt)
@@ -350,18 +365,26 @@ class Session:
             await self.page.keyboard.type(name)
             await self.page.keyboard.press("Enter")
         await self.act(pick)
+        # zoomed 8x the view is centred on the point: a click beside the centre moves it by
+        # a pixel or two of the photo (a fixed, small, valid move at any photo size)
+        zoom = self.page.locator('[data-testid="stButtonGroup"]').get_by_text("8x", exact=True)
+        await self.act(zoom.first.click)
         img = self.page.frame_locator(CLICK_FRAME).first.locator("img")
         await img.wait_for()
         b = await img.bounding_box()
-        await self.act(lambda: img.click(position={"x": b["width"] * 0.45,
-                                                   "y": b["height"] * 0.7}))
+        await self.act(lambda: img.click(position={"x": b["width"] * 0.5 + 12,
+                                                   "y": b["height"] * 0.5 + 8}))
 
     async def export(self) -> None:
         await self.goto("export")
         digests = []
         for label in ("Points (JSON)", "Result image (PNG)"):
+            button = self.page.get_by_role("button", name=label)
+            if not await button.count():   # no result (a refusal, said on the page)
+                digests.append("none")
+                continue
             async with self.page.expect_download(timeout=600_000) as dl:
-                await self.page.get_by_role("button", name=label).click()
+                await button.click()
             d = await dl.value
             data = Path(await d.path()).read_bytes()
             digests.append(hashlib.sha1(data).hexdigest())
@@ -415,6 +438,22 @@ async def run_session(browser, url: str, plan: Plan, seconds: float, rounds: int
     return res
 
 
+async def abandon(browser, url: str, plan: Plan) -> Result:
+    """A session that uploads its photo and closes its browser while the photo is analysed."""
+    res = Result(plan)
+    try:
+        async with Session(browser, url, plan, res) as s:
+            await s.open()
+            box = s.page.locator('[data-testid="stFileUploader"]').filter(
+                has_text="Upload a photo").first
+            await box.locator('input[type="file"]').set_input_files(str(plan.photo))
+            await s.page.wait_for_timeout(1500)
+    except Exception as exc:
+        res.errors.append(f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}")
+    res.rounds = -1
+    return res
+
+
 async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path) -> list[Result]:
     """Each session's actions and one timed round by itself, on a fresh server."""
     from playwright.async_api import async_playwright
@@ -433,7 +472,7 @@ async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path
 
 
 async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: int | None,
-                   sizes: list[str], folder: Path, log: Path) -> dict:
+                   sizes: list[str], folder: Path, log: Path, settle: float = 130) -> dict:
     from playwright.async_api import async_playwright
 
     report: dict = {}
@@ -454,9 +493,17 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
                 report["soak"] = await soak_run(b, url, len(plans_), soak, sizes, folder,
                                                 sampler, start=len(plans_))
                 report["peak_soak"] = sampler.peak()
+            # Streamlit keeps a closed session's state for 2 minutes (for a reconnect) and
+            # drops it when its storage is next touched: wait, then one session comes and goes
+            await asyncio.sleep(settle)
+            ctx = await b.new_context()
+            page = await ctx.new_page()
+            await page.goto(url)
+            await page.wait_for_timeout(3000)
+            await ctx.close()
+            await asyncio.sleep(5)
+            report["rss_left"] = tree_rss(pid)
             await b.close()
-        await asyncio.sleep(30)   # Streamlit forgets a closed session's state after a while
-        report["rss_left"] = tree_rss(pid)
         sampler.stop()
         report["samples"] = sampler.samples
     return report
@@ -476,7 +523,10 @@ async def soak_run(b, url: str, n: int, seconds: float, sizes: list[str], folder
             i = counter[0]
             counter[0] += 1
             p = (await asyncio.to_thread(plans, 1, sizes, folder, i))[0]
-            done.append(await run_session(b, url, p, 0, rounds=1))
+            if i % 4 == 3:   # one in four leaves while its upload is being analysed
+                done.append(await abandon(b, url, p))
+            else:
+                done.append(await run_session(b, url, p, 0, rounds=1))
             with contextlib.suppress(OSError):
                 p.photo.unlink()
 
@@ -496,6 +546,18 @@ def pct(v: list[float], q: float) -> float:
     return v[i]
 
 
+def load_alone(path: Path, ps: list[Plan]) -> list[Result]:
+    """The alone runs saved by ``--alone-to`` (the same sessions: the photos are made the
+    same way from the same sources)."""
+    saved = json.loads(path.read_text())
+    out = []
+    for p, d in zip(ps, saved, strict=True):
+        if d["photo"] != p.photo.name:
+            raise SystemExit(f"{path} is of other sessions ({d['photo']} vs {p.photo.name})")
+        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"]))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sessions", type=int, default=8)
@@ -506,7 +568,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default="small,12mp,40mp",
                     help=f"photo sizes the sessions take in turn, of {', '.join(SIZES)}")
     ap.add_argument("--cache-mb", type=int, default=None)
+    ap.add_argument("--settle", type=float, default=130,
+                    help="seconds to wait after the last session left before the last RSS")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--alone-to", type=Path, default=None,
+                    help="save the alone runs (exports, slider times) to this file")
+    ap.add_argument("--alone-only", action="store_true", help="only the alone runs")
+    ap.add_argument("--alone-from", type=Path, default=None,
+                    help="take the alone runs from this file (--alone-to of an earlier run)")
     args = ap.parse_args(argv)
     sizes = args.sizes.split(",")
     if not Path(CHROMIUM).exists():
@@ -518,10 +587,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.sessions} sessions, photos: " +
               ", ".join(f"{p.size[0]}x{p.size[1]}" for p in ps), flush=True)
         t = time.monotonic()
-        solo = asyncio.run(alone(ps, 1, args.cache_mb, folder / "alone.log"))
-        print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
+        if args.alone_from:
+            solo = load_alone(args.alone_from, ps)
+            print(f"alone: from {args.alone_from}", flush=True)
+        else:
+            solo = asyncio.run(alone(ps, 1 if args.seconds > 0 else 0, args.cache_mb,
+                                     folder / "alone.log"))
+            print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
+        if args.alone_to:
+            args.alone_to.write_text(json.dumps(
+                [{"photo": r.plan.photo.name, "moves": r.moves, "exports": r.exports,
+                  "errors": r.errors} for r in solo], indent=1))
+            if args.alone_only:
+                return 0
         rep = asyncio.run(together(ps, args.seconds, args.soak, args.cache_mb, sizes, folder,
-                                   folder / "together.log"))
+                                   folder / "together.log", args.settle))
         log_tail = (folder / "together.log").read_text(errors="replace")[-3000:]
     return report(args, solo, rep, log_tail)
 
@@ -565,7 +645,9 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
         ss = soak["sessions"]
         serr = [(r.plan.photo.name, e) for r in ss for e in r.errors]
         drift = soak["end"] / soak["settled"] - 1
-        print(f"soak {soak['t1'] - soak['t0']:.0f} s: {len(ss)} sessions arrived and left, "
+        left = sum(r.rounds == -1 for r in ss)
+        print(f"soak {soak['t1'] - soak['t0']:.0f} s: {len(ss)} sessions arrived and left "
+              f"({left} of them mid-analysis), "
               f"{len(serr)} errors; RSS settled after the first minute "
               f"{soak['settled'] / GB:.2f} GB, at the end {soak['end'] / GB:.2f} GB "
               f"({drift:+.1%}, target within 10 %), peak {rep['peak_soak'] / GB:.2f} GB")
@@ -575,7 +657,8 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
                    soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
                    soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
         errors += serr
-    print(f"server RSS 30 s after the last session left: {rep['rss_left'] / GB:.2f} GB")
+    print(f"server RSS {args.settle:.0f} s after the last session left (and one more came and "
+          f"went): {rep['rss_left'] / GB:.2f} GB")
     out["rss_left_gb"] = rep["rss_left"] / GB
     if "Traceback" in log_tail:
         print("the server's log ends with a traceback:\n" + log_tail)

@@ -158,3 +158,25 @@ def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
         assert fine["meta"]["mouth_r_corner"]["source"] == "manual"
         assert page.locator('[data-testid="stException"]').count() == 0
         assert not errors, errors
+
+
+def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
+    """The short version of benchmarks/bench_load.py: three real browsers at once on one
+    ``facegen workbench`` server, each with its own 640x480 photo (upload, modes, a
+    threshold slider, the expression, a point placed by a click, the exports), against the
+    same actions done by each alone on a fresh server: no error in any page, every export
+    bit-identical, the server's memory within the 4 GB target."""
+    _require_browser()
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import bench_load
+
+    out = tmp_path / "load.json"
+    code = bench_load.main(["--sessions", "3", "--seconds", "0", "--sizes", "small",
+                            "--soak", "0", "--settle", "5", "--json", str(out)])
+    import json
+
+    figures = json.loads(out.read_text())
+    assert figures["errors"] == 0, figures
+    assert figures["identical"] == 3, figures
+    assert figures["peak_gb"] < 4.0, figures
+    assert code == 0

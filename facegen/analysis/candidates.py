@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from collections.abc import Sequence
-from functools import cache
 from typing import Any
 
 import cv2
@@ -90,13 +90,25 @@ _CASCADES = {
 }
 
 
-@cache
+#: Each thread's own cascades: one cv2.CascadeClassifier used by two threads at once fails
+#: (OpenCV asserts in getScaleData), and the workbench analyses every session in its thread.
+_THREAD_CASCADES = threading.local()
+
+
 def _cascade(name: str) -> cv2.CascadeClassifier:
+    """OpenCV's bundled cascade ``name``, loaded once per thread."""
+    mine = getattr(_THREAD_CASCADES, "by_name", None)
+    if mine is None:
+        mine = _THREAD_CASCADES.by_name = {}
+    c = mine.get(name)
+    if c is not None:
+        return c
     path = os.path.join(cv2.data.haarcascades, _CASCADES[name])
     c = cv2.CascadeClassifier(path)
     if c.empty():  # pragma: no cover - the wheel ships them
         raise FaceNotFoundError(f"OpenCV's {name} cascade could not be loaded from {path}; "
                                 "reinstall opencv-contrib-python-headless", reason="no_cascade")
+    mine[name] = c
     return c
 
 
