@@ -174,14 +174,20 @@ class Plan:
     slider: int                       # the first threshold slider it moves (index of SLIDERS)
 
 
-def plans(n: int, sizes: list[str], folder: Path, start: int = 0) -> list[Plan]:
+def plans(n: int, sizes: list[str], folder: Path, start: int = 0, pairs: bool = False,
+          ) -> list[Plan]:
+    """``n`` sessions' photos and actions; with ``pairs`` session i and i + n/2 have the same
+    photo and actions (two browsers doing the same thing at once: they must agree)."""
     srcs = sources()
     out = []
     for i in range(start, start + n):
-        w, h = SIZES[sizes[i % len(sizes)]]
-        name, src = srcs[i % len(srcs)]
-        photo = write_photo(make_photo(src, w, h, i), folder, f"s{i:03d}_{name}_{w}x{h}")
-        out.append(Plan(i, photo, (w, h), i % len(SLIDERS)))
+        j = start + (i - start) % (n // 2) if pairs else i
+        w, h = SIZES[sizes[j % len(sizes)]]
+        name, src = srcs[j % len(srcs)]
+        photo = folder / f"s{j:03d}_{name}_{w}x{h}"
+        found = [q for q in folder.glob(photo.name + ".*")]
+        photo = found[0] if found else write_photo(make_photo(src, w, h, j), folder, photo.name)
+        out.append(Plan(i, photo, (w, h), j % len(SLIDERS)))
     return out
 
 
@@ -253,15 +259,15 @@ class Sampler(threading.Thread):
         super().__init__(daemon=True)
         self.pid, self.every = pid, every
         self.samples: list[tuple[float, int]] = []
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def run(self):
-        while not self._stop.is_set():
+        while not self._halt.is_set():
             self.samples.append((time.monotonic(), tree_rss(self.pid)))
-            self._stop.wait(self.every)
+            self._halt.wait(self.every)
 
     def stop(self):
-        self._stop.set()
+        self._halt.set()
         self.join(5)
 
     def peak(self, since: float = 0.0) -> int:
@@ -489,6 +495,10 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             report["peak"] = sampler.peak()
             await asyncio.sleep(20)
             report["rss_after"] = tree_rss(pid)
+            n_err = sum(len(r.errors) for r in results)
+            print(f"together: {report['together_s']:.0f} s, {n_err} errors, peak RSS "
+                  f"{report['peak'] / 2**30:.2f} GB, 20 s later {report['rss_after'] / 2**30:.2f}"
+                  f" GB; exports {[r.exports for r in results]}", flush=True)
             if soak > 0:
                 report["soak"] = await soak_run(b, url, len(plans_), soak, sizes, folder,
                                                 sampler, start=len(plans_))
@@ -496,11 +506,12 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             # Streamlit keeps a closed session's state for 2 minutes (for a reconnect) and
             # drops it when its storage is next touched: wait, then one session comes and goes
             await asyncio.sleep(settle)
-            ctx = await b.new_context()
-            page = await ctx.new_page()
-            await page.goto(url)
-            await page.wait_for_timeout(3000)
-            await ctx.close()
+            with contextlib.suppress(Exception):
+                ctx = await b.new_context()
+                page = await ctx.new_page()
+                await page.goto(url, timeout=120_000)
+                await page.wait_for_timeout(3000)
+                await ctx.close()
             await asyncio.sleep(5)
             report["rss_left"] = tree_rss(pid)
             await b.close()
@@ -576,18 +587,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alone-only", action="store_true", help="only the alone runs")
     ap.add_argument("--alone-from", type=Path, default=None,
                     help="take the alone runs from this file (--alone-to of an earlier run)")
+    ap.add_argument("--pairs", action="store_true",
+                    help="no alone runs: session i and i + N/2 do the same with the same photo "
+                         "at once, and their exports must agree (and differ from the others')")
     args = ap.parse_args(argv)
     sizes = args.sizes.split(",")
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # the server is stopped too
     if not Path(CHROMIUM).exists():
         print(f"{CHROMIUM} is missing", file=sys.stderr)
         return 2
     with tempfile.TemporaryDirectory(prefix="facegen-load-") as tmp:
         folder = Path(tmp)
-        ps = plans(args.sessions, sizes, folder)
+        ps = plans(args.sessions, sizes, folder, pairs=args.pairs)
         print(f"{args.sessions} sessions, photos: " +
               ", ".join(f"{p.size[0]}x{p.size[1]}" for p in ps), flush=True)
         t = time.monotonic()
-        if args.alone_from:
+        if args.pairs:
+            solo = []
+        elif args.alone_from:
             solo = load_alone(args.alone_from, ps)
             print(f"alone: from {args.alone_from}", flush=True)
         else:
@@ -611,10 +628,20 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     results: list[Result] = rep["results"]
     errors = [(r.plan.photo.name, e) for r in results + solo for e in r.errors]
     same = []
-    for a, r in zip(solo, results, strict=True):
-        want = a.exports[0] if a.exports else None
-        ok = bool(r.exports) and want is not None and all(e == want for e in r.exports)
-        same.append(ok)
+    if args.pairs:
+        half = len(results) // 2
+        for a, r in zip(results[:half], results[half:], strict=False):
+            want = a.exports[0] if a.exports else None
+            same.append(bool(r.exports) and want is not None and
+                        all(e == want for e in a.exports + r.exports))
+        same += same
+        firsts = [r.exports[0][0] for r in results[:half] if r.exports]
+        print(f"points of the {half} photos all different: {len(set(firsts)) == len(firsts)}")
+    else:
+        for a, r in zip(solo, results, strict=True):
+            want = a.exports[0] if a.exports else None
+            ok = bool(r.exports) and want is not None and all(e == want for e in r.exports)
+            same.append(ok)
     solo_moves = [m for r in solo for m in r.moves]
     moves = [m for r in results for m in r.moves]
     p50a, p95a, p50, p95 = (pct(solo_moves, 50), pct(solo_moves, 95), pct(moves, 50),
@@ -626,11 +653,15 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     print(f"errors in any page: {len(errors)}   (target 0)")
     for name, e in errors[:20]:
         print(f"  {name}: {e}")
-    print(f"exports bit-identical to the session alone: {sum(same)}/{len(same)}   "
-          "(target: all)")
+    print(f"exports bit-identical to the session alone"
+          f"{' (--pairs: to the other session of the same photo)' if args.pairs else ''}: "
+          f"{sum(same)}/{len(same)}   (target: all)")
     for r, ok in zip(results, same, strict=True):
         if not ok:
             print(f"  {r.plan.photo.name}: {len(r.exports)} exports differ or missing")
+    if args.alone_from and args.pairs:   # the alone times of an earlier run, for the ratio
+        solo_moves = [m for d in json.loads(args.alone_from.read_text()) for m in d["moves"]]
+        p50a, p95a = pct(solo_moves, 50), pct(solo_moves, 95)
     print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
           f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 {p95:.2f} s "
           f"({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")

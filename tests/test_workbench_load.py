@@ -185,7 +185,7 @@ def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_lin
             wb.wait_idle(page)
             page.get_by_text("Restored this session").first.wait_for(timeout=60_000)
             chosen = page.locator('[data-testid="stSidebar"] [data-testid="stButtonGroup"] '
-                                  'button[kind="segmented_controlActive"]')
+                                  'button[aria-checked="true"]')
             assert chosen.inner_text().strip() == "Paper"
             assert page.get_by_role("heading", name="Skin").count() >= 1
 
