@@ -85,7 +85,7 @@ def test_session_keys_are_documented_in_state():
         if k.startswith(stages):       # documented as w.<stage>.<field>
             continue
         if k.startswith(("pick.", "reset.", "crop.", "w.d.", "fix.", "face.", "face_box.",
-                         "compare.")):
+                         "compare.", "later.")):
             k = k.split(".")[0] + "." if not k.startswith("w.d.") else "w.d."
             assert f"``{k}" in doc, f"session key pattern {k!r} is not documented"
             continue
@@ -315,11 +315,21 @@ def changed_pixels(at: AppTest) -> list[str]:
 def test_expression_intensity_changes_the_result_and_reset_restores_it():
     at = open_with_truth("expression")
     assert at.selectbox(key="w.expression").value == "happy"
+    # the page opens on the preset at intensity 1: a visible change, said so in one line
+    assert at.slider(key="w.intensity").value == 1.0
+    assert changed_pixels(at) not in (["0"], [])
+    one = main_images(at)
+    assert any(c.value.startswith("Applied: happy at intensity 1.00") for c in at.caption)
+    assert not any("identical to the original" in s.value for s in at.success)
+    at.slider(key="w.intensity").set_value(0.0).run()
+    assert not at.exception
     assert changed_pixels(at) == ["0"]          # intensity 0: the photo itself
     zero = main_images(at)
+    assert zero != one
+    # the summary agrees with what was applied: nothing, never "applied 100 %" beside it
+    assert any(c.value.startswith("Nothing to apply") for c in at.caption)
+    assert not any("applied 100" in c.value for c in at.caption)
     at.slider(key="w.intensity").set_value(1.0).run()
-    assert not at.exception
-    assert changed_pixels(at) not in (["0"], [])
     assert main_images(at) != zero
     at.selectbox(key="w.expression").set_value("sad").run()
     sad = main_images(at)
@@ -330,6 +340,21 @@ def test_expression_intensity_changes_the_result_and_reset_restores_it():
     assert at.slider(key="w.intensity").value == 0.0
     assert changed_pixels(at) == ["0"]
     assert any("identical to the original" in s.value for s in at.success)
+
+
+def test_a_new_photo_keeps_the_chosen_expression():
+    at = open_with_truth("expression")
+    at.selectbox(key="w.expression").set_value("sad").run()
+    at.slider(key="w.intensity").set_value(0.7).run()
+    at.switch_page("app_pages/input.py").run()
+    at.button(key="pick.astronaut").click().run()
+    assert not at.exception
+    assert at.session_state["image_name"] == "astronaut"
+    at.switch_page("app_pages/expression.py").run()
+    assert not at.exception
+    assert at.selectbox(key="w.expression").value == "sad"
+    assert at.slider(key="w.intensity").value == 0.7
+    assert changed_pixels(at) not in (["0"], [])
 
 
 def test_expression_point_slider_moves_the_mouth():
@@ -358,14 +383,14 @@ def test_expression_gif_is_an_animation():
 
 def test_triangles_follow_the_expression():
     at = open_with_truth("triangles")
-    before = main_images(at)
+    moved = main_images(at)          # the session starts at intensity 1: triangles moved
     assert at.dataframe
-    at.session_state["intensity"] = 1.0
+    assert at.dataframe[0].value["moved"].sum() > 0
+    at.session_state["intensity"] = 0.0
     at.run()
     assert not at.exception
-    assert main_images(at) != before
-    table = at.dataframe[0].value
-    assert table["moved"].sum() > 0
+    assert main_images(at) != moved
+    assert at.dataframe[0].value["moved"].sum() == 0
 
 
 def _slider_exists(at: AppTest, key: str) -> bool:
@@ -702,8 +727,9 @@ def test_a_tilted_face_is_turned_upright_and_every_page_runs():
     at.file_uploader(key="upload").upload("tilted.png", _png_bytes(tilted), "image/png").run()
     at.run()
     assert not at.exception
-    assert any("tilted +2" in c for c in captions(at)), captions(at)   # about +20 degrees
-    assert any("turns its working copy" in c.value for c in at.caption)
+    # one plausible face: no chooser, but the caption says how far it is turned (about +20)
+    assert any("tilted +2" in c.value and "turns its working copy" in c.value
+               for c in at.caption), [c.value for c in at.caption]
     for page in ("skin", "face", "eyes", "mouth", "points", "expression"):
         at.switch_page(f"app_pages/{page}.py").run()
         assert not at.exception, (page, [e.value for e in at.exception])

@@ -23,7 +23,7 @@ import numpy as np
 
 from facegen.errors import InvalidImageError, InvalidParamsError
 from facegen.io import DEFAULT_MAX_PIXELS
-from facegen.params import Params
+from facegen.params import Params, WarpParams
 from facegen.points import POINT_SPECS, FeaturePoints
 
 __all__ = [
@@ -454,6 +454,23 @@ def _clip_box(box, shape) -> tuple[int, int, int, int] | None:
     return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
 
 
+#: Longest side of the pictures sent to the browser (the analysis keeps full size);
+#: ``ui.DISPLAY_SIDE`` is this.
+DISPLAY_SIDE: int = 720
+
+
+def encode_for_screen(img: np.ndarray, *, side: int = DISPLAY_SIDE) -> tuple[bytes, str]:
+    """A picture as the pages send it, ``(bytes, format)``: downscaled to ``side``, JPEG for
+    photos, PNG for masks and flat pictures (every sampled pixel 0 or 255 in each channel),
+    at the quality ``st.image`` gives an array (100)."""
+    arr = np.asarray(img)
+    if arr.dtype == bool:  # one grey channel: a third of the bytes of an RGB mask
+        arr = arr.view(np.uint8) * np.uint8(255)
+    flat = arr.ndim == 2 or (arr.ndim == 3 and bool(np.all(arr[::16, ::16] % 255 == 0)))
+    fmt = "PNG" if flat else "JPEG"
+    return encode_image(fit_width(arr, side), fmt), fmt
+
+
 def encode_image(arr: np.ndarray, fmt: str = "JPEG", *, quality: int = 100) -> bytes:
     """An RGB (or gray) uint8 picture encoded as ``st.image`` encodes an array (quality 100),
     so that a page can cache the bytes of a picture that did not change instead of having
@@ -713,14 +730,17 @@ def face_at(faces: Iterable[Any], xy: tuple[float, float]) -> int | None:
 
 
 def draw_face_boxes(img: np.ndarray, view: View, boxes: Iterable[tuple[float, ...]], *,
-                    chosen: int | None = None, extra: tuple[float, ...] | None = None
-                    ) -> np.ndarray:
+                    chosen: int | None = None, extra: tuple[float, ...] | None = None,
+                    indices: Iterable[int] | None = None) -> np.ndarray:
     """Numbered candidate boxes (full-image coordinates) over an already rendered ``view``:
     the chosen one yellow and thick, the others cyan; ``extra`` (a box of the user's) in
-    magenta."""
+    magenta. ``indices``: each box's candidate index (its number is the index + 1; default
+    its place in ``boxes``), which ``chosen`` refers to."""
     out = np.ascontiguousarray(img.copy())
     t = max(2, round(max(out.shape[:2]) / 300))
-    items = [(i, b) for i, b in enumerate(boxes)]
+    boxes = list(boxes)
+    idx = list(range(len(boxes))) if indices is None else [int(i) for i in indices]
+    items = list(zip(idx, boxes, strict=True))
     if extra is not None:
         items.append((-1, extra))
     for i, b in sorted(items, key=lambda ib: ib[0] == chosen):
@@ -741,7 +761,7 @@ def draw_face_boxes(img: np.ndarray, view: View, boxes: Iterable[tuple[float, ..
 
 
 def zoom_view(base: View, center: tuple[float, float] | None, zoom: float,
-              image_shape: tuple[int, ...], *, side: int = 720) -> View:
+              image_shape: tuple[int, ...], *, side: int = DISPLAY_SIDE) -> View:
     """``base`` zoomed in ``zoom`` times around ``center`` (kept inside the image), shown at
     ``side`` px on its longer side; ``base`` itself at zoom 1 or without a centre."""
     if zoom <= 1 or center is None:
@@ -841,7 +861,7 @@ class View:
         return (p - np.array(self.box[:2], dtype=np.float64)) * self.scale
 
 
-def face_view(face: Any, image_shape: tuple[int, ...], *, side: int = 720,
+def face_view(face: Any, image_shape: tuple[int, ...], *, side: int = DISPLAY_SIDE,
               margin: float = 0.25, points_xy: np.ndarray | None = None) -> View:
     """A view around the face (its bbox, and the points if given, grown by ``margin``) whose
     longer side is ``side`` px; the whole image when no face is known."""
@@ -911,15 +931,16 @@ def mesh_arrays(mesh: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 
 def folded(src_xy: np.ndarray, dst_xy: np.ndarray, triangles: np.ndarray, *,
-           min_area_fraction: float = 0.05) -> np.ndarray:
+           min_area_fraction: float = WarpParams.min_area_fraction) -> np.ndarray:
     """Bool per triangle: its deformed area (with the source's orientation) is below
-    ``min_area_fraction`` of the source area, i.e. it folded or collapsed."""
-    def areas(xy):
-        p = xy[triangles]
-        ab, ac = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-        return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+    ``min_area_fraction`` of the source area, i.e. it folded or collapsed: the test
+    ``facegen.deformation.mesh.MeshTransform`` refuses a deformation by (pass the session's
+    ``params.warp.min_area_fraction``; the areas are the library's ``signed_areas``)."""
+    from facegen.deformation.mesh import signed_areas
 
-    s, d = areas(np.asarray(src_xy, np.float64)), areas(np.asarray(dst_xy, np.float64))
+    tri = np.asarray(triangles)
+    s = signed_areas(np.asarray(src_xy, np.float64), tri)
+    d = signed_areas(np.asarray(dst_xy, np.float64), tri)
     sign = np.where(s < 0, -1.0, 1.0)
     return d * sign < min_area_fraction * np.abs(s)
 
@@ -948,4 +969,250 @@ def draw_mesh(img: np.ndarray, view: View, xy: np.ndarray, triangles: np.ndarray
     cv2.polylines(out, tris, True, color, 1, cv2.LINE_AA, shift=2)
     for p in pv:
         cv2.circle(out, (int(p[0]), int(p[1])), 8, (255, 255, 255), -1, cv2.LINE_AA, shift=2)
+    return out
+
+
+# --- what a later step did to a stage's points ------------------------------------------------
+#: A candidate face is listed by default when its score reaches this (``FaceCandidate.score``:
+#: a face the cascades saw scores 1 and above) ...
+FACE_SCORE_SEEN: float = 1.0
+#: ... or, when no candidate reaches it (no cascade ran, or it saw nothing), this: a skin
+#: component that passed the paper's face-region test scores 0.5 and above, the others below.
+FACE_SCORE_ACCEPTED: float = 0.5
+
+
+def plausible_faces(faces: Iterable[Any], *, keep: int | None = None) -> tuple[list, float]:
+    """The candidate faces worth offering first, and the score threshold that chose them.
+
+    ``faces`` as ``facegen.find_faces`` gives them (best first). The threshold is
+    :data:`FACE_SCORE_SEEN` when any candidate reaches it, else :data:`FACE_SCORE_ACCEPTED`;
+    the best candidate is always kept (it is the one analysed by default), and so is the one
+    at index ``keep`` (the face the session analyses)."""
+    faces = list(faces)
+    if not faces:
+        return [], FACE_SCORE_ACCEPTED
+    thr = FACE_SCORE_SEEN if any(f.score >= FACE_SCORE_SEEN for f in faces) else \
+        FACE_SCORE_ACCEPTED
+    shown = [f for i, f in enumerate(faces)
+             if f.score >= thr or i == 0 or (keep is not None and i == keep)]
+    return shown, thr
+
+
+def eye_distance(points: Mapping[str, tuple[float, float]]) -> float | None:
+    """The distance between the two eye centres (each the mean of its corners), in pixels;
+    None without the four eye corners."""
+    need = ("eye_r_inner", "eye_r_outer", "eye_l_inner", "eye_l_outer")
+    if not all(n in points for n in need):
+        return None
+    r = (np.asarray(points["eye_r_inner"], float) + np.asarray(points["eye_r_outer"], float)) / 2
+    left = (np.asarray(points["eye_l_inner"], float)
+            + np.asarray(points["eye_l_outer"], float)) / 2
+    d = float(np.hypot(*(r - left)))
+    return d if d > 0 else None
+
+
+def later_changes(stage_points: FeaturePoints, final_points: FeaturePoints,
+                  later_trace: Iterable[Any], names: Iterable[str], *,
+                  tolerance: float = 0.05) -> list[dict[str, Any]]:
+    """What the steps after a stage did to the points it found: one row per point that a
+    later step moved, replaced, added or dropped.
+
+    Parameters
+    ----------
+    stage_points : FeaturePoints
+        The points as the stage left them (``Analysis.points`` of the stage's run).
+    final_points : FeaturePoints
+        The points the deformation uses (the analysis to its last stage).
+    later_trace : iterable of TraceStep
+        The trace steps recorded after the stage (the final trace past the stage's length).
+    names : iterable of str
+        The points of the page.
+    tolerance : float
+        Moves shorter than this (px) are not changes.
+
+    Returns
+    -------
+    list of dict
+        ``point``, ``by`` ("<source> / <rule>" of the final point's meta, e.g. "consistency /
+        face shape"), ``what`` ("moved", "added", "dropped"), ``found`` and ``final`` (x, y or
+        None), ``px`` (distance), ``eye_pct`` (the distance in % of the eye distance of the
+        final points; None without it), ``why`` (the note of the last later trace step of the
+        point, e.g. "1.8 eye distances from the face shape fitted to 12 points that agree").
+    """
+    notes: dict[str, str] = {}
+    for t in later_trace:
+        if t.note:
+            notes[t.point] = t.note
+    eye = eye_distance(final_points)
+    rows = []
+    for n in dict.fromkeys(names):
+        a = stage_points[n] if n in stage_points else None
+        b = final_points[n] if n in final_points else None
+        if a is None and b is None:
+            continue
+        if a is not None and b is not None:
+            px = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+            if px <= tolerance:
+                continue
+            what = "moved"
+        else:
+            px = None
+            what = "added" if a is None else "dropped"
+        meta = final_points.meta.get(n) if b is not None else None
+        by = "" if meta is None else " / ".join(v for v in (meta.source, meta.rule) if v)
+        rows.append({"point": n, "by": by or "a later step", "what": what,
+                     "found": None if a is None else (float(a[0]), float(a[1])),
+                     "final": None if b is None else (float(b[0]), float(b[1])),
+                     "px": px, "eye_pct": None if px is None or eye is None else
+                     100.0 * px / eye, "why": notes.get(n, "")})
+    return rows
+
+
+def changes_sentence(rows: list[dict[str, Any]], stage_title: str) -> str:
+    """One paragraph saying what :func:`later_changes` found, by step, largest move first."""
+    if not rows:
+        return ""
+    by: dict[str, list[dict]] = {}
+    for r in rows:
+        by.setdefault(r["by"], []).append(r)
+    parts = []
+    for step, rs in by.items():
+        rs = sorted(rs, key=lambda r: -(r["px"] or 0.0))
+        items = []
+        for r in rs:
+            if r["what"] == "moved":
+                pct = "" if r["eye_pct"] is None else f", {r['eye_pct']:.0f} % of the eye distance"
+                items.append(f"{r['point']} by {r['px']:.1f} px{pct}")
+            else:
+                items.append(f"{r['point']} ({r['what']})")
+        parts.append(f"**{step}** changed {len(rs)} point{'s' if len(rs) != 1 else ''}: "
+                     + "; ".join(items))
+    return (f"A later step changed what the {stage_title.lower()} stage found; the Points page, "
+            "the deformation and the exports use the changed points. " + ". ".join(parts) + ".")
+
+
+def draw_changes(shown: np.ndarray, view: View, rows: list[dict[str, Any]],
+                 *, width: int = 1) -> np.ndarray:
+    """Arrows over a rendered view from where a stage found each point (hollow circle) to
+    where the final points have it (filled dot): :func:`later_changes`' rows."""
+    out = np.ascontiguousarray(shown.copy())
+    r = max(3, round(max(out.shape[:2]) / 160))
+    sh = 4
+
+    def at(p):
+        v = view.to_view([p[0] + 0.5, p[1] + 0.5]) - 0.5
+        return (round(float(v[0]) * sh), round(float(v[1]) * sh))
+
+    for row in rows:
+        a, b = row["found"], row["final"]
+        if a is not None and b is not None:
+            cv2.line(out, at(a), at(b), (0, 0, 0), width + 2, cv2.LINE_AA, shift=2)
+            cv2.line(out, at(a), at(b), (255, 255, 0), width, cv2.LINE_AA, shift=2)
+        if a is not None:
+            cv2.circle(out, at(a), (r + 1) * sh, (0, 0, 0), 3, cv2.LINE_AA, shift=2)
+            cv2.circle(out, at(a), (r + 1) * sh, (255, 60, 60), 1, cv2.LINE_AA, shift=2)
+        if b is not None:
+            cv2.circle(out, at(b), (r + 1) * sh, (0, 0, 0), -1, cv2.LINE_AA, shift=2)
+            cv2.circle(out, at(b), r * sh, (255, 255, 0), -1, cv2.LINE_AA, shift=2)
+    return out
+
+
+# --- the difference of a deformation, for a person to see its edges ------------------------------
+def seam_map(before: np.ndarray, after: np.ndarray, *, gain: float = 8.0,
+             changed: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, dict]:
+    """``min(255, gain * |after - before|)`` in grey with the outline of the changed region
+    (its support) in cyan: a hard edge, where the warp stops abruptly, shows as a bright rim
+    along the outline; a seamless warp fades to black before it.
+
+    Returns the picture and ``{"rim": mean difference on the support's border pixels,
+    "inside": mean difference inside, "rim_share": rim / inside}`` (grey levels, 0..255;
+    zeros when nothing changed). A seamless warp has a rim far below its inside."""
+    out = np.zeros(np.shape(before)[:2] + (3,), np.uint8)
+    stats = {"rim": 0.0, "inside": 0.0, "rim_share": 0.0}
+    box = _changed_box(before, after) if changed is None else _clip_box(changed, out.shape)
+    if box is None:
+        return out, stats
+    d = abs_diff(before, after)
+    amp = np.clip(d.astype(np.float32) * np.float32(gain), 0, 255).astype(np.uint8)
+    out[...] = amp[..., None]
+    support = (d > 0).astype(np.uint8)
+    # the support's outline: pixels of the support with a neighbour outside it
+    inner = cv2.erode(support, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                      borderValue=0)
+    rim = (support > 0) & (inner == 0)
+    contours, _ = cv2.findContours(support, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(out, contours, -1, (0, 200, 255), 1, cv2.LINE_AA)
+    if rim.any():
+        stats["rim"] = float(d[rim].mean())
+    if (inner > 0).any():
+        stats["inside"] = float(d[inner > 0].mean())
+    stats["rim_share"] = stats["rim"] / stats["inside"] if stats["inside"] > 0 else 0.0
+    return out, stats
+
+
+def deformation_summary(expression: str, intensity: float, displacements: Mapping[str, Any],
+                        n_changed: int, share: float | None) -> str:
+    """The Expression page's one line on what was applied, never at odds with the picture:
+    nothing asked (preset "none" or intensity 0, no point moved), asked but nothing changed,
+    or the share of the preset's displacement applied (``GenerateResult.share``)."""
+    moved = len(nonzero_displacements(displacements))
+    asked = (expression != "none" and intensity > 0) or moved > 0
+    name = expression.replace("_", " ")
+    if not asked:
+        what = "no preset" if expression == "none" else f"{name} at intensity 0"
+        return (f"Nothing to apply ({what}, no point moved by hand): the result is the "
+                "photo, pixel for pixel.")
+    parts = []
+    if expression != "none" and intensity > 0:
+        pct = "" if share is None else f", {share:.0%} of its displacement applied"
+        parts.append(f"{name} at intensity {intensity:.2f}{pct}")
+    if moved:
+        parts.append(f"{moved} point{'s' if moved != 1 else ''} moved by hand")
+    text = "Applied: " + "; ".join(parts) + "."
+    if not n_changed:
+        text += (" No pixel changed: the displacements are below a pixel at this size, or "
+                 "every moved point was limited to 0 to keep the triangles from folding.")
+    return text
+
+
+def params_diff(a: Params, b: Params) -> list[str]:
+    """The ``stage.field`` names whose values differ between two Params (in field order)."""
+    da, db = a.to_dict(), b.to_dict()
+    out = []
+    for stage in da:
+        sa, sb = da.get(stage), db.get(stage)
+        if isinstance(sa, dict) and isinstance(sb, dict):
+            out += [f"{stage}.{k}" for k in sa if sa.get(k) != sb.get(k)]
+        elif sa != sb:
+            out.append(stage)
+    return out
+
+
+def stage_params(params: Params, stage: str) -> Params:
+    """The Params a stage's result depends on, as a (frozen, hashable) Params: the values of
+    ``stage`` and the stages before it (:data:`STAGE_DEPS`, :data:`START_DEPS`) taken from
+    ``params``, the paper's defaults elsewhere. Two Params that differ only in a later
+    stage's values give equal (and equally hashed) results: a cache key without JSON."""
+    return _stage_params(params, stage)
+
+
+@functools.lru_cache(maxsize=256)
+def _stage_params(params: Params, stage: str) -> Params:
+    return Params().replace(**{f: getattr(params, f) for f in _cumulative_deps(stage)})
+
+
+def threshold_share(m: np.ndarray, share: float, *, box: Any = None) -> np.ndarray:
+    """Bool mask of the pixels of a map at or above ``share`` of its maximum, within ``box``
+    ``(x0, y0, x1, y1)`` (the maximum taken there too; the whole map when None)."""
+    m = np.asarray(m, dtype=np.float32)
+    out = np.zeros(m.shape[:2], bool)
+    h, w = m.shape[:2]
+    x0, y0, x1, y1 = (0, 0, w, h) if box is None else _clip_box(box, m.shape) or (0, 0, 0, 0)
+    sub = m[y0:y1, x0:x1]
+    if not sub.size or not np.isfinite(sub).any():
+        return out
+    top = float(np.nanmax(sub))
+    if top <= 0:
+        return out
+    out[y0:y1, x0:x1] = sub >= share * top
     return out

@@ -45,9 +45,11 @@ Session state keys (the one place they are documented; every page goes through h
     every rerun).
 ``expression`` : str
     The chosen preset ("none" or a name of ``facegen.EXPRESSIONS``; "happy" at first). A reset
-    keeps the preset and sets the intensity to 0 and every displacement to 0.
+    keeps the preset and sets the intensity to 0 and every displacement to 0; a new photo or
+    face keeps the preset and its intensity.
 ``intensity`` : float
-    The preset's intensity, 0..1 (mirrored by the widget ``w.intensity``).
+    The preset's intensity, 0..1 (``DEFAULT_INTENSITY`` at first; mirrored by the widget
+    ``w.intensity``).
 ``displacements`` : dict name -> (dx, dy)
     Per-point extra displacements in pixels (mirrored by the widgets ``w.d.<name>.x/y``; the
     Expression page shows one organ's sliders at a time, chosen with ``w.organ``).
@@ -71,18 +73,29 @@ Session state keys (the one place they are documented; every page goes through h
 
 ``face_drag_done`` : int
     The time stamp of the last click or drag on the Input page's photo already applied.
+``upload_pending`` : (name, bytes) or None
+    An upload kept by the upload widget's callback (``ui.stash_upload``) until a page applies
+    it (``ui.apply_pending_upload``, on whichever page runs next); ``upload_error`` : (name,
+    message) or None, why the last one was refused.
+``new_photo_params`` : str
+    "keep" or "reset": what a new photo does to the thresholds tuned on the last one (the
+    Input page's switch ``w_new_photo_params``; ``ui.new_photo``); ``params_kept`` : list of
+    str or None, the ``stage.field`` values kept for the current photo.
 
 Other widget keys: the sidebar's ``w_mode``; by page: Input ``upload``, ``camera``,
 ``json_upload``, ``use_truth``, ``more_faces``, ``pick_more``, ``pick.<face>``, ``reset_all``,
 ``face_drag`` (click a candidate or drag a box), ``face.<i>`` (analyse candidate i),
+``all_faces`` (show every candidate), ``reset_kept``,
 ``face_best``, ``face_box.<x0|y0|x1|y1>``, ``face_box_use``; every analysis page
 ``reset.<stages>`` and ``compare.<page>`` (the same map with the paper's parameters,
-``ui.compare_modes``), Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
+``ui.compare_modes``), the point pages ``later.<page>`` (the stage's points beside the final
+ones, ``ui.later_changes``), Skin ``rg_plot``; Points ``points_fig``, ``points_editor``;
 Points, Eyes and brows, Mouth and nose ``fix.<page>.point``, ``.zoom``, ``.click``, ``.undo``,
 ``.reset`` (placing a point by a click, ``ui.point_picker``); Face region ``face_zoom``;
 Triangles ``tri_zoom``; Expression
 ``w.expression``, ``w.intensity``, ``w.organ``, ``w.organ_corr``, ``w.d.<point>.x``/``y``,
-``expr_zoom``, ``expr_reset``, ``make_gif`` and its Transfer section (``transfer_ui.py``)
+``expr_zoom``, ``w.diff_gain`` (the difference map's amplification), ``expr_reset``,
+``make_gif`` and its Transfer section (``transfer_ui.py``)
 ``tr_on``, ``tr_organ``, ``tr_place``, ``tr_scale``, ``tr_over``, ``tr_click``,
 ``tr_click_seen``, ``tr_xy``, ``tr_download``, and its triangles-beside-smooth section
 (``ui_smooth.py``) ``w.smooth_cmp``; Triangles also ``tri_paper``, ``px_x``,
@@ -158,8 +171,9 @@ def _mode_params(mode: str) -> Params:
 
 #: The parameters a session starts with (those of ``DEFAULT_MODE``).
 DEFAULT_PARAMS = mode_params(DEFAULT_MODE)
-#: The preset the Expression page opens with (at intensity 0, i.e. the original photo).
+#: The preset the Expression page opens with, and its intensity (the tables' displacement).
 DEFAULT_EXPRESSION = "happy"
+DEFAULT_INTENSITY = 1.0
 
 
 @dataclass
@@ -250,7 +264,7 @@ def set_image(rgb: np.ndarray, name: str, source: str, *,
     st.session_state["manual_points"] = {}
     st.session_state["manual_undo"] = []
     st.session_state["face_choice"] = None
-    reset_deformation()
+    reset_deformation(keep_expression=True)
 
 
 def set_face(choice) -> None:
@@ -265,7 +279,7 @@ def set_face(choice) -> None:
     ss["face_choice"] = choice
     if ss.get("manual_points"):
         set_manual({})
-    reset_deformation()
+    reset_deformation(keep_expression=True)
 
 
 def set_mode(mode: str) -> None:
@@ -288,7 +302,7 @@ def init() -> None:
     ss.setdefault("manual_points", {})
     ss.setdefault("manual_undo", [])
     ss.setdefault("expression", DEFAULT_EXPRESSION)
-    ss.setdefault("intensity", 0.0)
+    ss.setdefault("intensity", DEFAULT_INTENSITY)
     ss.setdefault("displacements", {})
     ss.setdefault("gif", None)
     ss.setdefault("gif_key", None)
@@ -316,14 +330,18 @@ def forget_widgets(prefix: str) -> None:
         del st.session_state[k]
 
 
-def reset_deformation() -> None:
+def reset_deformation(*, keep_expression: bool = False) -> None:
+    """Every per-point displacement to 0 and, unless ``keep_expression`` (a new photo or face
+    keeps the chosen preset and intensity), the intensity to 0: the result is the photo."""
     st.session_state.setdefault("expression", DEFAULT_EXPRESSION)
-    st.session_state["intensity"] = 0.0
+    st.session_state.setdefault("intensity", DEFAULT_INTENSITY)
+    if not keep_expression:
+        st.session_state["intensity"] = 0.0
+        forget_widgets("w.intensity")
     st.session_state["displacements"] = {}
     st.session_state["gif"] = None
     st.session_state["gif_key"] = None
     forget_widgets("w.d.")
-    forget_widgets("w.intensity")
 
 
 # --- the cached stages -----------------------------------------------------------------------
@@ -556,12 +574,11 @@ def screen_copy(side: int = 900) -> tuple[np.ndarray, logic.View]:
 
 @st.cache_resource(max_entries=16, show_spinner=False)
 def _view_encoded(image_key: str, box: tuple, scale: float, side: int) -> tuple[bytes, str]:
-    import ui
+    return logic.encode_for_screen(logic.render_view(image(image_key), logic.View(box, scale)),
+                                   side=side)
 
-    return ui.encode(logic.render_view(image(image_key), logic.View(box, scale)), side=side)
 
-
-def view_encoded(view: logic.View, side: int = 720) -> tuple[bytes, str]:
+def view_encoded(view: logic.View, side: int = logic.DISPLAY_SIDE) -> tuple[bytes, str]:
     """The current image's ``view`` as shown by ``ui.show`` (its ``(bytes, format)``), made
     once per image and view: the "before" of the Expression page does not change when a
     deformation slider moves, so it is neither cropped nor encoded again."""

@@ -78,10 +78,11 @@ def section(img: np.ndarray, pts, result) -> None:
     except FaceGenError as exc:
         r, error = None, str(exc)
     if place == "click":        # anywhere on the photo (the view does not follow the target,
-        view = logic.face_view(None, img.shape, side=720)   # so a click maps back exactly)
+        # (so a click maps back exactly)
+        view = logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE)
     else:                       # the face and the copy
         both = pts.array() if r is None else np.vstack([pts.array(), r.target_xy])
-        view = logic.face_view(None, img.shape, side=720, margin=0.15, points_xy=both)
+        view = logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE, margin=0.15, points_xy=both)
     shown = logic.render_view(r.image if r is not None else base, view)
     if r is not None:
         shown = _outline(shown, view, r.source_xy, r.transform.triangles, (0, 220, 255))

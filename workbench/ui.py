@@ -14,13 +14,21 @@ import state
 import streamlit as st
 
 #: Longest side of the pictures sent to the browser (the analysis keeps full size).
-DISPLAY_SIDE = 720
+DISPLAY_SIDE = logic.DISPLAY_SIDE
 
 _CSS = """
 <style>
   div[data-testid="stCaptionContainer"] { text-align: center; }
   div[data-testid="stMetricValue"] { font-size: 1.35rem; }
   .block-container { padding-top: 2.2rem; }
+  /* labels wrap between words, never inside one ("mouth_r_corne r dx") */
+  div[data-testid="stWidgetLabel"] p, label p { word-break: normal; overflow-wrap: normal;
+    hyphens: none; }
+  /* a segmented control wraps its options onto a second row rather than clipping one */
+  div[data-testid="stButtonGroup"] > div { flex-wrap: wrap; }
+  /* a checkbox label wraps instead of being cut off */
+  div[data-testid="stCheckbox"] label, div[data-testid="stCheckbox"] label p {
+    white-space: normal; overflow: visible; text-overflow: clip; }
 </style>
 """
 
@@ -32,6 +40,7 @@ def page(title: str, intro: str, *, equations: Sequence[tuple[str, str]] = (),
     t0 = time.perf_counter()
     state.init()
     st.markdown(_CSS, unsafe_allow_html=True)
+    apply_pending_upload()
     _sidebar()
     st.title(title)
     notice = st.session_state.get("notice")
@@ -149,24 +158,16 @@ def show(img: np.ndarray, caption: str = "", *, side: int = DISPLAY_SIDE) -> Non
 
 
 def encode(img: np.ndarray, *, side: int = DISPLAY_SIDE) -> tuple[bytes, str]:
-    """What :func:`show` sends for ``img``, as ``(bytes, format)``: downscaled to ``side``,
-    JPEG for photos, PNG for masks and flat pictures, at the quality ``st.image`` gives an
-    array (100). A page can cache the bytes of a picture that does not change."""
-    arr = np.asarray(img)
-    if arr.dtype == bool:  # one grey channel: a third of the bytes of an RGB mask
-        arr = arr.view(np.uint8) * np.uint8(255)
-    fmt = "PNG" if arr.ndim == 2 or _few_colors(arr) else "JPEG"
-    return logic.encode_image(logic.fit_width(arr, side), fmt), fmt
+    """What :func:`show` sends for ``img``, as ``(bytes, format)`` (``logic.encode_for_screen``:
+    downscaled to ``side``, JPEG for photos, PNG for masks). A page can cache the bytes of a
+    picture that does not change."""
+    return logic.encode_for_screen(img, side=side)
 
 
 def show_encoded(encoded: tuple[bytes, str], caption: str = "") -> None:
     """Show the ``(bytes, format)`` of :func:`encode` (Streamlit sends the bytes as they are)."""
     data, fmt = encoded
     st.image(data, caption=caption or None, width="stretch", output_format=fmt)
-
-
-def _few_colors(arr: np.ndarray) -> bool:
-    return arr.ndim == 3 and bool(np.all(arr[::16, ::16] % 255 == 0))
 
 
 def fit_mask(mask: np.ndarray, side: int = DISPLAY_SIDE) -> np.ndarray:
@@ -467,3 +468,165 @@ def points_render(names: Iterable[str], *, margin: float = 0.12):
                 f"{len(found)} points found")
 
     return render
+
+
+# --- a stage page ------------------------------------------------------------------------------
+class StagePage:
+    """The scaffold of every analysis stage page (Skin, Noise filtering, Face region, Eyes
+    and brows, Mouth and nose): :func:`page` (title, explanation, equations), the controls
+    column and the view column, and :meth:`finish`, which says what later steps did to the
+    stage's points (:func:`later_changes`), the points and their trace, and the timings.
+
+    ``key`` names the page in widget keys (``later.<key>``, ``compare.<key>``)."""
+
+    def __init__(self, key: str, title: str, intro: str, *,
+                 equations: Sequence[tuple[str, str]] = (), more: str = "",
+                 expanded: bool = True, ratio: Sequence[float] = (1, 3)) -> None:
+        self.key = key
+        self.title = title
+        self.t0 = page(title, intro, equations=equations, more=more, expanded=expanded)
+        self.controls, self.view = st.columns(list(ratio), gap="large")
+
+    def finish(self, o: state.Outcome, stages: Iterable[str], *,
+               names: Iterable[str] = (), stage_title: str | None = None,
+               extra: dict[str, float] | None = None) -> None:
+        """The closing sections: later changes to ``names`` (when the page has points), the
+        points with their rule trace, the timings of ``stages``."""
+        names = list(names)
+        if names:
+            later_changes(self.key, o, names, stage_title or self.title)
+            why_points(o, names, stages, self.t0)
+        else:
+            timings(o, stages, self.t0, extra)
+
+
+def later_changes(key: str, o: state.Outcome, names: Sequence[str], stage_title: str) -> list:
+    """Say which of this stage's points a later step (the consistency check, the face-shape
+    fit, the deformable mesh) replaced or moved, by which step, how far (px and % of the eye
+    distance) and why, and offer the stage's points beside the final ones (toggle
+    ``later.<key>``). Returns the rows of ``logic.later_changes``."""
+    final = state.outcome("corrections")
+    if o.blocked or final.blocked:
+        return []
+    later = final.a.trace[len(o.a.trace):] if len(final.a.trace) >= len(o.a.trace) else []
+    rows = logic.later_changes(o.a.points, final.a.points, later,
+                               [n for n in names if not _is_correction(n)])
+    st.subheader("What the later steps did with these points")
+    if not rows:
+        st.caption(f"No later step moved or replaced the points of the {stage_title.lower()} "
+                   "stage: the Points page, the deformation and the exports use them as "
+                   "found here.")
+        return rows
+    st.info(logic.changes_sentence(rows, stage_title))
+    if st.toggle("Show what this stage found beside the points the deformation uses",
+                 key=f"later.{key}",
+                 help="Left: the points as this stage's rules found them. Right: the final "
+                      "points, with an arrow from each replaced point to where it went."):
+        img = state.image()
+        xy = [r[k] for r in rows for k in ("found", "final") if r[k] is not None]
+        v = logic.face_view(o.a.face, img.shape, side=DISPLAY_SIDE, margin=0.15,
+                            points_xy=np.array(xy))
+        base = state.view_rgb(v)
+        here = {n: o.a.points[n] for n in names if n in o.a.points}
+        there = {n: final.a.points[n] for n in names if n in final.a.points}
+        c1, c2 = st.columns(2)
+        with c1:
+            show(logic.draw_points_view(img, v, here, shown=base),
+                 f"As the {stage_title.lower()} stage found them ({len(here)} points)")
+        with c2:
+            shown = logic.draw_points_view(img, v, there, shown=base)
+            show(logic.draw_changes(shown, v, rows),
+                 "As the deformation uses them: red rings where the stage had them, "
+                 "arrows to where a later step put them")
+    st.dataframe(pd.DataFrame([{
+        "point": r["point"], "by": r["by"], "what": r["what"],
+        "px": None if r["px"] is None else round(r["px"], 1),
+        "% of eye distance": None if r["eye_pct"] is None else round(r["eye_pct"], 1),
+        "found": "" if r["found"] is None else f"{r['found'][0]:.1f}, {r['found'][1]:.1f}",
+        "final": "" if r["final"] is None else f"{r['final'][0]:.1f}, {r['final'][1]:.1f}",
+        "why": r["why"]} for r in rows]), hide_index=True, width="stretch",
+        column_config={"why": st.column_config.TextColumn("why", width="large")})
+    return rows
+
+
+def _is_correction(name: str) -> bool:
+    from facegen.points import POINT_SPECS
+
+    return POINT_SPECS[name].correction
+
+
+# --- uploads, never dropped --------------------------------------------------------------------
+def stash_upload(widget_key: str = "upload") -> None:
+    """The upload widget's ``on_change``: keep the file's bytes in the session at once (a
+    callback runs before any page script), so that leaving the Input page while the photo
+    is being applied does not lose it: :func:`apply_pending_upload` applies it on whichever
+    page runs next."""
+    up = st.session_state.get(widget_key)
+    if up is None:
+        return
+    st.session_state["upload_pending"] = (up.name, up.getvalue())
+
+
+def apply_pending_upload() -> None:
+    """Apply the upload :func:`stash_upload` kept (on any page), and say so: "Now analysing
+    ..." or why it was refused (the previous photo stays). Forgotten only once applied or
+    refused, so a run interrupted while decoding it tries again on the next one."""
+    ss = st.session_state
+    pending = ss.get("upload_pending")
+    if not pending:
+        return
+    name, data = pending
+    import facegen
+    from facegen.errors import FaceGenError
+
+    try:
+        logic.check_upload(name, len(data))
+        img = facegen.load_image(data, max_pixels=logic.MAX_UPLOAD_PIXELS)
+        facegen.io.require_color(img)
+    except FaceGenError as exc:
+        ss["upload_pending"] = None
+        ss["upload_error"] = (name, str(exc))
+        ss["notice"] = ("error", f"The upload {name} was refused: {exc}. Still analysing "
+                                 f"{ss.get('image_name', 'the previous photo')}.")
+        return
+    ss["upload_error"] = None
+    ss["upload_done"] = logic.image_key(img)
+    new_photo(img, name.rsplit(".", 1)[0], "upload",
+              done=f"Now analysing your upload {name} ({img.shape[1]} x {img.shape[0]} px).")
+    ss["upload_pending"] = None
+
+
+# --- a new photo, and the thresholds tuned on the last one ---------------------------------------
+KEEP_PARAMS = {"keep": "Keep my tuned thresholds", "reset": "Reset them to the mode's values"}
+
+
+def new_photo(rgb: np.ndarray, name: str, source: str, *, done: str = "", **kw: Any) -> None:
+    """Make ``rgb`` the session's photo (``state.set_image``) and apply the choice of the
+    Input page's *A new photo* switch (``new_photo_params``: keep the thresholds tuned on the
+    last photo, or reset them to the mode's values); the notice says which it did, and how
+    many values differ from the mode's."""
+    ss = st.session_state
+    state.set_image(rgb, name, source, **kw)
+    mode = ss.get("mode", state.DEFAULT_MODE)
+    base = state.mode_params(mode)
+    diff = logic.params_diff(state.params(), base)
+    how = ss.get("new_photo_params", "keep")
+    text = done or f"Now analysing {name}."
+    if diff and how == "reset":
+        state.set_params(base)
+        text += (f" Your {len(diff)} tuned value{'s' if len(diff) != 1 else ''} "
+                 f"({_few(diff)}) went back to the {state.MODES[mode]} mode's, as the Input "
+                 "page's *A new photo* switch says.")
+        ss["params_kept"] = None
+    elif diff:
+        text += (f" Your {len(diff)} tuned value{'s' if len(diff) != 1 else ''} "
+                 f"({_few(diff)}) {'were' if len(diff) != 1 else 'was'} kept for it; the Input "
+                 "page can reset them.")
+        ss["params_kept"] = diff
+    else:
+        ss["params_kept"] = None
+    ss["notice"] = ("success", text)
+
+
+def _few(names: Sequence[str], n: int = 4) -> str:
+    return ", ".join(names[:n]) + (f" and {len(names) - n} more" if len(names) > n else "")

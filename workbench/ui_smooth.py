@@ -26,11 +26,12 @@ def _one(img, pts, expr, intensity, disp, mode):
                             params=params)
 
 
-def section(img, pts, result, expr, intensity, disp, zoom) -> None:
-    """Triangles and smooth side by side (``result``: the page's own, for its share)."""
+def section(img, pts, result, expr, intensity, disp, zoom, *, summary: str = "") -> None:
+    """Triangles and smooth side by side (``result``: the page's own; ``summary``: the page's
+    line on what was applied, ``logic.deformation_summary``, repeated here)."""
     st.markdown("### Triangles beside smooth")
-    if result is not None and hasattr(result, "summary"):
-        st.caption("This result: " + result.summary() + ".")
+    if summary:
+        st.caption("This result: " + summary)
     if not st.toggle("Show the paper's warp beside the smooth (C1) one", key="w.smooth_cmp"):
         return
     from facegen.deformation.mesh.smooth import crease

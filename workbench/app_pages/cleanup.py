@@ -7,8 +7,8 @@ import streamlit as st
 import ui
 
 cp = state.params().cleanup
-t0 = ui.page(
-    "Noise filtering",
+page = ui.StagePage(
+    "cleanup", "Noise filtering",
     "The skin mask still holds specks (skin-coloured background, bright spots) and thin "
     "bridges to hair or clothes. A morphological **opening** (erosion, then dilation) "
     "removes specks and breaks bridges narrower than the structuring element; a **closing** "
@@ -24,8 +24,7 @@ t0 = ui.page(
     ],
 )
 
-controls, view = st.columns([1, 3], gap="large")
-with controls:
+with page.controls:
     st.markdown("**Parameters**")
     ui.param("slider", "Structuring element size (px)", "cleanup", "kernel_size", 1, 21, step=2,
              help="The paper uses a 3 x 3 square.")
@@ -51,7 +50,7 @@ def kept_view(oc):
                                (40, 230, 90), 0.5, dim_outside=0.5), f"kept {ui.share(m)}")
 
 
-with view:
+with page.view:
     ui.status(o, ["skin", "cleanup"])
     if o.ok("cleanup"):
         m = o.a.maps
@@ -83,4 +82,4 @@ with view:
             st.dataframe(df, hide_index=True, width="stretch")
     ui.compare_modes("cleanup", "cleanup", kept_view, what="kept region")
 
-ui.timings(o, ["cleanup"], t0)
+page.finish(o, ["cleanup"])

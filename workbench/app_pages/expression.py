@@ -74,7 +74,8 @@ with controls:
                         help="Table 5: happy, sad, angry, tired; and each atomic action of "
                              "Tables 2-4.")
     intensity = st.slider("Intensity", 0.0, 1.0, step=0.05, key="w.intensity",
-                          help="0 is the neutral photo, 1 the paper's displacement.")
+                          help="0 is the neutral photo, 1 the paper's displacement (the "
+                               "page opens there; a new photo or face keeps it).")
     ss["expression"], ss["intensity"] = expr, float(intensity)
     if expr != "none":
         recipe = facegen.EXPRESSIONS[expr]
@@ -96,20 +97,28 @@ with controls:
     rng = logic.displacement_range(pts)
     disp = dict(ss["displacements"])
     ss.setdefault("w.organ", "mouth")
-    organ = st.segmented_control("Organ", ["brows", "eyes", "mouth", "nose"], key="w.organ",
-                                 label_visibility="collapsed") or "mouth"
-    corr = st.checkbox("Also the Table 1 correction points", key="w.organ_corr")
-    # One pair of columns for every point (dx left, dy right: the rows line up, the sliders
-    # all being one height), and each slider's start value passed as its value rather than
-    # primed into session state (a slider without a value scans the whole session state).
-    cx, cy = st.columns(2)
+    # a radio wraps onto a second row in a narrow column (a segmented control clips "brows")
+    organ = st.radio("Organ", ["brows", "eyes", "mouth", "nose"], key="w.organ",
+                     horizontal=True, label_visibility="collapsed") or "mouth"
+    corr = st.checkbox("Also the Table 1 correction points", key="w.organ_corr",
+                       help="The points Table 1 derives from the located ones (brow centres, "
+                            "the points below the eyes and the mouth).")
+    # Each point's name on a line of its own, its dx and dy sliders below side by side (short
+    # labels: a point name in half of this column breaks mid-word); each slider's start value
+    # passed as its value rather than primed into session state (a slider without a value
+    # scans the whole session state).
+    way = {"x": "right (+) or left (-)", "y": "down (+) or up (-)"}
     for name in [n for n in pts if POINT_SPECS[n].group == organ
                  and (corr or not POINT_SPECS[n].correction)]:
         dx0, dy0 = disp.get(name, (0, 0))
+        st.caption(f"**{name.replace('_', ' ')}**")
+        cx, cy = st.columns(2)
         vals = []
         for c, axis, v0 in ((cx, "x", dx0), (cy, "y", dy0)):
-            vals.append(c.slider(f"{name} d{axis}", -rng, rng, value=int(v0), step=1,
-                                 key=f"w.d.{name}.{axis}"))
+            vals.append(c.slider(f"d{axis} (px)", -rng, rng, value=int(v0), step=1,
+                                 key=f"w.d.{name}.{axis}",
+                                 help=f"Moves {name} by this many photo pixels "
+                                      f"{way[axis]}."))
         if any(vals):
             disp[name] = (vals[0], vals[1])
         else:
@@ -153,15 +162,31 @@ with view:
     with c1:  # the photo does not change with the sliders: cropped and encoded once
         ui.show_encoded(state.view_encoded(zoom, ui.DISPLAY_SIDE), "Before: the neutral photo")
     if result is not None:
+        summary = logic.deformation_summary(expr, intensity, disp, n_changed,
+                                            getattr(result, "share", None))
         c3, c4 = st.columns(2)
-        with c3:  # worked out inside the changed box only
-            ui.show(logic.diff_map(before, result.image, changed=changed),
-                    "Difference |after - before| (black: identical)")
+        with c3:  # the amplified difference and the outline of the region that changed
+            gain = st.select_slider(
+                "Difference amplified", [1, 2, 4, 8, 16, 32], value=8, key="w.diff_gain",
+                help="The picture below shows |after - before| times this, with the outline "
+                     "of the changed region in cyan: a hard edge (the warp stopping abruptly) "
+                     "is a bright rim along the outline; a seamless warp fades to black "
+                     "before it.")
+            seam, rim = logic.seam_map(before, result.image, gain=gain, changed=changed)
+            ui.show(seam, f"|after - before| x {gain} (black: identical; cyan: the outline "
+                          "of the changed region)")
+            if n_changed:
+                st.caption(f"Along the outline the difference is {rim['rim']:.1f} grey levels "
+                           f"on average, inside {rim['inside']:.1f} "
+                           f"({rim['rim_share']:.0%} of it): "
+                           + ("a hard edge, a seam a person sees." if rim["rim_share"] >= 0.5
+                              and rim["rim"] >= 2 else "no hard edge at the border."))
         with c2:
             ui.show_encoded(after.result(),
                             f"After: {expr.replace('_', ' ')} at {intensity:.2f}"
                             + (f", {len(logic.nonzero_displacements(disp))} points moved by "
                                "hand" if disp else ""))
+            st.caption(summary)
         with c4:
             k = st.columns(3)
             k[0].metric("Pixels changed", f"{n_changed:,}")
@@ -171,6 +196,8 @@ with view:
                              f"({img.shape[1]} x {img.shape[0]}) is made on the Export page.")
             if not n_changed:
                 st.success("The result is identical to the original, pixel for pixel.")
+            elif expr != "none" and intensity > 0 and getattr(result, "share", 1.0) < 0.9995:
+                st.caption(result.summary() + ".")
             clamped = getattr(result, "clamped", None) or {}
             if clamped:
                 st.caption("Shortened so that no triangle folds (warp option *Limit "
@@ -200,5 +227,6 @@ if result is not None and (ss.get("tr_on") or ss.get("w.smooth_cmp")):
     except FaceGenError:
         full = None
 transfer_ui.section(img, pts, full)  # the Conclusions' region transfer (transfer_ui.py)
-ui_smooth.section(img, pts, full or result, expr, intensity, disp, zoom)  # triangles/smooth
+ui_smooth.section(img, pts, full or result, expr, intensity, disp, zoom,  # triangles/smooth
+                  summary=summary if result is not None else "")
 ui.timings(o, ["corrections"], t0, extra={"warp (generate)": seconds} if result else None)

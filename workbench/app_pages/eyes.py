@@ -9,8 +9,8 @@ from facegen.points import POINT_SPECS
 
 ep = state.params().eyes
 bp = state.params().brows
-t0 = ui.page(
-    "Eyes and brows",
+page = ui.StagePage(
+    "eyes", "Eyes and brows",
     "Eyes are dark surrounded by bright: in the luminance Y a grey-level **dilation** (the "
     "brightest neighbour) divided by an **erosion** (the darkest) is large exactly there, which "
     "is the **EyeMap** of Hsu et al. (Eq. 7). The search is limited to the **upper two fifths** "
@@ -28,15 +28,18 @@ t0 = ui.page(
     ],
 )
 
-controls, view = st.columns([1, 3], gap="large")
-with controls:
+with page.controls:
     st.markdown("**Eyes**")
     ui.param("slider", "Search band: upper share of the face", "eyes", "search_fraction",
              0.2, 0.7, step=0.01)
     ui.param("slider", "Canny low threshold", "eyes", "canny_low", 0.0, 255.0, step=1.0)
     ui.param("slider", "Canny high threshold", "eyes", "canny_high", 0.0, 400.0, step=1.0)
     ui.param("slider", "EyeMap threshold (share of its maximum)", "eyes", "eyemap_threshold",
-             0.05, 1.0, step=0.01)
+             0.05, 1.0, step=0.01,
+             help="Shown on this page: the picture *EyeMap at or above the threshold* "
+                  "marks the band's pixels whose EyeMap reaches this share of its maximum. "
+                  "The eye search itself looks for EyeMap's peaks (weighted by the non-skin "
+                  "pixels) and does not read this value, so no point moves with it.")
     ui.param("slider", "Rule 1: eye height / width at most", "eyes", "max_height_to_width",
              0.2, 1.5, step=0.01)
     ui.param("slider", "Rule 3: eye width / height at most", "eyes", "max_width_to_height",
@@ -60,11 +63,12 @@ w = state.work(o)
 img = w.image  # the working copy: the maps have its size
 full = state.image()
 names = [n for n, s in POINT_SPECS.items() if s.group in ("eyes", "brows")]
-with view:
+with page.view:
     ui.status(o, ["face", "maps", "eyes", "brows"])
     m = o.a.maps
     face = w.face  # in the maps' coordinates
-    zoom = logic.face_view(face, img.shape, side=720, margin=0.12) if face is not None else None
+    zoom = None if face is None else \
+        logic.face_view(face, img.shape, side=ui.DISPLAY_SIDE, margin=0.12)
 
     def z(a):
         return logic.render_view(a, zoom) if zoom is not None else a
@@ -90,10 +94,19 @@ with view:
             found = {n: pts[n] for n in pts if n in names}
             ui.point_picker("eyes", full, found, [n for n in names
                                                  if not POINT_SPECS[n].correction],
-                            logic.face_view(o.a.face, full.shape, side=720, margin=0.12),
+                            logic.face_view(o.a.face, full.shape, side=ui.DISPLAY_SIDE,
+                                            margin=0.12),
                             compact=True, caption=f"{len(found)} eye and brow points.")
+    if "eyemap" in m and face is not None:
+        band = o.a.info.get("eye_band")
+        above = logic.threshold_share(m["eyemap"], ep.eyemap_threshold, box=band)
+        c5, _ = st.columns(2)
+        with c5:
+            ui.show(z(logic.overlay_mask(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
+                    f"EyeMap at or above {ep.eyemap_threshold:.2f} x its maximum in the "
+                    f"search band: {ui.share(above)}")
     other = [k for k in m if (k.startswith("eye") or k.startswith("brow")) and k != "eyemap"]
     ui.other_maps(m, other, z)
     ui.compare_modes("eyes", "brows", ui.points_render(names), what="points")
 
-ui.why_points(o, names, ["maps", "eyes", "brows"], t0)
+page.finish(o, ["maps", "eyes", "brows"], names=names)

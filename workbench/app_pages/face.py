@@ -8,8 +8,8 @@ import streamlit as st
 import ui
 
 fp = state.params().face
-t0 = ui.page(
-    "Face region",
+page = ui.StagePage(
+    "face", "Face region",
     "The kept skin component is wider at the ears than anywhere else: that **widest row** is "
     "the face width w. Measured on many faces, the face (without hair) is about 1.1 times as "
     "long as it is wide, so an **ellipse** with axes w and 1.1 w hung from the top of the "
@@ -29,8 +29,7 @@ t0 = ui.page(
     ],
 )
 
-controls, view = st.columns([1, 3], gap="large")
-with controls:
+with page.controls:
     st.markdown("**Parameters**")
     ui.param("radio", "Face length", "face", "length_mode", ["measured", "ratio"],
              format_func=lambda m: {"ratio": "L = ratio x w (the paper)",
@@ -90,13 +89,13 @@ def _in_view(f, v):
         top=round(y(f.top)), bottom=round(y(f.bottom)))
 
 
-with view:
+with page.view:
     ui.status(o, ["skin", "cleanup", "face"])
     face = w.face
     if o.ok("face") and face is not None:
         zoom_on = st.toggle("Zoom to the face", value=True, key="face_zoom")
-        zoom = logic.face_view(face, img.shape, side=720, margin=0.6) if zoom_on else \
-            logic.face_view(None, img.shape, side=720)
+        zoom = logic.face_view(face, img.shape, side=ui.DISPLAY_SIDE, margin=0.6) if zoom_on else \
+            logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE)
 
         def z(a):
             return logic.render_view(a, zoom)
@@ -127,4 +126,4 @@ with view:
             if facts:
                 st.json(json.loads(json.dumps(facts, default=str)))
 
-ui.timings(o, ["face"], t0)
+page.finish(o, ["face"])

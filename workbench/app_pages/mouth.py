@@ -10,8 +10,8 @@ from facegen.points import POINT_SPECS
 
 mp = state.params().mouth
 npar = state.params().nose
-t0 = ui.page(
-    "Mouth and nose",
+page = ui.StagePage(
+    "mouth", "Mouth and nose",
     "Lips are redder than skin: in the r-g plane they lie along the **bottom of the skin "
     "locus** (Eq. 8), and in RGB red clearly exceeds green and blue (Eq. 9). The largest lip "
     "component in the lower half of the face is the mouth; Hsu's **MouthMap** (Eq. 10), "
@@ -33,8 +33,7 @@ t0 = ui.page(
     ],
 )
 
-controls, view = st.columns([1, 3], gap="large")
-with controls:
+with page.controls:
     st.markdown("**Mouth**")
     ui.param("slider", "eta factor (Eq. 10)", "mouth", "eta_factor", 0.5, 1.5, step=0.01)
     ui.param("slider", "MouthMap threshold (share of its maximum)", "mouth",
@@ -60,11 +59,12 @@ w = state.work(o)
 img = w.image  # the working copy: the maps have its size
 full = state.image()
 names = [n for n, s in POINT_SPECS.items() if s.group in ("mouth", "nose", "face")]
-with view:
+with page.view:
     ui.status(o, ["face", "maps", "mouth", "nose"])
     m = o.a.maps
     face = w.face  # in the maps' coordinates
-    zoom = logic.face_view(face, img.shape, side=720, margin=0.12) if face is not None else None
+    zoom = None if face is None else \
+        logic.face_view(face, img.shape, side=ui.DISPLAY_SIDE, margin=0.12)
 
     def z(a):
         return logic.render_view(a, zoom) if zoom is not None else a
@@ -98,7 +98,8 @@ with view:
             found = {n: pts[n] for n in pts if n in names}
             ui.point_picker("mouth", full, found, [n for n in names
                                                  if not POINT_SPECS[n].correction],
-                            logic.face_view(o.a.face, full.shape, side=720, margin=0.12),
+                            logic.face_view(o.a.face, full.shape, side=ui.DISPLAY_SIDE,
+                                            margin=0.12),
                             compact=True, caption=f"{len(found)} mouth and nose points.")
     eta = {k: v for k, v in o.a.info.items() if "eta" in str(k).lower()}
     if eta:
@@ -109,4 +110,4 @@ with view:
     ui.other_maps(m, other, z)
     ui.compare_modes("mouth", "nose", ui.points_render(names), what="points")
 
-ui.why_points(o, names, ["maps", "mouth", "nose"], t0)
+page.finish(o, ["maps", "mouth", "nose"], names=names)

@@ -8,8 +8,8 @@ import streamlit as st
 import ui
 
 p = state.params().skin
-t0 = ui.page(
-    "Skin colour segmentation",
+page = ui.StagePage(
+    "skin", "Skin colour segmentation",
     "A pixel is **skin** when its normalised colour falls inside the *skin locus* of Soriano "
     "et al. (Eq. 2), it is not near-white (Eq. 3), it is reddish with red above green above "
     "blue (Eq. 4), and its chroma lies in the skin box of YCbCr, which removes brown hair "
@@ -39,8 +39,7 @@ t0 = ui.page(
     ],
 )
 
-controls, view = st.columns([1, 3], gap="large")
-with controls:
+with page.controls:
     st.markdown("**Thresholds**")
     ui.param("slider", "White radius (Eq. 3)", "skin", "white_radius", 0.0, 0.1, step=0.0025,
              format="%.4f", help="Pixels closer than this to (1/3, 1/3) in r-g are white.")
@@ -85,7 +84,7 @@ def skin_view(oc):
                                dim_outside=0.6), f"skin {ui.share(wk.maps['skin'])}")
 
 
-with view:
+with page.view:
     if ui.status(o, ["skin"]):
         m = o.a.maps
         c1, c2 = st.columns(2)
@@ -164,4 +163,4 @@ fig.update_layout(height=520, margin={"l": 10, "r": 10, "t": 30, "b": 10},
                   legend={"orientation": "h", "y": 1.08})
 st.plotly_chart(fig, key="rg_plot")
 
-ui.timings(o, ["skin"], t0)
+page.finish(o, ["skin"])

@@ -92,9 +92,9 @@ with t_paper:
                                 "mouth (Figure 4b): none of the nose, cheek and anchor-ring "
                                 "triangles we add.")
 if zoom_on:
-    view = logic.face_view(None, img.shape, side=720, margin=0.08, points_xy=all_xy)
+    view = logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE, margin=0.08, points_xy=all_xy)
 else:
-    view = logic.face_view(None, img.shape, side=720)
+    view = logic.face_view(None, img.shape, side=ui.DISPLAY_SIDE)
 left = logic.render_view(img, view)
 right = logic.render_view(result.image, view) if result is not None else None
 tables = []
@@ -107,7 +107,8 @@ for organ, m in mesh_objs.items():
     dxy = dst_xy.get(organ)
     moved = None
     if dxy is not None:
-        bad |= logic.folded(m.xy, dxy, tri)
+        bad |= logic.folded(m.xy, dxy, tri,
+                               min_area_fraction=state.params().warp.min_area_fraction)
         moved = np.linalg.norm(dxy - m.xy, axis=1)[tri].max(axis=1) > 1e-6
         right = explain.draw_organs(right, m, dxy, paper_only=paper_only, scale=view.scale,
                                     origin=view.box[:2], fill_moved=moved, bad=bad)
