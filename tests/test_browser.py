@@ -1,6 +1,7 @@
 """One real-browser test: the workbench under ``streamlit run``, driven by Playwright in
 Debian's chromium. It picks a synthetic face with its true points, opens the Expression page,
-moves the intensity slider and checks that the picture shown changed.
+moves the intensity slider and checks that the picture shown changed (the newcomer's whole
+path is tests/test_browser_newcomer.py).
 
 Skips when /usr/bin/chromium is absent, unless FACEGEN_REQUIRE_BROWSER=1 (set by .ci/run),
 in which case it fails.
@@ -8,7 +9,6 @@ in which case it fails.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -23,19 +23,9 @@ SYNTHETIC = "easy/easy_0003"
 
 
 def _require_browser() -> None:
-    required = os.environ.get("FACEGEN_REQUIRE_BROWSER") == "1"
-    if Path("/usr/bin/chromium").exists():
-        try:
-            import playwright.sync_api  # noqa: F401
-        except ImportError:
-            if required:
-                pytest.fail("FACEGEN_REQUIRE_BROWSER=1 but playwright is not installed")
-            pytest.skip("playwright is not installed")
-        return
-    if required:
-        pytest.fail("FACEGEN_REQUIRE_BROWSER=1 but /usr/bin/chromium is missing; "
-                    "install Debian's chromium (apt-get install chromium)")
-    pytest.skip("/usr/bin/chromium is absent (set FACEGEN_REQUIRE_BROWSER=1 to fail instead)")
+    import browser as wb
+
+    wb.require_browser()
 
 
 def _after_src(page) -> str:
@@ -60,7 +50,7 @@ def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
 
         # a synthetic face, deformed with its true points
         column = page.locator('[data-testid="stColumn"]').filter(
-            has=page.get_by_text(SYNTHETIC, exact=True)).last
+            has=page.get_by_text(SYNTHETIC.replace("/", "/\u200b"), exact=True)).last
         column.get_by_role("button", name="Use").click()
         wb.wait_idle(page)
         page.get_by_text("Deform with this synthetic face's true points").click()
@@ -75,9 +65,9 @@ def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
 
         slider = page.locator('[data-testid="stSlider"]').filter(
             has_text="Intensity").locator('input[type="range"]').first
-        assert float(slider.input_value()) == 0.0
+        assert float(slider.input_value()) == 1.0   # the page opens on the preset at 1
         slider.focus()
-        page.keyboard.press("End")
+        page.keyboard.press("Home")
         page.wait_for_function(
             """(before) => {
                 const imgs = Array.from(document.querySelectorAll('[data-testid="stImage"]'))
@@ -87,7 +77,7 @@ def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
         wb.wait_idle(page)
         after = _after_src(page)
         page.screenshot(path=str(out / "3_expression_after.png"))
-        assert float(slider.input_value()) == 1.0
+        assert float(slider.input_value()) == 0.0
         assert after != before
         assert page.locator('[data-testid="stException"]').count() == 0
         assert not errors, errors

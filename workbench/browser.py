@@ -28,6 +28,26 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"
                  "--disable-sync"]
 
 
+def require_browser() -> None:
+    """In a test: skip when /usr/bin/chromium or Playwright is absent, or fail instead when
+    ``FACEGEN_REQUIRE_BROWSER=1`` (set by .ci/run)."""
+    import pytest
+
+    required = os.environ.get("FACEGEN_REQUIRE_BROWSER") == "1"
+    if Path(CHROMIUM).exists():
+        try:
+            import playwright.sync_api  # noqa: F401
+        except ImportError:
+            if required:
+                pytest.fail("FACEGEN_REQUIRE_BROWSER=1 but playwright is not installed")
+            pytest.skip("playwright is not installed")
+        return
+    if required:
+        pytest.fail(f"FACEGEN_REQUIRE_BROWSER=1 but {CHROMIUM} is missing; "
+                    "install Debian's chromium (apt-get install chromium)")
+    pytest.skip(f"{CHROMIUM} is absent (set FACEGEN_REQUIRE_BROWSER=1 to fail instead)")
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -124,7 +144,7 @@ def use_synthetic(page, name: str = "easy/easy_0003") -> None:
     """On the Input page: choose a bundled synthetic face and deform it with its true points."""
     goto(page, "input")
     column = page.locator('[data-testid="stColumn"]').filter(
-        has=page.get_by_text(name, exact=True)).last
+        has=page.get_by_text(name.replace("/", "/\u200b"), exact=True)).last
     column.get_by_role("button", name="Use").click()
     wait_idle(page)
     page.get_by_text("Deform with this synthetic face's true points").click()

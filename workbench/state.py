@@ -76,7 +76,9 @@ Session state keys (the one place they are documented; every page goes through h
 ``upload_pending`` : (name, bytes) or None
     An upload kept by the upload widget's callback (``ui.stash_upload``) until a page applies
     it (``ui.apply_pending_upload``, on whichever page runs next); ``upload_error`` : (name,
-    message) or None, why the last one was refused.
+    message) or None, why the last one was refused; ``uploads_seen`` : set of str, the ids of
+    the files this session sent that a widget handed over (one that none did, because the
+    page was left while it was on its way, is applied on the next page).
 ``new_photo_params`` : str
     "keep" or "reset": what a new photo does to the thresholds tuned on the last one (the
     Input page's switch ``w_new_photo_params``; ``ui.new_photo``); ``params_kept`` : list of

@@ -26,6 +26,9 @@ _CSS = """
     hyphens: none; }
   /* a segmented control wraps its options onto a second row rather than clipping one */
   div[data-testid="stButtonGroup"] > div { flex-wrap: wrap; }
+  /* a button's label wraps instead of ending in "..." */
+  div[data-testid="stButton"] button p, div[data-testid="stDownloadButton"] button p {
+    white-space: normal; overflow: visible; text-overflow: clip; }
   /* a checkbox label wraps instead of being cut off */
   div[data-testid="stCheckbox"] label, div[data-testid="stCheckbox"] label p {
     white-space: normal; overflow: visible; text-overflow: clip; }
@@ -40,7 +43,7 @@ def page(title: str, intro: str, *, equations: Sequence[tuple[str, str]] = (),
     t0 = time.perf_counter()
     state.init()
     st.markdown(_CSS, unsafe_allow_html=True)
-    apply_pending_upload()
+    apply_pending_upload(scan=title != "Input")
     _sidebar()
     st.title(title)
     notice = st.session_state.get("notice")
@@ -305,9 +308,9 @@ def trace_table(o: state.Outcome, names: Iterable[str]) -> None:
 def point_table(pts, names: Iterable[str]) -> None:
     from facegen.points import POINT_SPECS
 
-    rows = [{"point": n, "x": round(pts[n][0], 1), "y": round(pts[n][1], 1),
-             "MPEG-4": POINT_SPECS[n].mpeg4 or "", "source": pts.meta[n].source,
-             "rule": pts.meta[n].rule} for n in names if n in pts]
+    rows = [{"point": n, "source": pts.meta[n].source, "x": round(pts[n][0], 1),
+             "y": round(pts[n][1], 1), "rule": pts.meta[n].rule,
+             "MPEG-4": POINT_SPECS[n].mpeg4 or ""} for n in names if n in pts]
     if rows:
         st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
 
@@ -400,7 +403,7 @@ def point_picker(page: str, img: np.ndarray, pts, names: Sequence[str], base: lo
     click = streamlit_image_coordinates(_Encoded(data), key=f"{key}.click", width="stretch",
                                         image_format="JPEG", cursor="crosshair")
     c3, c4 = st.columns([2, 3], vertical_alignment="center")[:2] if compact else \
-        st.columns([1, 2, 2], vertical_alignment="center")[:2]
+        st.columns([2, 3, 1], vertical_alignment="center")[:2]
     c3.button("Undo", key=f"{key}.undo", on_click=state.undo_points,
               disabled=not ss.get("manual_undo"), icon=":material/undo:", width="stretch")
     c4.button("Detected points" if compact else "Back to the detected points",
@@ -527,8 +530,9 @@ def later_changes(key: str, o: state.Outcome, names: Sequence[str], stage_title:
         v = logic.face_view(o.a.face, img.shape, side=DISPLAY_SIDE, margin=0.15,
                             points_xy=np.array(xy))
         base = state.view_rgb(v)
-        here = {n: o.a.points[n] for n in names if n in o.a.points}
-        there = {n: final.a.points[n] for n in names if n in final.a.points}
+        located = [n for n in names if not _is_correction(n)]
+        here = {n: o.a.points[n] for n in located if n in o.a.points}
+        there = {n: final.a.points[n] for n in located if n in final.a.points}
         c1, c2 = st.columns(2)
         with c1:
             show(logic.draw_points_view(img, v, here, shown=base),
@@ -539,13 +543,18 @@ def later_changes(key: str, o: state.Outcome, names: Sequence[str], stage_title:
                  "As the deformation uses them: red rings where the stage had them, "
                  "arrows to where a later step put them")
     st.dataframe(pd.DataFrame([{
-        "point": r["point"], "by": r["by"], "what": r["what"],
+        "point": r["point"], "by": r["by"] + ("" if r["what"] == "moved" else f" ({r['what']})"),
         "px": None if r["px"] is None else round(r["px"], 1),
-        "% of eye distance": None if r["eye_pct"] is None else round(r["eye_pct"], 1),
+        "% eye dist.": None if r["eye_pct"] is None else round(r["eye_pct"], 1),
+        "why": r["why"],
         "found": "" if r["found"] is None else f"{r['found'][0]:.1f}, {r['found'][1]:.1f}",
         "final": "" if r["final"] is None else f"{r['final'][0]:.1f}, {r['final'][1]:.1f}",
-        "why": r["why"]} for r in rows]), hide_index=True, width="stretch",
-        column_config={"why": st.column_config.TextColumn("why", width="large")})
+        } for r in rows]), hide_index=True, width="stretch",
+        column_config={"px": st.column_config.NumberColumn("px", width="small"),
+                       "% eye dist.": st.column_config.NumberColumn(
+                           "% eye dist.", width="small",
+                           help="The move in % of the distance between the eye centres"),
+                       "why": st.column_config.TextColumn("why", width="large")})
     return rows
 
 
@@ -565,16 +574,59 @@ def stash_upload(widget_key: str = "upload") -> None:
     if up is None:
         return
     st.session_state["upload_pending"] = (up.name, up.getvalue())
+    st.session_state.setdefault("uploads_seen", set()).add(getattr(up, "file_id", None))
 
 
-def apply_pending_upload() -> None:
-    """Apply the upload :func:`stash_upload` kept (on any page), and say so: "Now analysing
-    ..." or why it was refused (the previous photo stays). Forgotten only once applied or
-    refused, so a run interrupted while decoding it tries again on the next one."""
+def _session_uploads() -> dict:
+    """``file_id -> UploadedFileRec`` of the files this browser session sent to the server
+    (Streamlit's uploaded-file store; empty when it cannot be read). A file sent while the
+    user switched pages reaches the store, but no widget hands it to a script: Streamlit
+    drops the upload widget's state on a page change."""
+    try:
+        from streamlit.runtime.scriptrunner import get_script_run_ctx
+
+        ctx = get_script_run_ctx()
+        storage = getattr(ctx.uploaded_file_mgr, "file_storage", None)
+        return dict(storage.get(ctx.session_id, {})) if storage is not None else {}
+    except Exception:  # another Streamlit build, or no script context (AppTest)
+        return {}
+
+
+def mark_uploads_seen() -> None:
+    """Every file this session sent so far has been handed to its widget (the Input page
+    calls this at the end of its run, after its upload widgets)."""
+    st.session_state.setdefault("uploads_seen", set()).update(_session_uploads())
+
+
+def _dropped_upload() -> tuple[str, bytes] | None:
+    """A photo this session sent that no widget handed over (the page was left while it was
+    on its way), newest last; None when there is none."""
+    seen = st.session_state.setdefault("uploads_seen", set())
+    allowed = tuple(f".{e}" for e in logic.ALLOWED_UPLOAD_TYPES)
+    found = None
+    for fid, rec in _session_uploads().items():
+        if fid in seen:
+            continue
+        seen.add(fid)
+        if str(rec.name).lower().endswith(allowed):
+            found = (rec.name, bytes(rec.data))
+    return found
+
+
+def apply_pending_upload(*, scan: bool = True) -> None:
+    """Apply the upload :func:`stash_upload` kept (on any page), or one that reached the
+    server while the user left the Input page (:func:`_dropped_upload`), and say so: "Now
+    analysing ..." or why it was refused (the previous photo stays). Forgotten only once
+    applied or refused, so a run interrupted while decoding it tries again on the next
+    one. ``scan``: look for such a photo (not on the Input page, whose widgets hand over
+    what they hold)."""
     ss = st.session_state
     pending = ss.get("upload_pending")
     if not pending:
-        return
+        dropped = _dropped_upload() if scan else None
+        if dropped is None:
+            return
+        ss["upload_pending"] = pending = dropped
     name, data = pending
     import facegen
     from facegen.errors import FaceGenError

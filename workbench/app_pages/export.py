@@ -57,9 +57,11 @@ with c1:
         except (ImportError, AttributeError, KeyError):
             recipe = None
     if recipe is not None:
-        st.download_button("Expression recipe (JSON, for facegen generate --expression)",
+        st.download_button("Expression recipe (JSON, for the command line)",
                            recipe.to_json(), f"{name}_{expr}.json", "application/json",
-                           on_click="ignore", icon=":material/mood:")
+                           on_click="ignore", icon=":material/mood:",
+                           help="`facegen generate PHOTO --expression FILE.json` applies it "
+                                "to another photo.")
     st.download_button("This deformation (JSON: preset, intensity, pixel moves)",
                        json.dumps(expression, indent=2), f"{name}_expression.json",
                        "application/json", on_click="ignore", icon=":material/tune:")

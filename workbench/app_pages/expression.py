@@ -188,10 +188,11 @@ with view:
                                "hand" if disp else ""))
             st.caption(summary)
         with c4:
-            k = st.columns(3)
+            # one metric a row: three side by side in half the page clip their labels
+            k = st.columns(2)
             k[0].metric("Pixels changed", f"{n_changed:,}")
             k[1].metric("Largest change", f"{largest} / 255")
-            k[2].metric("Warp time", f"{1000 * seconds:.0f} ms",
+            k[0].metric("Warp time", f"{1000 * seconds:.0f} ms",
                         help="Of the picture shown; the full-resolution result "
                              f"({img.shape[1]} x {img.shape[0]}) is made on the Export page.")
             if not n_changed:

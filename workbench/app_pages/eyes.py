@@ -98,13 +98,14 @@ with page.view:
                                             margin=0.12),
                             compact=True, caption=f"{len(found)} eye and brow points.")
     if "eyemap" in m and face is not None:
-        band = o.a.info.get("eye_band")
-        above = logic.threshold_share(m["eyemap"], ep.eyemap_threshold, box=band)
+        searched = o.a.info.get("eye_search_band") or o.a.info.get("eye_band")
+        above = logic.threshold_share(m["eyemap"], ep.eyemap_threshold, box=searched)
         c5, _ = st.columns(2)
         with c5:
             ui.show(z(logic.overlay_mask(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
-                    f"EyeMap at or above {ep.eyemap_threshold:.2f} x its maximum in the "
-                    f"search band: {ui.share(above)}")
+                    f"EyeMap at or above {ep.eyemap_threshold:.2f} x its maximum where the "
+                    f"eyes were searched (down to {ep.max_fraction:.0%} of the face): "
+                    f"{ui.share(above)}")
     other = [k for k in m if (k.startswith("eye") or k.startswith("brow")) and k != "eyemap"]
     ui.other_maps(m, other, z)
     ui.compare_modes("eyes", "brows", ui.points_render(names), what="points")

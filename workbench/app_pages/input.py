@@ -80,7 +80,9 @@ def _sources() -> None:
                     except FaceGenError as exc:
                         st.warning(f"{name}: {exc}")
                         continue
-                    st.image(thumb, caption=name, width="stretch", output_format="JPEG")
+                    # a break after the set's slash, never inside "easy_0003"
+                    st.image(thumb, caption=name.replace("/", "/\u200b"), width="stretch",
+                             output_format="JPEG")
                     if st.button("Use", key=f"pick.{name}", width="stretch"):
                         path = faces[name]
                         img = _load(path)
@@ -133,10 +135,9 @@ def _sources() -> None:
         refused = ss.get("upload_error")
         if up is not None and refused and refused[0] == up.name:
             st.error(f"This upload was refused: {refused[1]}")
-        elif up is not None and ss.get("image_source") == "upload" \
-                and ss.get("upload_done") == ss["image_key"]:
-            h, w = state.image().shape[:2]
-            st.success(f"Using {up.name} ({w} x {h} px).")
+        elif ss.get("image_source") == "upload" and ss.get("upload_done") == ss["image_key"]:
+            h, w = state.image().shape[:2]    # said even when the widget forgot the file
+            st.success(f"Using your upload {ss['image_name']} ({w} x {h} px).")
         ss.setdefault("new_photo_params", "keep")
         ss["w_new_photo_params"] = ss["new_photo_params"]
         st.radio("A new photo", list(ui.KEEP_PARAMS), key="w_new_photo_params",
@@ -347,4 +348,5 @@ else:
     st.divider()
     _faces(o)
 
+ui.mark_uploads_seen()   # whatever was sent so far, its widget has handed over
 ui.timings(o, ["skin", "cleanup"], t0)

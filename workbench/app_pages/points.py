@@ -40,7 +40,7 @@ face = o.a.face if origin.startswith("detected") else None
 names = [n for n in POINT_SPECS if n in pts or not POINT_SPECS[n].correction]
 base = logic.face_view(face, img.shape, side=900, margin=0.3,
                        points_xy=pts.array() if len(pts) else None)
-c1, c2 = st.columns([3, 2], gap="large")
+c1, c2 = st.columns([5, 4], gap="large")   # the table wide enough for name, source, x, y
 with c1:
     if not len(pts):
         st.warning("No feature points were found. Fix the stages above, load a points file on "
@@ -52,10 +52,20 @@ with c2:
                 "*manual*)")
     frame = pts.to_frame()
     edited = st.data_editor(
-        frame, key="points_editor", hide_index=True, height=520,
+        frame, key="points_editor", hide_index=True, height=520, width="stretch",
         disabled=["name", "group", "mpeg4", "source", "rule"],
-        column_config={"x": st.column_config.NumberColumn(format="%.1f", step=0.5),
-                       "y": st.column_config.NumberColumn(format="%.1f", step=0.5)})
+        # where each point came from beside its name: in a narrow column the last columns
+        # are off screen until scrolled
+        column_order=[c for c in ("name", "source", "x", "y", "rule", "group", "mpeg4")
+                      if c in frame.columns],
+        column_config={"x": st.column_config.NumberColumn(format="%.1f", step=0.5,
+                                                          width="small"),
+                       "y": st.column_config.NumberColumn(format="%.1f", step=0.5,
+                                                          width="small"),
+                       "source": st.column_config.TextColumn(
+                           "source",
+                           help="rule (located), correction (Table 1), consistency (the "
+                                "face-shape fit replaced it), manual (placed by hand)...")})
     try:
         updates = logic.point_edits(pts, edited)
     except FaceGenError as exc:
