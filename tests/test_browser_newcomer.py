@@ -116,7 +116,8 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
     pair = _pair_png(tmp_path / "pair.png")
     with wb.serve() as url, wb.browser(1280, 1000) as page:
         errors: list[str] = []
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        where = ["start"]
+        page.on("pageerror", lambda exc: errors.append(f"{where[0]}: {exc}"))
         wb.open_page(page, url, "input")
 
         # upload, and leave the page at once: the upload is applied on the page we go to
@@ -158,6 +159,7 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
         # every page, at 1280 px
         problems: dict[str, list[str]] = {}
         for name in PAGES:
+            where[0] = name
             wb.goto(page, name)
             _no_exception(page, name)
             assert page.get_by_role("heading", name=wb.TITLES[name]).count() >= 1 or \
@@ -184,6 +186,7 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
             problems[name] = _clipped(page)
         assert not any(problems.values()), problems
 
+        where[0] = "change the expression"
         # change the expression: the picture follows, the summary says so
         wb.goto(page, "expression")
         before = _after_src(page)
@@ -196,6 +199,7 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
         assert "Applied: sad at intensity 1.00" in _main_text(page)
         page.screenshot(path=str(out / "1280_expression_sad.png"))
 
+        where[0] = "export"
         # the export is the new expression, not the photo
         wb.goto(page, "export")
         with page.expect_download() as dl:
@@ -209,6 +213,7 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
         assert got.shape == photo.shape
         assert np.count_nonzero(np.any(got != photo, axis=2)) > 500
 
+        where[0] = "new photo"
         # a tuned threshold, then a new photo: kept, and said so
         wb.goto(page, "skin")
         wb.set_slider(page, "R - G at least (Eq. 4)", "ArrowRight")
@@ -235,6 +240,7 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
             ".includes('went back to the Robust mode')", timeout=60_000)
         wb.wait_idle(page)
 
+        where[0] = "1920"
         # the same pages at 1920 px: nothing clipped either
         page.set_viewport_size({"width": 1920, "height": 1100})
         wide: dict[str, list[str]] = {}

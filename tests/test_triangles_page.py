@@ -39,7 +39,7 @@ def images(at: AppTest) -> list[str]:
 
 
 def test_one_row_per_organ_and_the_papers_toggle():
-    at = open_triangles()
+    at = open_triangles(intensity=0.0)   # the session opens at 1; here nothing moves
     table = at.dataframe[0].value
     assert list(table["organ"]) == ["brows", "eyes and eyelids", "mouth", "above the brows",
                                     "nose", "cheeks", "anchor ring"]

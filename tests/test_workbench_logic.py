@@ -406,3 +406,160 @@ def test_palette_stands_for_the_colours_and_maps_them_to_stops():
     assert scale[0] == [0.0, cols[0]] and scale[-1] == [1.0, cols[-1]]
     again, cols2 = logic.palette(colors.astype(np.uint8), k=6)
     assert cols2 == cols and np.array_equal(again, index)    # the same picture every rerun
+
+
+# --- issue 26: what a newcomer is told ---------------------------------------------------------
+def test_folded_is_the_test_the_warp_refuses_by():
+    """A triangle squeezed to 3 % of its area: folded at the warp's 1 % limit? No, and the
+    MeshTransform accepts it; at a 5 % limit (the number the page used to have) it would be
+    flagged although generate warps it."""
+    from facegen.deformation.mesh import MeshTransform
+    from facegen.params import WarpParams
+
+    src = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    tri = np.array([[0, 1, 2]])
+    dst = src.copy()
+    dst[2] = (0.0, 0.3)            # 3 % of the area left
+    assert not logic.folded(src, dst, tri).any()
+    MeshTransform(src, dst, tri, min_area_fraction=WarpParams.min_area_fraction)  # accepted
+    assert logic.folded(src, dst, tri, min_area_fraction=0.05).all()
+    dst[2] = (0.0, 0.05)           # 0.5 %: refused by both
+    assert logic.folded(src, dst, tri).all()
+    from facegen.errors import MeshError
+
+    with pytest.raises(MeshError):
+        MeshTransform(src, dst, tri)
+
+
+class _Face:
+    def __init__(self, index, score, box=(0, 0, 10, 10)):
+        self.index, self.score, self.box = index, score, box
+
+
+def test_plausible_faces_keeps_the_detected_ones_and_the_chosen_one():
+    faces = [_Face(0, 2.7), _Face(1, 2.6), _Face(2, 0.65), _Face(3, 0.04)]
+    shown, thr = logic.plausible_faces(faces)
+    assert thr == logic.FACE_SCORE_SEEN and [f.index for f in shown] == [0, 1]
+    shown, _ = logic.plausible_faces(faces, keep=3)       # the face analysed stays listed
+    assert [f.index for f in shown] == [0, 1, 3]
+    skin_only = [_Face(0, 0.99), _Face(1, 0.6), _Face(2, 0.2)]   # no cascade: the paper's test
+    shown, thr = logic.plausible_faces(skin_only)
+    assert thr == logic.FACE_SCORE_ACCEPTED and [f.index for f in shown] == [0, 1]
+    weak = [_Face(0, 0.1), _Face(1, 0.05)]                # nothing plausible: the best stays
+    assert [f.index for f in logic.plausible_faces(weak)[0]] == [0]
+    assert logic.plausible_faces([]) == ([], logic.FACE_SCORE_ACCEPTED)
+
+
+def test_draw_face_boxes_numbers_the_listed_candidates_by_their_index():
+    img = np.zeros((100, 200, 3), np.uint8)
+    view = logic.View((0, 0, 200, 100), 1.0)
+    out = logic.draw_face_boxes(img, view, [(10, 10, 60, 60), (110, 10, 160, 60)],
+                                chosen=5, indices=[2, 5])
+    # the chosen one (index 5, the second box) is yellow, the other cyan
+    assert tuple(out[10, 135]) == (255, 220, 0)
+    assert tuple(out[10, 35]) == (0, 220, 255)
+
+
+def test_later_changes_says_which_points_moved_by_which_step_and_how_far():
+    from facegen.analysis.records import TraceStep
+
+    eyes = {"eye_r_inner": (40.0, 50.0), "eye_r_outer": (20.0, 50.0),
+            "eye_l_inner": (60.0, 50.0), "eye_l_outer": (80.0, 50.0)}   # eye distance 40
+    found = FeaturePoints({}).with_points(
+        {**eyes, "mouth_r_corner": (30.0, 100.0), "mouth_l_corner": (70.0, 100.0),
+         "mouth_top": (50.0, 95.0)}, source="rule", rule="mouth rule")
+    final = found.with_points({"mouth_r_corner": (30.0, 110.0)}, source="consistency",
+                              rule="face shape") \
+        .with_points({"nose_center": (50.0, 80.0)}, source="consistency", rule="face shape") \
+        .without(["mouth_top"])
+    trace = [TraceStep("mouth_r_corner", "consistency", "corrected", (30.0, 110.0),
+                       (30.0, 100.0), "1.8 eye distances from the face shape")]
+    rows = logic.later_changes(found, final, trace,
+                               ["mouth_r_corner", "mouth_l_corner", "mouth_top", "nose_center"])
+    by = {r["point"]: r for r in rows}
+    assert set(by) == {"mouth_r_corner", "mouth_top", "nose_center"}   # l_corner unchanged
+    r = by["mouth_r_corner"]
+    assert r["what"] == "moved" and r["by"] == "consistency / face shape"
+    assert r["px"] == pytest.approx(10.0) and r["eye_pct"] == pytest.approx(25.0)
+    assert r["why"] == "1.8 eye distances from the face shape"
+    assert by["nose_center"]["what"] == "added" and by["nose_center"]["px"] is None
+    assert by["mouth_top"]["what"] == "dropped"
+    text = logic.changes_sentence(rows, "Mouth and nose")
+    assert "**consistency / face shape**" in text
+    assert "mouth_r_corner by 10.0 px, 25 % of the eye distance" in text
+    assert logic.changes_sentence([], "Mouth") == ""
+    assert logic.later_changes(found, found, [], list(found)) == []
+
+
+def test_seam_map_tells_a_hard_edge_from_a_smooth_one():
+    before = np.full((80, 80, 3), 100, np.uint8)
+    hard = before.copy()
+    hard[20:60, 20:60] = 140                       # a patch pasted with a hard border
+    yy, xx = np.mgrid[0:80, 0:80]
+    bump = 40 * np.clip(1 - np.hypot(yy - 40, xx - 40) / 25, 0, 1) ** 2
+    smooth = (before + bump[..., None]).astype(np.uint8)   # fades to 0 at its border
+    pic, h = logic.seam_map(before, hard, gain=4)
+    _, s = logic.seam_map(before, smooth, gain=4)
+    assert h["rim_share"] == pytest.approx(1.0) and h["rim"] == pytest.approx(40.0)
+    assert s["rim_share"] < 0.2 and s["rim"] < 3
+    assert tuple(pic[40, 40]) == (160, 160, 160)            # 4 x 40, grey
+    assert tuple(pic[20, 40]) != (160, 160, 160)             # the outline is drawn on the rim
+    same, z = logic.seam_map(before, before)
+    assert not same.any() and z == {"rim": 0.0, "inside": 0.0, "rim_share": 0.0}
+
+
+def test_deformation_summary_never_says_applied_when_nothing_was_asked():
+    nothing = logic.deformation_summary("happy", 0.0, {}, 0, 1.0)
+    assert nothing.startswith("Nothing to apply (happy at intensity 0")
+    assert "100" not in nothing
+    assert logic.deformation_summary("none", 0.7, {}, 0, 1.0).startswith(
+        "Nothing to apply (no preset")
+    full = logic.deformation_summary("happy", 1.0, {}, 5000, 0.85)
+    assert full == "Applied: happy at intensity 1.00, 85% of its displacement applied."
+    hand = logic.deformation_summary("none", 0.0, {"mouth_top": (0, -3)}, 40, None)
+    assert hand == "Applied: 1 point moved by hand."
+    tiny = logic.deformation_summary("happy", 0.05, {}, 0, 1.0)
+    assert "No pixel changed" in tiny
+
+
+def test_stage_params_is_a_hashable_key_blind_to_later_stages():
+    p0 = Params()
+    p1 = p0.replace(eyes={"canny_low": 10.0}, warp={"clamp": True})
+    for stage in ("start", "skin", "cleanup", "face"):
+        k0, k1 = logic.stage_params(p0, stage), logic.stage_params(p1, stage)
+        assert k0 == k1 and hash(k0) == hash(k1)
+    assert logic.stage_params(p1, "eyes") != logic.stage_params(p0, "eyes")
+    assert logic.stage_params(p1, "eyes").eyes.canny_low == 10.0
+    # what the stage reads is the same as through the JSON key
+    robust = Params.robust()
+    for stage in ("skin", "maps", "corrections"):
+        assert logic.stage_params(robust, stage) == \
+            logic.params_from_deps_json(logic.deps_json(robust, stage))
+
+
+def test_params_diff_names_the_tuned_values():
+    p = Params()
+    assert logic.params_diff(p, p) == []
+    q = p.replace(eyes={"canny_low": 10.0}, skin={"white_radius": 0.05})
+    assert logic.params_diff(q, p) == ["skin.white_radius", "eyes.canny_low"]
+
+
+def test_threshold_share_marks_the_map_above_a_share_of_its_maximum_in_a_box():
+    m = np.zeros((10, 10), np.float32)
+    m[2, 2], m[2, 3], m[8, 8] = 10.0, 5.0, 100.0
+    inside = logic.threshold_share(m, 0.5, box=(0, 0, 5, 5))   # the maximum of the box: 10
+    assert inside.sum() == 2 and inside[2, 2] and inside[2, 3] and not inside[8, 8]
+    assert logic.threshold_share(m, 0.5).sum() == 1            # the whole map's: 100
+    assert not logic.threshold_share(np.zeros((4, 4)), 0.5).any()
+
+
+def test_encode_for_screen_sends_masks_as_png_and_photos_as_jpeg():
+    mask = np.zeros((50, 80), bool)
+    mask[10:20, 10:20] = True
+    data, fmt = logic.encode_for_screen(mask, side=40)
+    assert fmt == "PNG"
+    from PIL import Image
+
+    assert Image.open(io.BytesIO(data)).size == (40, 25)
+    photo = (np.random.default_rng(0).random((60, 60, 3)) * 255).astype(np.uint8)
+    assert logic.encode_for_screen(photo)[1] == "JPEG"

@@ -243,8 +243,8 @@ def main(argv: list[str]) -> int:
                 synthetic = True
             goto(page, name)
             if name == "expression":  # the first warp sets itself up: show the second
-                set_slider(page, "Intensity")
                 set_slider(page, "Intensity", "ArrowLeft")
+                set_slider(page, "Intensity", "End")
             if os.environ.get("SHOT_SCROLL_TO"):  # e.g. a heading further down the page
                 page.get_by_text(os.environ["SHOT_SCROLL_TO"], exact=True).first \
                     .scroll_into_view_if_needed()
