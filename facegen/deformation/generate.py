@@ -330,7 +330,8 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
                min_area_fraction: float = WarpParams.min_area_fraction
                ) -> tuple[OrganMesh, MeshTransform]:
     """The faded field sampled on a mesh: the points' targets and a grid ``step`` pixels
-    apart over the field's support (a sixth of the smallest radius by default), Delaunay
+    apart over the field's support (a sixth of the smallest radius by default; generate uses a
+    tenth in the triangles mode), Delaunay
     triangulated in the target; each vertex's source is its target plus the field there.
     What ``WarpParams.mode = "triangles"`` warps by (one affine map per triangle), and what
     is drawn in the other mode.
@@ -462,10 +463,10 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
             applied[n] = (float(move[0]), float(move[1]))
             if keep[i] < 1:
                 clamped[n] = float(keep[i])
-    # the triangles mode warps by this mesh: a sixth of the smallest radius apart; the smooth
+    # the triangles mode warps by this mesh: a tenth of the smallest radius apart; the smooth
     # mode only draws it: half
     grid = None if faded.empty else max(2, int(float(faded.radii.min())
-                                               / (6 if mode == "triangles" else 2)))
+                                               / (10 if mode == "triangles" else 2)))
     mesh, tr = field_mesh(faded, names, targets, img.shape[:2], step=grid,
                           min_area_fraction=wp.min_area_fraction)
     t1 = time.perf_counter()
