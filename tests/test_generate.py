@@ -246,7 +246,9 @@ def test_dev_faces_jaw_contour_does_not_move(dev_faces, expression):
         img = facegen.load_image(path)
         r = generate(img, p68, expression=expression)
         jaw = p68[2:15]
-        back = r.transforms["face"].inverse(jaw)
+        # the faded field is exact where it is; its mesh is only drawn in the smooth mode
+        back = jaw + r.faded(jaw) if r.faded is not None else \
+            r.transforms["face"].inverse(jaw)
         moved = np.hypot(*np.nan_to_num(back - jaw).T)
         assert moved.max() < 0.5, (path.name, moved.round(1))
 
