@@ -415,7 +415,7 @@ def _face_transform(expression="sad"):
     return img, r.transforms["face"]
 
 
-@pytest.mark.parametrize("expression", ["sad", "happy", "angry"])
+@pytest.mark.parametrize("expression", ["paper_sad", "paper_happy", "paper_angry"])
 def test_smooth_has_no_crease_and_keeps_the_control_points(expression):
     from facegen.deformation.mesh.smooth import SmoothTransform, crease
 
