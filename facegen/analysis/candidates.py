@@ -515,21 +515,22 @@ def cascade_face_in_box(rgb: np.ndarray, box: Sequence[float], params: Params | 
     share = 0.35 * (x1 - x0) * sx / max(1, min(small.shape[:2]))
     found = haar_faces(small, min_face=min(1.0, max(d.min_face, share)), profile=d.profile,
                        eyes=d.eyes, roll_step=d.roll_step)
-    best, best_in = None, 0.5
+    best, best_w = None, 0.0
     bw, bh = x1 - x0, y1 - y0
     for f in found:
         fx0, fy0, fx1, fy1 = f["box"]
         full = (c0 + fx0 / sx, r0 + fy0 / sy, c0 + fx1 / sx, r0 + fy1 / sy)
-        # where a cascade box lies in a face's box (measured on the dev and synthetic faces:
-        # as wide, centred, its centre 0.15-0.2 box heights above): not a part of the face
+        # where a face's cascade box lies in a box around the face (on the dev and synthetic
+        # faces in their points' box: as wide, centred, its centre 0.15-0.2 box heights up;
+        # a looser box holds it smaller): not a part of the face, not a neighbour
         cx = ((full[0] + full[2]) / 2.0 - (x0 + x1) / 2.0) / bw
         cy = ((full[1] + full[3]) / 2.0 - (y0 + y1) / 2.0) / bh
         width = (full[2] - full[0]) / bw
-        if not (0.7 <= width <= 1.4 and abs(cx) <= 0.2 and -0.4 <= cy <= 0.1):
+        if not (0.65 <= width <= 1.4 and abs(cx) <= 0.25 and -0.45 <= cy <= 0.15
+                and _overlap(full, (x0, y0, x1, y1)) >= 0.5):
             continue
-        inside = _overlap(full, (x0, y0, x1, y1))
-        if inside > best_in:
-            best, best_in = dict(f, box=full), inside
+        if width > best_w:                 # the largest: a face, not an eye pair in it
+            best, best_w = dict(f, box=full), width
     return best
 
 
@@ -539,10 +540,14 @@ def cascade_face_in_box(rgb: np.ndarray, box: Sequence[float], params: Params | 
 CASCADE_IN_BOX = {"width": 1.04, "dy": -0.18}
 
 
-def cascade_box_from_box(box: Sequence[float]) -> tuple[float, float, float, float]:
+def cascade_box_from_box(box: Sequence[float]) -> tuple[float, float, float, float] | None:
     """The box a frontal cascade would give for a face in ``box`` (:data:`CASCADE_IN_BOX`):
-    the mean shape's prior when the cascades see no face inside a given box."""
+    the mean shape's prior when the cascades see no face inside a given box. None for a box
+    whose proportions are not a face's (height 0.9-1.35 x its width): a looser box says
+    where the face is, not where its features lie."""
     x0, y0, x1, y1 = (float(v) for v in box)
+    if not 0.9 <= (y1 - y0) / max(1e-9, x1 - x0) <= 1.35:
+        return None
     side = CASCADE_IN_BOX["width"] * (x1 - x0)
     cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0 + CASCADE_IN_BOX["dy"] * (y1 - y0)
     return (cx - side / 2.0, cy - side / 2.0, cx + side / 2.0, cy + side / 2.0)

@@ -112,11 +112,18 @@ def start(image: Any, params: Params | None = None, *, face: Any = None,
             # and a face prior (the centre the colours are read from, the skin's bound, the
             # region when the skin makes none, the mean shape's place): the cascade's face
             # inside the box when it sees one, else the box a cascade would give there
+            # (a box of other proportions: itself, for the skin steps only)
             if p.detect.prior == "haar":
                 seen = cascade_face_in_box(rgb, chosen.box, p)
                 prior = seen["box"] if seen is not None else cascade_box_from_box(chosen.box)
-                work.info["face_prior"] = tuple(float(v) for v in geometry.box_to_work(prior))
-                work.info["face_prior_cascade"] = "frontal" if seen is None else seen["cascade"]
+                if prior is None:
+                    work.info["face_prior"] = work.info["face_target"]
+                    work.info["face_prior_cascade"] = "user"
+                else:
+                    work.info["face_prior"] = tuple(float(v)
+                                                    for v in geometry.box_to_work(prior))
+                    work.info["face_prior_cascade"] = ("frontal" if seen is None
+                                                       else seen["cascade"])
                 work.info["face_prior_from"] = "cascade" if seen is not None else "box"
     work.info["geometry"] = {"crop": list(geometry.crop), "size": list(geometry.size),
                              "scale": [geometry.sx, geometry.sy], "angle": geometry.angle}
