@@ -15,35 +15,42 @@ def _params(mode):
 
 
 @pytest.mark.parametrize("mode", ["triangles", "smooth"])
+@pytest.mark.parametrize("fade", [None, 0.0], ids=["faded", "paper-mesh"])
 def test_named_and_68_targets_are_where_the_backward_warp_comes_from(astronaut, astronaut_ref68,
-                                                                    mode):
-    r = facegen.generate(astronaut, astronaut_ref68, "happy", params=_params(mode))
+                                                                    mode, fade):
+    p = _params(mode) if fade is None else _params(mode).replace(warp={"fade": fade})
+    r = facegen.generate(astronaut, astronaut_ref68, "happy", params=p)
     tp = r.target_points
     assert set(tp) == set(r.points)
     # a named point: the input point plus what was applied
     for n, (dx, dy) in r.displacements.items():
         if n in tp:
             assert tp[n] == pytest.approx((r.points[n][0] + dx, r.points[n][1] + dy))
-    # the 68: each target is mapped back exactly onto its input point by the organ's
-    # backward map (the one the warp samples through)
     t68 = r.target_points68
     assert t68.shape == (68, 2) and tp.points68 is not None
     moved = np.hypot(*(t68 - astronaut_ref68).T) > 0.5
     assert moved[48:68].sum() >= 10, "happy moves the mouth's points"
-    assert not moved[0:17].any(), "the jaw line is outside every moved triangle"
-    q, res = moved_points(astronaut_ref68, r.transforms, r.smooth)
-    np.testing.assert_array_equal(q, t68)
-    assert res.max() < 1e-6
-    for organ, tr in r.transforms.items():
-        back = r.smooth[organ].inverse if organ in r.smooth else tr.inverse
-        b = back(t68[moved])
-        ok = np.isfinite(b).all(axis=1)
-        np.testing.assert_allclose(b[ok][np.hypot(*(b[ok] - astronaut_ref68[moved][ok]).T)
-                                         < 1e-3], astronaut_ref68[moved][ok][
-            np.hypot(*(b[ok] - astronaut_ref68[moved][ok]).T) < 1e-3])
-    # the 68 mouth corners are mesh vertices' sources: they move as the named corners do
-    np.testing.assert_allclose(t68[48], tp["mouth_r_corner"], atol=1e-6)
-    np.testing.assert_allclose(t68[54], tp["mouth_l_corner"], atol=1e-6)
+    assert not moved[0:17].any(), "the jaw line does not move"
+    if r.faded is not None:
+        # the faded field is backward: output pixel t samples the input at t + B(t), so each
+        # target must be taken back exactly onto its input point
+        back = t68 + r.faded(t68)
+        np.testing.assert_allclose(back, astronaut_ref68, atol=1e-3)
+    else:
+        # the organ meshes: each target is mapped back onto its input point by the organ's
+        # backward map (the one the warp samples through)
+        q, res = moved_points(astronaut_ref68, r.transforms, r.smooth)
+        np.testing.assert_array_equal(q, t68)
+        assert res.max() < 1e-6
+        for organ, tr in r.transforms.items():
+            back = r.smooth[organ].inverse if organ in r.smooth else tr.inverse
+            b = back(t68[moved])
+            ok = np.isfinite(b).all(axis=1)
+            close = np.hypot(*(b[ok] - astronaut_ref68[moved][ok]).T) < 1e-3
+            np.testing.assert_allclose(b[ok][close], astronaut_ref68[moved][ok][close])
+    # the 68 mouth corners are the named corners: they move as those do
+    np.testing.assert_allclose(t68[48], tp["mouth_r_corner"], atol=1e-3)
+    np.testing.assert_allclose(t68[54], tp["mouth_l_corner"], atol=1e-3)
 
 
 def test_the_moved_68_land_on_the_moved_image(astronaut, astronaut_ref68):

@@ -524,9 +524,17 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
             warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
     timings["total"] = time.perf_counter() - t_start
     per_point, _ = applied_share(table, applied)
-    return GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles], {"face": mesh},
-                          {"face": tr}, fp, applied, clamped, timings, table, per_point, {},
-                          faded)
+    result = GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles], {"face": mesh},
+                            {"face": tr}, fp, applied, clamped, timings, table, per_point, {},
+                            faded)
+    result.source = img
+    if fp.points68 is not None:
+        p68 = np.asarray(fp.points68, dtype=np.float64)
+        # where the backward field takes each of the 68 points (Newton's method, as for the
+        # named points' targets); a point beyond every support stays where it is
+        result.target_points68 = (p68.copy() if faded.empty
+                                  else achieved(faded, p68, p68 - faded(p68)))
+    return result
 
 
 def generate(image: Any, points: Any, expression: str | Expression | Mapping | None = None,
