@@ -10,7 +10,7 @@ PORT   ?= 8501
 
 FLOORS := .venv-floors
 
-.PHONY: workbench test test-fast test-floors notebooks bench lint clean setup
+.PHONY: workbench test test-fast test-load test-floors notebooks bench lint clean setup
 
 setup: $(STAMP)
 
@@ -29,11 +29,16 @@ workbench: $(STAMP)
 
 ## make test: the whole suite (unit, accuracy on the synthetic set, workbench, notebooks, browser)
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not load"
 
 ## make test-fast: everything but the slow tests (notebooks, browser, batch clusters)
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow and not load"
+
+## make test-load: several real browsers on one workbench server at once (the short load run,
+## the reload and restart walk); see benchmarks/bench_load.py for the full figures
+test-load: $(STAMP)
+	$(BIN)/python -m pytest -m load
 
 # the declared minimum of every direct dependency (uv's lowest-direct resolution: each
 # package of pyproject.toml at its floor, theirs as the resolver finds), in a second venv

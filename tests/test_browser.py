@@ -44,7 +44,8 @@ def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
     out.mkdir(exist_ok=True)
     with wb.serve() as url, wb.browser(1440, 1400) as page:
         errors: list[str] = []
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.on("pageerror", lambda exc: None if wb.benign_page_error(exc)
+                else errors.append(str(exc)))
         wb.open_page(page, url, "input")
         page.screenshot(path=str(out / "1_input.png"))
 
@@ -112,7 +113,8 @@ def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
     out.mkdir(exist_ok=True)
     with wb.serve() as url, wb.browser(1440, 1400) as page:
         errors: list[str] = []
-        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.on("pageerror", lambda exc: None if wb.benign_page_error(exc)
+                else errors.append(str(exc)))
         wb.open_page(page, url, "input")
         assert page.get_by_text("Deploy", exact=True).count() == 0   # config: toolbar minimal
         detected = _points_json(page, wb)
@@ -150,6 +152,7 @@ def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
         assert not errors, errors
 
 
+@pytest.mark.load
 def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
     """The short version of benchmarks/bench_load.py: three real browsers at once on one
     ``facegen workbench`` server, each with its own 640x480 photo (upload, modes, a

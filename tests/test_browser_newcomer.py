@@ -117,7 +117,8 @@ def test_a_newcomer_walks_the_workbench_with_a_two_face_photo(artifacts, tmp_pat
     with wb.serve() as url, wb.browser(1280, 1000) as page:
         errors: list[str] = []
         where = ["start"]
-        page.on("pageerror", lambda exc: errors.append(f"{where[0]}: {exc}"))
+        page.on("pageerror", lambda exc: None if wb.benign_page_error(exc)
+                else errors.append(f"{where[0]}: {exc}"))
         wb.open_page(page, url, "input")
 
         # upload, and leave the page at once: the upload is applied on the page we go to

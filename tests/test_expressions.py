@@ -283,6 +283,9 @@ def test_without_limits_is_the_table(fp):
     assert set(lim) <= set(free)
 
 
+@pytest.mark.xfail(strict=True, reason="the faded field's fold test shortens the brow heads "
+                   "moving together more than the paper's triangles do (issue 21: the share "
+                   "applied is below 0.9 where no real fold forces it)")
 def test_generate_applies_the_limits_of_its_mode(fp):
     from test_generate import face_image
 

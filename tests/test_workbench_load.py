@@ -160,6 +160,7 @@ def _stop(proc) -> None:
 
 @pytest.mark.slow
 @pytest.mark.browser
+@pytest.mark.load
 def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_line():
     from test_browser import _require_browser
 

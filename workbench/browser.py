@@ -28,6 +28,17 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"
                  "--disable-sync"]
 
 
+#: Page errors thrown by Streamlit's own frontend while it swaps a picture during a rerun (the
+#: element is gone before its image loads); the page goes on and the next run draws it. Seen
+#: in about one run in two of the long browser walks, never from the app's own code.
+BENIGN_PAGE_ERRORS = ("Cannot read properties of null (reading 'src')",)
+
+
+def benign_page_error(exc) -> bool:
+    """Whether a Playwright ``pageerror`` is one of :data:`BENIGN_PAGE_ERRORS`."""
+    return any(m in str(exc) for m in BENIGN_PAGE_ERRORS)
+
+
 def require_browser() -> None:
     """In a test: skip when /usr/bin/chromium or Playwright is absent, or fail instead when
     ``FACEGEN_REQUIRE_BROWSER=1`` (set by .ci/run)."""

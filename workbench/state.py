@@ -143,6 +143,7 @@ full photo, and send pictures at screen size only (``ui.DISPLAY_SIDE``).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import os
 import re
@@ -778,9 +779,11 @@ def _warp_json(warp) -> str:
 
 
 def generate(pts: FeaturePoints, expression: str, intensity: float,
-             displacements: dict[str, tuple[float, float]], view: logic.View | None = None):
+             displacements: dict[str, tuple[float, float]], view: logic.View | None = None,
+             warp: dict | None = None):
     """``facegen.generate`` on the current image at full resolution, cached. Returns
-    (result, seconds).
+    (result, seconds). ``warp``: WarpParams fields that replace the session's for this call
+    (the Triangles page asks for the paper's organ triangles, ``{"fade": 0.0}``).
 
     With ``view``: on that view of the image instead (its crop at screen size, the points and
     the per-point displacements scaled into it): the picture the Expression page shows, as
@@ -796,7 +799,8 @@ def generate(pts: FeaturePoints, expression: str, intensity: float,
         disp = {n: (dx * s, dy * s) for n, (dx, dy) in disp.items()}
         key_view = (tuple(int(v) for v in view.box), s)
     disp = tuple(sorted(disp.items()))
-    warp_json = _warp_json(params().warp)
+    wp = params().warp if not warp else dataclasses.replace(params().warp, **warp)
+    warp_json = _warp_json(wp)
     r, seconds = _generate(st.session_state["image_key"], points_json(pts), expression,
                            round(float(intensity), 4), disp, warp_json, key_view)
     if isinstance(r, BaseException):  # a copy: the cached one may be raised in another thread

@@ -482,6 +482,29 @@ def outline_window(points: Mapping[str, Sequence[float]],
                          CONTOUR_EXPONENT, float(scale - band), float(scale))
 
 
+def _achieved_targets(faded: FadedField, xy: np.ndarray, asked: np.ndarray) -> np.ndarray:
+    """Where the faded field really takes each point (:func:`achieved`), with Newton's
+    method checked: a point whose solve did not converge (a tiny face whose points nearly
+    coincide) is solved again from the first-order guess ``xy - B(xy)`` with more steps, and
+    keeps the target it was asked for when that does not converge either."""
+    if faded.empty:
+        return xy.copy()
+    tol = 1e-3
+    t = achieved(faded, xy, asked)
+
+    def bad(t):
+        r = np.hypot(*(t + faded(t) - xy).T)
+        return ~np.isfinite(r) | (r > tol)
+
+    miss = bad(t)
+    if miss.any():
+        again = achieved(faded, xy[miss], xy[miss] - faded(xy[miss]), steps=30)
+        t[miss] = again
+        miss = bad(t)
+        t[miss] = asked[miss]
+    return t
+
+
 def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
                     ) -> GenerateResult:
     """generate() with ``WarpParams.fade > 0``: the faded field of
@@ -501,7 +524,7 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
                              min_area_fraction=wp.min_area_fraction, window=window)
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
-    targets = achieved(faded, xy, xy + d * keep[:, None]) if not faded.empty else xy.copy()
+    targets = _achieved_targets(faded, xy, xy + d * keep[:, None])
     for i, n in enumerate(names):
         if d[i].any():
             move = targets[i] - xy[i]

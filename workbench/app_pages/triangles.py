@@ -46,9 +46,13 @@ st.caption(f"Deformation from the Expression page: **{expr.replace('_', ' ')}** 
            f"{intensity:.2f}, {len(logic.nonzero_displacements(disp))} points moved by hand "
            f"(points: {origin}).")
 
+st.caption("This page draws the paper's organ triangles (Figures 4b, 6, 9; "
+           "`WarpParams.fade = 0`). The Expression page's default deformation is the faded "
+           "field, which moves the same points with no organ triangles and no seam at their "
+           "border; the Paper mode (sidebar) warps with these triangles everywhere.")
 result, mesh_objs, dst_xy, fold_names, gen_s, gen_error = None, {}, {}, None, 0.0, ""
 try:
-    result, gen_s = state.generate(pts, expr, intensity, disp)
+    result, gen_s = state.generate(pts, expr, intensity, disp, warp={"fade": 0.0})
     mesh_objs = dict(result.meshes)
     dst_xy = {k: t.dst for k, t in result.transforms.items()}
 except MeshError as exc:
