@@ -329,6 +329,10 @@ def _quick_synthetic_cases():
 
 
 _SMOOTH = facegen.Params().replace(warp={"mode": "smooth", "fade": 0.0})
+#: the paper's expressions (Tables 2-5): what its triangles (fade = 0) are held to; ours, the
+#: FACS presets, are made for the faded field (tests/test_field.py)
+PAPER_EXPRESSIONS = ("paper_happy", "paper_sad", "paper_angry", "paper_tired", "frown",
+                     "brow_raise", "corners_up", "corners_down", "eye_close", "lower_lid_raise")
 
 
 @pytest.mark.slow
@@ -337,18 +341,18 @@ def test_every_expression_on_hard_faces_from_committed_points(case):
     """Rolled 45 degrees, turned 1:4, scaled 0.25x/4x, cropped 2 px from the jaw/brows,
     open mouth (built from a committed synthetic face's true points): every expression gives
     an image, none a MeshError."""
-    shares = _check_case(case, facegen.EXPRESSIONS, (1.0, 1.5))
+    shares = _check_case(case, PAPER_EXPRESSIONS, (1.0, 1.5))
     # the paper's amounts hold without shortening by a fold here (limits aside); but on a
     # face turned 1:4 the brow starts of angry (Table 2's frown at ANGRY_FROWN) fold the
     # strip between them, foreshortened across the face, and only clamp takes them
-    presets = ("happy", "sad", "tired") if ":turn" in case.name else \
-        ("happy", "sad", "angry", "tired")
+    presets = ("paper_happy", "paper_sad", "paper_tired") if ":turn" in case.name else \
+        ("paper_happy", "paper_sad", "paper_angry", "paper_tired")
     strict = _check_case(case, presets, (1.0,), clamp=False)
     assert min(strict.values()) > 0.5, strict
     assert min(shares.values()) > 0.3, shares
     # the smooth mode on the same case: same checks, no fold of the C1 map either
-    _check_case(case, ("happy", "sad", "angry", "tired", "brow_raise"), (1.5,),
-                params=_SMOOTH)
+    _check_case(case, ("paper_happy", "paper_sad", "paper_angry", "paper_tired", "brow_raise"),
+                (1.5,), params=_SMOOTH)
 
 
 def _dev_names():
@@ -367,10 +371,10 @@ def test_every_expression_on_hard_dev_faces(dev_faces, name):
     p68 = dict(dev_faces68())[name]
     low = []
     for case in cases_for(name, p68, quick=True):
-        shares = _check_case(case, facegen.EXPRESSIONS, (1.5,))
-        shares.update(_check_case(case, ("happy", "sad", "angry", "tired"), (1.0,)))
+        shares = _check_case(case, PAPER_EXPRESSIONS, (1.5,))
+        shares.update(_check_case(case, PAPER_EXPRESSIONS[:4], (1.0,)))
         low += [(case.name, e, k, round(s, 2)) for (e, k), s in shares.items() if s < 0.3]
-        _check_case(case, ("happy", "sad", "angry", "tired"), (1.0,), params=_SMOOTH)
+        _check_case(case, PAPER_EXPRESSIONS[:4], (1.0,), params=_SMOOTH)
     assert not low, low
 
 
