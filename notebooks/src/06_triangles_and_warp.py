@@ -75,7 +75,10 @@ from facegen.deformation import warp
 
 face = next(iter(facegen.synthetic.load_set("easy")))   # exact points: the mesh is not blurred by detection errors
 img, pts = face.image, face.points
-r = facegen.generate(img, pts, displacements={"mouth_r_corner": (0, 0)})   # no move: just the mesh
+# this notebook is the paper's warp: its organ triangles (WarpParams.fade = 0); facegen's
+# default, a faded displacement field with no seam, is in notebook 07
+tri = facegen.Params().replace(warp={"fade": 0.0, "mode": "triangles"})
+r = facegen.generate(img, pts, displacements={"mouth_r_corner": (0, 0)}, params=tri)   # no move: just the mesh
 m = r.meshes["face"]
 print(f"one mesh over eyes, brows, nose and mouth: {len(m.names)} points, {len(m.triangles)} triangles")
 print("a few triangles, by point names:", m.triangle_names[:4])
@@ -101,7 +104,7 @@ show(draw.crop(explain.draw_organs(img, m, legend=False), fbox),
      draw.crop(explain.draw_organs(img, m, paper_only=True, legend=False), fbox),
      titles=("every triangle, by organ", "the paper's triangles only"), height=380,
      save="06_organs")
-r_happy = facegen.generate(img, pts, "happy")
+r_happy = facegen.generate(img, pts, "paper_happy", params=tri)
 explain.organ_table(m, r_happy.transforms["face"].dst)   # happy: which organs move, how much
 
 # %% [markdown]
@@ -137,7 +140,7 @@ DISPLACEMENTS = {"mouth_r_corner": (-6, -8), "mouth_l_corner": (6, -8)}   # name
 KERNEL = "bicubic"           # "bicubic" (Eq. 12-13) or "bilinear"
 CUBIC_A = -1.0               # Eq. 13: -1 (paper); -0.5 (Keys); -0.75 (OpenCV)
 
-p = facegen.Params().replace(warp={"kernel": KERNEL, "cubic_a": CUBIC_A})
+p = tri.replace(warp={"kernel": KERNEL, "cubic_a": CUBIC_A})
 r = facegen.generate(img, pts, displacements=DISPLACEMENTS, params=p)
 changed = (r.image != img).any(axis=2)
 moved = [i for i, t in enumerate(r.target_mesh) if not np.allclose(t, r.source_mesh[i])]
@@ -187,15 +190,15 @@ e.tap_table()
 # ## Too far: MeshError
 #
 # A displacement that would turn a triangle over (or push a point off the picture) raises
-# `facegen.MeshError`, naming the point; `clamp=True` shortens it instead:
+# `facegen.MeshError` with `strict=True`, naming the point; by default it is shortened instead:
 
 # %%
 too_far = {"mouth_r_corner": (0, -200)}
 try:
-    facegen.generate(img, pts, displacements=too_far)
+    facegen.generate(img, pts, displacements=too_far, params=tri, strict=True)
 except facegen.MeshError as exc:
     print("MeshError:", exc)
-print("with clamp=True the factor kept:", facegen.generate(img, pts, displacements=too_far, clamp=True).clamped)
+print("with clamp=True the factor kept:", facegen.generate(img, pts, displacements=too_far, params=tri).clamped)
 
 # %% [markdown]
 # ## The Conclusions: an eye on the forehead
@@ -234,9 +237,9 @@ except facegen.MeshError as exc:
 # %%
 from facegen.deformation.mesh.smooth import SmoothTransform, crease
 
-smooth_p = facegen.Params().replace(warp={"mode": "smooth"})
-r_tri = facegen.generate(img, pts, "sad")
-r_smo = facegen.generate(img, pts, "sad", params=smooth_p)
+smooth_p = tri.replace(warp={"mode": "smooth"})
+r_tri = facegen.generate(img, pts, "paper_sad", params=tri)
+r_smo = facegen.generate(img, pts, "paper_sad", params=smooth_p)
 tr = r_tri.transforms["face"]
 print(f"crease (largest Jacobian jump across an edge): triangles {crease(tr):.3f}, "
       f"smooth {crease(tr, smooth=True):.1e}")
