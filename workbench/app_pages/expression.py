@@ -16,11 +16,14 @@ t0 = ui.page(
     "An expression is a set of **displacements of the feature points**, in units of the "
     "organ's own size (Tables 2-5: a frown moves the brow start down by 1/7 of the brow width "
     "and inward by 1/4; a smile moves the mouth corners up and out by 1/4 of the lip length). "
-    "Each triangle of the organ meshes is then **warped** from its place in the photo to its "
-    "displaced place: every output pixel P in a moved triangle ABC is written as A + t AB + "
-    "s AC, the same (t, s) give its source in the original triangle A'B'C', and the colour "
-    "there is interpolated with the bicubic kernel of Eq. 13. Pixels outside every moved "
-    "triangle keep their value, bit for bit.",
+    "In the paper (the **Paper** mode) each triangle of the organ meshes is then **warped** "
+    "from its place in the photo to its displaced place: every output pixel P in a moved "
+    "triangle ABC is written as A + t AB + s AC, the same (t, s) give its source in the "
+    "original triangle A'B'C', and the colour there is interpolated with the bicubic kernel "
+    "of Eq. 13. The other modes spread each organ's moves over a radius several times their "
+    "length and fade them to zero with zero slope (not in the paper), so no edge shows where "
+    "the moved skin meets the still one. Pixels outside the moved region keep their value, "
+    "bit for bit.",
     equations=[
         ("**Eq. 11**, P lies in ABC when the three sub-triangles fill it exactly:",
          r"S_{PAB}+S_{PBC}+S_{PCA}=S_{ABC}"),
