@@ -383,6 +383,10 @@ class Session:
 
     async def export(self) -> None:
         await self.goto("export")
+        # the page's run may end before its buttons are drawn on a loaded machine: the
+        # points button is always there, wait for it
+        await self.page.get_by_role("button", name="Points (JSON)").wait_for(timeout=300_000)
+        await self.page.wait_for_function(IDLE, arg=-1, polling=100, timeout=600_000)
         digests = []
         for label in ("Points (JSON)", "Result image (PNG)"):
             button = self.page.get_by_role("button", name=label)
