@@ -175,6 +175,7 @@ def test_angry_is_au4_au7_au23_24(fp):
         ANGRY_LIPS_DOWN,
         BROW_LOWER,
         BROW_TOGETHER,
+        CORNER_DEPRESS,
         LID_TIGHTEN_LOWER,
         LID_TIGHTEN_UPPER,
     )
@@ -197,7 +198,8 @@ def test_angry_is_au4_au7_au23_24(fp):
         # AU23/24 with Table 5's "lips down" (AU15 lightly): corners slightly in and down
         c = np.array(d[f"mouth_{s}_corner"])
         assert c @ inward > 0 and c @ v > 0
-        assert c @ v == pytest.approx(ANGRY_LIPS_DOWN * 0.4 * units[("lip_length", "")])
+        assert c @ v == pytest.approx(ANGRY_LIPS_DOWN * CORNER_DEPRESS
+                                      * units[("lip_length", "")])
     # the lips thinner: the outer lip points come towards the lip line from both sides
     assert np.array(d["mouth_top"]) @ v > 0 > np.array(d["mouth_bottom"]) @ v
     assert "eye_r_below_outer" not in d and "mouth_r_below" not in d
@@ -308,10 +310,12 @@ def test_generate_applies_the_limits_of_its_mode(fp):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["triangles", "smooth"])
-@pytest.mark.xfail(strict=True, reason="sad's limits cut 0.12 of its table on three dev faces "
-                   "(df_img17, 24, 25: 0.63-0.67 against 0.74-0.79 without them), and one "
-                   "outline seam is 5 grey levels (issue 21, the presets against the latest field)")
+@pytest.mark.parametrize("mode", [
+    "triangles",
+    pytest.param("smooth", marks=pytest.mark.xfail(
+        strict=True, reason="the smooth mode's outline seam is 5 grey levels on df_img25 (happy "
+                            "and angry), one over the limit (issue 21)")),
+])
 def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     """benchmarks/expression_share.py: the share of each preset's table applied on each
     dev face; happy, sad, tired: at least 0.9 wherever the folds alone allow 0.9 (else

@@ -64,9 +64,10 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
                            down LID_TIGHTEN_UPPER upper_lid.
 ``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.26 and out 0.18 lip_length; the lips
                            stretched thin and the lower lip curved up with the corners.
-``lip_corner_depress``     ``mouth_{s}_corner`` down 0.4 and out 0.14 lip_length; the lips'
-(AU15)                     sides arch down with them.
-``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/8 lip_length, ``mouth_bottom`` up 1/14.
+``lip_corner_depress``     ``mouth_{s}_corner`` down CORNER_DEPRESS and out CORNER_DEPRESS_OUT
+(AU15)                     lip_length; the lips' sides arch down with them (the lower lip's
+                           more).
+``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/12 lip_length, ``mouth_bottom`` up 1/30.
 ``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
                            ``mouth_bottom`` up 1/12 lip_length, corners in 1/10.
 ===========================================================================================
@@ -100,6 +101,8 @@ __all__ = [
     "CHEEK_LID_RAISE",
     "CHEEK_RAISE",
     "CHIN_KEEP",
+    "CORNER_DEPRESS",
+    "CORNER_DEPRESS_OUT",
     "EXPRESSIONS",
     "EYE_CLOSE",
     "FROWN_KEEP_GAP",
@@ -130,7 +133,7 @@ LIGHTLY = 0.5
 TIRED_LIDS = 1.0
 #: angry (ours): Table 5's "lips move downward" as AU15 (the corners down) at this weight,
 #: beside the lips pressed (AU23/24).
-ANGRY_LIPS_DOWN = 0.5
+ANGRY_LIPS_DOWN = 0.9
 #: sad (ours): AU4 at this weight beside AU1: the brow heads come together and the brow's
 #: upper point goes a little down, so the brow slants.
 SAD_BROW_LOWER = 0.7
@@ -626,6 +629,13 @@ LID_TIGHTEN_LOWER = 0.5
 #: angry: an angry face keeps its upper lids up).
 LID_TIGHTEN_UPPER = 0.1
 
+#: AU15, lip corner depressor (depressor anguli oris): the corners down this share of the lip
+#: length (0.4 drew a cartoon's wavy mouth on the dev faces; 0.22 reads as sad at a glance and
+#: the meter gives it nearly the same rise)...
+CORNER_DEPRESS = 0.22
+#: ... and out this share (the depressor pulls down and a little sideways).
+CORNER_DEPRESS_OUT = 0.04
+
 LIP_PRESS_ACTION = Expression("lip_press", (
     Move("mouth_top", down=1 / 12, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
     Move("mouth_{s}_upper", down=1 / 20, unit="lip_length"),
@@ -687,22 +697,21 @@ LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
                "left/right out 1/10 and up 1/14 (the lower lip curves up with the corners)")
 
 LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
-    Move("mouth_{s}_corner", out=0.14, down=0.4, unit="lip_length",
+    Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS, unit="lip_length",
          keep_from="contour", keep=CHEEK_KEEP),
-    Move("mouth_{s}_upper", down=1 / 25, unit="lip_length"),
-    Move("mouth_{s}_lower", down=1 / 14, unit="lip_length"),
-), description="AU15, lip corner depressor (ours): corners down 0.4 and out 0.14 lip "
-               "length; upper left/right down 1/25, lower left/right down 1/14 (the lips "
-               "arch down at their sides)")
+    Move("mouth_{s}_upper", down=1 / 18, unit="lip_length"),
+    Move("mouth_{s}_lower", down=1 / 8, unit="lip_length"),
+), description=f"AU15, lip corner depressor (ours): corners down {CORNER_DEPRESS:g} and out "
+               f"{CORNER_DEPRESS_OUT:g} lip "
+               "length; upper left/right down 1/18, lower left/right down 1/8 (the lips "
+               "arch down at their sides, the lower lip more, as the depressor pulls it)")
 
 CHIN_RAISE_ACTION = Expression("chin_raise", (
-    Move("mouth_bottom", down=-1 / 14, unit="lip_length", keep_from="mouth_center",
+    Move("mouth_bottom", down=-1 / 30, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),
-    Move("mouth_{s}_lower", down=-1 / 30, unit="lip_length"),
-    Move("mouth_{s}_below", down=-1 / 20, unit="lip_length"),
-), description="AU17, chin raiser (ours, mentalis): the chin below the mouth corners up 1/8 "
-               "lip length and the lower lip pushed up with it: lip lower point up 1/14, "
-               "lower left/right up 1/30")
+    Move("mouth_{s}_below", down=-1 / 12, unit="lip_length"),
+), description="AU17, chin raiser (ours, mentalis): the chin below the mouth corners up 1/12 "
+               "lip length and the lower lip's middle pushed up 1/30 with it")
 
 # --------------------------------------------------------------------------------------------
 # The presets
