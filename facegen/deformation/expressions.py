@@ -133,7 +133,7 @@ LIGHTLY = 0.5
 TIRED_LIDS = 1.0
 #: angry (ours): Table 5's "lips move downward" as AU15 (the corners down) at this weight,
 #: beside the lips pressed (AU23/24).
-ANGRY_LIPS_DOWN = 0.9
+ANGRY_LIPS_DOWN = 0.7
 #: sad (ours): AU4 at this weight beside AU1: the brow heads come together and the brow's
 #: upper point goes a little down, so the brow slants.
 SAD_BROW_LOWER = 0.7
