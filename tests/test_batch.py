@@ -18,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import FakePipeline, expected, make_inputs, manifest_rows
+from helpers import FakePipeline, expected, make_inputs, manifest_rows
 
+import facegen
 from facegen import FaceGenError, InvalidParamsError, load_image, save_image
+from facegen.params import Params
 from facegen.tools.batch import (
     MANIFEST_FIELDS,
     discover_inputs,
@@ -274,7 +276,7 @@ def test_bad_arguments_are_refused_before_any_work(tmp_path):
 KILL_SCRIPT = """
 import sys
 sys.path.insert(0, {tests!r})
-from conftest import FakePipeline
+from helpers import FakePipeline
 from facegen.tools.batch import run_batch
 run_batch({in_dir!r}, {out!r}, "happy,sad", workers={workers}, progress=False,
           pipeline=FakePipeline(delay=0.12))
@@ -320,7 +322,7 @@ import sys
 sys.path.insert(0, {tests!r})
 import facegen.tools.batch.driver
 from facegen.cli import main
-from conftest import FakePipeline
+from helpers import FakePipeline
 
 
 def fake(**kw):
@@ -474,3 +476,34 @@ def test_real_pipeline_gives_the_same_results_in_process_in_workers_and_on_dask(
     assert one == _outcomes(tmp_path / "two") == _outcomes(tmp_path / "dask")
     for (rel, expr), (status, error, _) in one.items():
         assert status == "ok" or error, (rel, expr)   # a failure always says why
+
+
+# --- faces= on a photo of two people (the real pipeline) -------------------------------------
+
+def test_batch_faces_all_changes_every_face(two_faces, tmp_path):
+    from facegen.tools.batch import run_batch
+
+    img, pa, pb = two_faces
+    src = tmp_path / "in"
+    src.mkdir()
+    facegen.save_image(src / "two.png", img)
+    outs = {}
+    # clamp: a fold of the strict warp would be a failure of the expression, not of faces=
+    params = Params.robust().replace(warp={"clamp": True})
+    for how in ("best", "all"):
+        s = run_batch(src, tmp_path / how, "happy", params=params, faces=how, progress=False)
+        assert s.failed == 0 and s.ok == 1
+        outs[how] = facegen.load_image(next((tmp_path / how).rglob("two*happy*.png")))
+
+    def changed(out, pts):
+        x0, y0 = np.min([pts[n] for n in pts], axis=0)
+        x1, y1 = np.max([pts[n] for n in pts], axis=0)
+        box = np.s_[int(y0):int(y1), int(x0):int(x1)]
+        return int(np.any(out[box] != img[box], axis=2).sum())
+
+    assert changed(outs["all"], pa) > 100 and changed(outs["all"], pb) > 100
+    # the best face only: exactly one of the two people smiles
+    assert (changed(outs["best"], pa) > 100) != (changed(outs["best"], pb) > 100)
+    with pytest.raises(InvalidParamsError, match="faces must be"):
+        run_batch(src, tmp_path / "x", "happy", faces="some", progress=False)
+

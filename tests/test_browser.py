@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import require_browser
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "workbench"))
@@ -22,12 +23,6 @@ pytestmark = [pytest.mark.slow, pytest.mark.browser]
 SYNTHETIC = "easy/easy_0003"
 
 
-def _require_browser() -> None:
-    import browser as wb
-
-    wb.require_browser()
-
-
 def _after_src(page) -> str:
     img = page.locator('[data-testid="stImage"]').filter(has_text="After:").locator("img")
     img.first.wait_for(timeout=60_000)
@@ -35,7 +30,7 @@ def _after_src(page) -> str:
 
 
 def test_expression_slider_changes_the_image_in_a_real_browser(artifacts):
-    _require_browser()
+    require_browser()
     if not (REPO / "data_synthetic" / f"{SYNTHETIC}.png").exists():
         pytest.skip(f"data_synthetic/{SYNTHETIC}.png is not in this checkout")
     import browser as wb
@@ -106,7 +101,7 @@ def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
     """On the Points page: choose a point, click its new place on the photo; zoom in 8x and
     click the centre of the picture (the point must stay within a pixel: the click is read at
     full-image precision); the exported points JSON has it there with source "manual"."""
-    _require_browser()
+    require_browser()
     import browser as wb
 
     out = artifacts / "browser"
@@ -159,7 +154,7 @@ def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
     threshold slider, the expression, a point placed by a click, the exports), against the
     same actions done by each alone on a fresh server: no error in any page, every export
     bit-identical, the server's memory within the 4 GB target."""
-    _require_browser()
+    require_browser()
     sys.path.insert(0, str(REPO / "benchmarks"))
     import bench_load
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import FakePipeline, expected, make_inputs, manifest_rows
+from helpers import FakePipeline, expected, make_inputs, manifest_rows
 
 import facegen
 from facegen import Analysis, FaceRegion, FeaturePoints, InvalidParamsError, Params

@@ -4,6 +4,7 @@ stray point put back, a missing one estimated, a fit that stays a face's shape."
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import facegen
 from facegen.analysis.consistency import (
@@ -112,3 +113,24 @@ def test_robust_analysis_traces_its_corrections():
     assert "face_prior" in a.info and a.info["face_region_from"] in ("skin", "prior")
     for s in a.info.get("consistency", []):
         assert any(t.rule == "consistency" and t.point == s["point"] for t in a.trace)
+
+
+@pytest.mark.parametrize("size", [(1280, 960), (4000, 3000)])
+def test_robust_points_always_give_a_face_mesh(size):
+    """The astronaut at sizes above work.max_size: the points found on the working copy once
+    gave a face mesh that overlapped itself (so generate refused them); make_deformable draws
+    them towards the fitted shape until it holds."""
+    import cv2
+
+    base = facegen.default_face()
+    w, h = size
+    img = cv2.resize(base, (h, h), interpolation=cv2.INTER_CUBIC)
+    img = cv2.copyMakeBorder(img, 0, 0, (w - h) // 2, w - h - (w - h) // 2,
+                             cv2.BORDER_REPLICATE)
+    a = facegen.analyze(img, Params.robust())
+    assert a.info["deformable"] is not None
+    for expr in ("happy", "sad", "angry", "tired"):
+        r = facegen.generate(img, a.points, expression=expr, intensity=1.0,
+                             params=a.params.replace(warp={"clamp": True}))
+        assert r.image.shape == img.shape and not np.array_equal(r.image, img)
+

@@ -169,7 +169,7 @@ def test_explained_pixel_is_generates_output(easy, astronaut, astronaut_points, 
 def test_explained_pixel_by_hand_on_a_ramp():
     """On a linear ramp Keys' kernel (a = -0.5) and bilinear reproduce the ramp at the
     source position (Keys 1981), so the sum is known in advance: x - 50 and y - 50."""
-    from test_mesh import face_points
+    from helpers import face_points
 
     yy, xx = np.mgrid[0:400, 0:400]
     img = np.stack([np.clip(xx - 50, 0, 255), np.clip(yy - 50, 0, 255),

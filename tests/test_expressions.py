@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_mesh import face_points
+from helpers import face_points
 
 from facegen.deformation.expressions import (
     EXPRESSIONS,
@@ -287,7 +287,7 @@ def test_without_limits_is_the_table(fp):
                    "moving together more than the paper's triangles do (issue 21: the share "
                    "applied is below 0.9 where no real fold forces it)")
 def test_generate_applies_the_limits_of_its_mode(fp):
-    from test_generate import face_image
+    from helpers import face_image
 
     import facegen
 

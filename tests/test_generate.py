@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import face68, face_points
+from helpers import face68, face_image, face_points
 
 import facegen
 from facegen.deformation.generate import generate
@@ -13,16 +13,6 @@ from facegen.errors import MeshError
 #: The paper's triangles with their anchor ring (WarpParams.fade = 0), raising MeshError on a
 #: fold: what these tests of the mesh were written for (the faded field: tests/test_field.py)
 PAPER = facegen.Params().replace(warp={"fade": 0.0, "mode": "triangles", "clamp": False})
-
-def face_image(seed=0):
-    """A smooth synthetic test picture with texture (400 x 400)."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:400, 0:400].astype(float)
-    base = 120 + 60 * np.sin(xx / 23.0) * np.cos(yy / 31.0)
-    noise = rng.normal(0, 6, (400, 400))
-    img = np.stack([base + noise, 0.8 * base + 20, 0.6 * base + 30 - noise], -1)
-    return np.clip(img, 0, 255).astype(np.uint8)
-
 
 def test_callable_from_the_package_and_identity():
     img = face_image()

@@ -1,5 +1,7 @@
-"""The package's layout holds: the layers of pyproject.toml's import-linter contracts, and no
-module takes another module's private name (facegen, the workbench, the benchmarks)."""
+"""The package's layout holds: the layers of pyproject.toml's import-linter contracts, no
+module takes another module's private name (facegen, the workbench, the benchmarks), and no
+test file imports another (or conftest): shared fixtures are in tests/conftest.py, shared
+builders in tests/helpers.py and the case modules."""
 
 from __future__ import annotations
 
@@ -81,3 +83,43 @@ def test_the_private_name_check_sees_a_private_import(tmp_path):
                                         "import _backend", "workbench/page.py:3: batch._stop"]
     finally:
         REPO = saved
+
+
+def cross_test_imports(root: Path) -> list[str]:
+    """Where a ``tests/test_*.py`` imports another test module, or ``conftest`` (shared
+    fixtures belong in conftest.py, shared builders in helpers.py or the case modules)."""
+    tests = {p.stem for p in root.glob("test_*.py")} | {"conftest"}
+    found = []
+    for path in sorted(root.glob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [("." * node.level) + node.module]
+            elif isinstance(node, ast.ImportFrom):       # from . import test_x
+                names = ["." + a.name for a in node.names]
+            else:
+                continue
+            for name in names:
+                top = name.lstrip(".").split(".")
+                if top[0] in tests or (top[0] == "tests" and len(top) > 1 and top[1] in tests):
+                    found.append(f"{path.name}:{node.lineno}: imports {name}")
+    return found
+
+
+
+def test_no_test_file_imports_another():
+    found = cross_test_imports(REPO / "tests")
+    assert not found, "\n".join(found)
+
+
+def test_the_test_import_check_sees_a_test_importing_another(tmp_path):
+    """The check itself: planted imports of another test file and of conftest are found,
+    a helper module's is not."""
+    (tmp_path / "test_a.py").write_text("def face():\n    return 1\n")
+    (tmp_path / "test_b.py").write_text(
+        "import numpy\nfrom helpers import face_points\n\n\ndef test_b():\n"
+        "    from test_a import face\n    import tests.test_a\n    from conftest import X\n")
+    assert cross_test_imports(tmp_path) == ["test_b.py:6: imports test_a",
+                                      "test_b.py:7: imports tests.test_a",
+                                      "test_b.py:8: imports conftest"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from conftest import face68, face_points
+from helpers import face68, face_points
 
 from facegen.deformation.mesh.build import build_meshes
 from facegen.deformation.mesh.frame import contour_radius, face_contour, face_frame

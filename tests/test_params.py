@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import pytest
 
+import facegen
 from facegen import InvalidParamsError, Params, SkinParams
 
 
@@ -44,3 +45,33 @@ def test_partial_json_keeps_defaults():
 def test_bad_params_are_refused(text, match):
     with pytest.raises(InvalidParamsError, match=match):
         Params.from_json(text)
+
+
+# --- the modes -------------------------------------------------------------------------------
+
+def test_paper_mode_turns_every_departure_off():
+    p = Params.paper()
+    assert p.cleanup.reference_size == 0
+    assert (p.face.length_mode, p.face.neck_mode, p.face.margin) == ("ratio", "ellipse", 0.0)
+    assert not p.face.reject_frame and not p.face.prior_check
+    assert p.eyes.search_fraction == 0.4 and p.eyes.max_width_to_height == 2.5
+    assert abs(p.eyes.max_height_to_width - 2 / 3) < 1e-12
+    assert p.detect.prior == "none" and p.skin.constancy == "none" and not p.skin.adaptive
+    assert not p.points.consistency
+    r = Params.robust()
+    assert r.detect.prior == "haar" and r.points.consistency and r.skin.adaptive
+    # the robust mode is today's defaults plus its own steps only
+    assert r.replace(detect={"prior": "none", "roll_step": 0.0}, work={"derotate": False},
+                     skin={"constancy": "none", "adaptive": False,
+                                                     "constancy_strength": 1.0,
+                                                     "constancy_below": 0.0},
+                     points={"consistency": False}, face={"prior_check": False},
+                     mouth={"chin": "edge", "chin_expected": 0.5,
+                            "chin_search": (0.25, 0.95)}) == Params.classic()
+    assert facegen.params_for_mode("paper") == p
+    with pytest.raises(InvalidParamsError, match="unknown mode 'fast'"):
+        facegen.params_for_mode("fast")
+    for mode in facegen.MODES:
+        q = facegen.params_for_mode(mode)
+        assert Params.from_json(q.to_json()) == q
+

@@ -7,11 +7,14 @@ import pytest
 
 import facegen
 from facegen import FaceNotFoundError, InvalidImageError, Params, SkinParams
+from facegen.analysis.consistency import MEAN_SHAPE
 from facegen.analysis.skin import (
     PRINTED_LOCUS_UPPER,
     PRINTED_YCBCR_MATRIX,
     cbcr_mask,
+    color_constancy,
     normalized_rgb,
+    prior_centre_share,
     rgb_rule_mask,
     skin_locus_mask,
     skin_mask,
@@ -19,6 +22,7 @@ from facegen.analysis.skin import (
     white_filter_mask,
     ycbcr,
 )
+from facegen.tools.synthetic import render_face
 
 
 def px(*pixels) -> np.ndarray:
@@ -231,3 +235,46 @@ def test_params_flow_through_the_stage(astronaut):
                            until="skin")
     base = facegen.analyze(astronaut, Params.classic(), until="skin")
     assert wide.maps["skin"].sum() > base.maps["skin"].sum()
+
+
+# --- the robust mode's colour constancy ------------------------------------------------------
+
+def test_colour_constancy_removes_a_cast():
+    f = render_face(4)
+    cast = np.clip(f.image * np.array([0.75, 0.95, 1.3]), 0, 255).astype(np.uint8)
+    out, gains = color_constancy(cast, method="shades_of_grey")
+    assert gains[2] < 1.0 < gains[0]                      # blue down, red up
+    before = np.abs(cast.reshape(-1, 3).mean(0) - f.image.reshape(-1, 3).mean(0)).sum()
+    after = np.abs(out.reshape(-1, 3).mean(0) - f.image.reshape(-1, 3).mean(0)).sum()
+    assert after < 0.5 * before
+    same, g1 = color_constancy(cast, method="none")
+    assert same is cast and g1 == (1.0, 1.0, 1.0)
+
+
+def test_robust_finds_a_face_under_a_cold_cast():
+    f = render_face(6)
+    cold = np.clip(f.image * np.array([0.6, 0.9, 1.45]), 0, 255).astype(np.uint8)
+    with pytest.raises(FaceNotFoundError):
+        facegen.analyze(cold, Params.paper())
+    a = facegen.analyze(cold, Params.robust())
+    d = np.linalg.norm(np.subtract(f.points["eye_l_outer"], f.points["eye_r_outer"]))
+    err = np.mean([np.linalg.norm(np.subtract(a.points[n], f.points[n])) for n in MEAN_SHAPE])
+    assert not a.points.missing() and err < 0.15 * d, err / d
+    assert "balanced" in a.maps and "skin_bound" in a.maps
+
+
+def test_robust_balances_only_a_cast():
+    f = render_face(6)
+    a = facegen.analyze(f.image, Params.robust())
+    # the paper's rules already accept the face's centre: its colours are left as they are
+    assert a.info["constancy_skin_share"] >= Params.robust().skin.constancy_below
+    assert "balanced" not in a.maps
+    cold = np.clip(f.image * np.array([0.6, 0.9, 1.45]), 0, 255).astype(np.uint8)
+    b = facegen.analyze(cold, Params.robust())
+    assert b.info["constancy_skin_share"] < 0.5 and "balanced" in b.maps
+    always = facegen.analyze(f.image, Params.robust().replace(skin={"constancy_below": 0.0}))
+    assert "balanced" in always.maps and "constancy_skin_share" not in always.info
+    # skin in rows and columns 5-14 of a 20 px box; its centre: columns 5-14, rows 6-15
+    share = prior_centre_share(np.pad(np.ones((10, 10), bool), 5), (0, 0, 20, 20))
+    assert share == pytest.approx(0.9)
+

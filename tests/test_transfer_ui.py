@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("streamlit")
-from conftest import open_page
+from helpers import open_page
 from streamlit.testing.v1 import AppTest
 
 

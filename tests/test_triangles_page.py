@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("streamlit")
-from conftest import open_page
+from helpers import open_page
 from streamlit.testing.v1 import AppTest
 
 

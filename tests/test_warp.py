@@ -406,8 +406,7 @@ def test_clough_tocher_is_scipys_with_the_same_gradients():
 
 
 def _face_transform(expression="sad"):
-    from test_generate import face_image
-    from test_mesh import face_points
+    from helpers import face_image, face_points
 
     import facegen
     from facegen.deformation.generate import generate

@@ -162,9 +162,9 @@ def _stop(proc) -> None:
 @pytest.mark.browser
 @pytest.mark.load
 def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_line():
-    from test_browser import _require_browser
+    from helpers import require_browser
 
-    _require_browser()
+    require_browser()
     import browser as wb
 
     port = wb.free_port()
