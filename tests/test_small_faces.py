@@ -70,7 +70,7 @@ def test_a_point_outside_the_given_box_is_missing_with_its_reason(synthetic):
     assert "face_bottom" in a.info["outside_box"] or "face_bottom" not in a.points
     with pytest.raises(FeatureNotFoundError, match="outside the given face box") as info:
         facegen.analyze(case.image, face=top)
-    assert info.value.partial is not None
+    assert dict(info.value.partial.points) == dict(a.points)   # the box's points only
     # the whole box: nothing is removed
     full = facegen.analyze(case.image, face=case.box, partial=True)
     assert "outside_box" not in full.info

@@ -79,7 +79,7 @@ def test_session_keys_are_documented_in_state():
     keys = list(at.session_state.keys())
     at.switch_page("app_pages/expression.py").run()
     keys += list(at.session_state.keys())
-    assert keys
+    assert {"params", "intensity"} <= {str(k) for k in keys}, keys   # the walk saw the session
     for key in keys:
         k = str(key)
         if k.startswith(stages):       # documented as w.<stage>.<field>
@@ -165,13 +165,24 @@ def _moved(page: str, key: str, value) -> tuple[AppTest, list[str], list[str]]:
     return at, before, main_images(at)
 
 
+def _white_share(at: AppTest) -> float:
+    """The share of pixels the Skin page's Eq. 3 caption reports ("Eq. 3: not white: 97.1 %
+    of pixels")."""
+    caps = [c for c in captions(at) if c.startswith("Eq. 3")]
+    assert len(caps) == 1, caps
+    return float(caps[0].rsplit(": ", 1)[1].split(" %")[0])
+
+
 def test_skin_white_radius_changes_the_masks():
-    at, before, after = _moved("skin", "w.skin.white_radius", 0.08)
+    at = open_page("skin")
+    before, share = main_images(at), _white_share(at)
+    at.slider(key="w.skin.white_radius").set_value(0.08).run()
+    assert not at.exception, [e.value for e in at.exception]
+    after = main_images(at)
     assert at.session_state["params"].skin.white_radius == 0.08
     assert before and after != before
     # the white-filter mask caption reports a smaller share of pixels
-    caps = [c for c in captions(at) if c.startswith("Eq. 3")]
-    assert caps
+    assert _white_share(at) < share
 
 
 @pytest.mark.parametrize("mode", ["paper", "robust"])
