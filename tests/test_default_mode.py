@@ -3,6 +3,7 @@ same mode, robust (``Params()``); the paper's and the classic mode are one word 
 
 from __future__ import annotations
 
+import shutil
 import sys
 import warnings
 from pathlib import Path
@@ -105,10 +106,14 @@ def test_tune_and_batch_commands_start_from_params(monkeypatch, tmp_path):
     assert seen == {"tune": Params(), "batch": Params()}
 
 
-def test_library_tune_starts_from_params():
+def test_library_tune_starts_from_params(tmp_path):
     if not EASY.is_dir():
         pytest.skip("data_synthetic/easy is absent")
-    r = facegen.tune(str(EASY), str(EASY), "nose.dark_percentile", values=[5.0])
+    for stem in ("easy_0000", "easy_0003"):       # two faces say it as well as the whole set
+        for suffix in (".png", ".json"):
+            shutil.copy(EASY / f"{stem}{suffix}", tmp_path)
+    r = facegen.tune(str(tmp_path), str(tmp_path), "nose.dark_percentile", values=[5.0])
+    assert r.table["faces"][0] == 2
     assert r.params == Params() and r.best_params == Params()
 
 

@@ -87,6 +87,13 @@ def _seams(faces):
     return bad
 
 
+def test_no_seam_on_a_dev_face():
+    """The band measure (p95 of |after - before| in the 1-px band inside the changed
+    pixels) <= 4 grey levels, on one dev face (the fast set's copy of the next test)."""
+    assert not _seams(_dev(("df_img13",)))
+
+
+@pytest.mark.slow
 def test_no_seam_on_three_dev_faces():
     """The band measure (p95 of |after - before| in the 1-px band inside the changed
     pixels) <= 4 grey levels; the paper's triangles gave 5-67 on the dev faces."""

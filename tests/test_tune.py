@@ -34,6 +34,17 @@ def faces_dir(tmp_path_factory) -> Path:
     return d
 
 
+#: the white-radius sweep the best-value and the criterion tests share (run once per criterion)
+WHITE_RADII = [0.005, 0.01, 0.02, 0.04, 0.08]
+
+
+@pytest.fixture(scope="module")
+def white_radius_sweeps(faces_dir):
+    """``tune`` over :data:`WHITE_RADII` with each criterion, run once for the module."""
+    return {c: tune(faces_dir, faces_dir, "skin.white_radius", values=WHITE_RADII, criterion=c)
+            for c in CRITERIA}
+
+
 def _evaluate(folder: Path, params: Params):
     table = ev.evaluate_dirs(refs=folder, images=folder, params=params)
     return ev.summarize(table), ev.by_image(table)
@@ -95,6 +106,7 @@ def test_a_grid_gives_the_numbers_of_evaluate_per_cell(faces_dir):
                                              brows={"threshold": r.best[1]})
 
 
+@pytest.mark.slow   # the fast set: test_the_stages_before_the_parameter_run_once_per_face
 def test_without_reuse_the_same_numbers(faces_dir):
     a = tune(faces_dir, faces_dir, "eyes.max_width_to_height", values=[2.5, 4.0])
     b = tune(faces_dir, faces_dir, "eyes.max_width_to_height", values=[2.5, 4.0], reuse=False)
@@ -118,10 +130,12 @@ def test_the_stages_before_the_parameter_run_once_per_face(faces_dir, monkeypatc
 
     monkeypatch.setattr(tmod, "run_stage", counting_stage)
     monkeypatch.setattr(tmod, "start", counting_start)
-    tune(faces_dir, faces_dir, "eyes.sclera_delta", values=[15.0, 25.0, 35.0])
+    a = tune(faces_dir, faces_dir, "eyes.sclera_delta", values=[15.0, 25.0, 35.0])
     reused = dict(calls)
     calls.clear()
-    tune(faces_dir, faces_dir, "eyes.sclera_delta", values=[15.0, 25.0, 35.0], reuse=False)
+    b = tune(faces_dir, faces_dir, "eyes.sclera_delta", values=[15.0, 25.0, 35.0], reuse=False)
+    cols = [c for c in a.table.columns if c != "seconds"]
+    assert a.table[cols].equals(b.table[cols])          # reusing the stages: the same numbers
     assert reused["start"] == len(FACES) and calls["start"] == 3 * len(FACES)
     for s in ("skin", "cleanup", "face", "maps"):       # once per face that reaches them
         assert 0 < reused[s] <= len(FACES) and calls[s] == 3 * reused[s], s
@@ -130,9 +144,9 @@ def test_the_stages_before_the_parameter_run_once_per_face(faces_dir, monkeypatc
 
 
 @pytest.mark.parametrize("criterion", list(CRITERIA))
-def test_the_best_value_has_the_lowest_criterion(faces_dir, criterion):
-    values = [0.005, 0.01, 0.02, 0.04, 0.08]
-    r = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion=criterion)
+def test_the_best_value_has_the_lowest_criterion(white_radius_sweeps, criterion):
+    values = WHITE_RADII
+    r = white_radius_sweeps[criterion]
     t = r.table
 
     def key(i):
@@ -294,9 +308,8 @@ def test_cli_end_to_end_on_three_faces(faces_dir, tmp_path, capsys):
     rc = main(["tune", "--images", str(three), "--refs", str(three), "--param", "eyes.canny_low",
                "--range", "20", "120", "--count", "3", "--mode", "paper",
                "--criterion", "missing_first", "--csv", str(out / "t.csv"),
-               "--faces-csv", str(out / "f.csv"), "--plot", str(out / "t.png"),
-               "--html", str(out / "t.html"), "--save-params", str(out / "best.json"),
-               "--no-progress"])
+               "--faces-csv", str(out / "f.csv"), "--html", str(out / "t.html"),
+               "--save-params", str(out / "best.json"), "--no-progress"])
     assert rc == 0
     text = capsys.readouterr().out
     assert "best" in text and "eyes.canny_low" in text
@@ -310,7 +323,7 @@ def test_cli_end_to_end_on_three_faces(faces_dir, tmp_path, capsys):
              criterion="missing_first")
     assert best == r.best_params
     assert best.eyes.search_fraction == Params.paper().eyes.search_fraction
-    assert (out / "t.png").stat().st_size > 1000 and (out / "t.html").stat().st_size > 1000
+    assert (out / "t.html").stat().st_size > 1000     # --plot PNG: test_cli_plot_writes_a_png
     # a grid from the command line, values parsed by type
     rc = main(["tune", "--images", str(three), "--param", "eyes.canny_low", "--values", "30",
                "90", "--param2", "brows.end_y", "--values2", "lowest", "middle",
@@ -318,6 +331,22 @@ def test_cli_end_to_end_on_three_faces(faces_dir, tmp_path, capsys):
     assert rc == 0
     g = pd.read_csv(out / "g.csv")
     assert len(g) == 4 and set(g["brows.end_y"]) == {"lowest", "middle"}
+
+
+@pytest.mark.slow
+def test_cli_plot_writes_a_png(faces_dir, tmp_path):
+    """``--plot x.png``: the curves rendered by kaleido (Chromium: slow to start, so apart from
+    the end-to-end test above)."""
+    pytest.importorskip("kaleido")
+    from facegen.cli import main
+
+    out = tmp_path / "t.png"
+    rc = main(["tune", "--images", str(faces_dir), "--refs", str(faces_dir), "--param",
+               "eyes.canny_low", "--values", "20", "120", "--plot", str(out), "--no-progress"])
+    assert rc == 0
+    assert out.stat().st_size > 1000
+    img = facegen.load_image(out)
+    assert img.ndim == 3 and (img != 255).any()
 
 
 def test_cli_errors_are_one_line(faces_dir, capsys):
@@ -363,11 +392,10 @@ def test_a_zip_of_faces_unpacks_flat_and_tunes(faces_dir, tmp_path):
         extract_zip(b"PK no zip", tmp_path / "y")
 
 
-def test_another_criterion_on_the_same_sweep(faces_dir):
-    values = [0.005, 0.02, 0.04, 0.08]
-    a = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="mean_nme")
+def test_another_criterion_on_the_same_sweep(white_radius_sweeps):
+    a = white_radius_sweeps["mean_nme"]
     b = a.with_criterion("missing_first")
-    c = tune(faces_dir, faces_dir, "skin.white_radius", values=values, criterion="missing_first")
+    c = white_radius_sweeps["missing_first"]
     assert b.best_index == c.best_index and b.criterion == "missing_first"
     assert list(b.table["score"]) == list(c.table["score"])
     assert a.best_index == a.with_criterion("mean_nme").best_index

@@ -31,8 +31,21 @@ def tilted(request):
 
 @pytest.fixture(scope="module")
 def big_face():
-    """One synthetic face at 2400x3000 px (above work.max_size): cropped and scaled."""
-    return render_face(5, width=2400, height=3000)
+    """One synthetic face at 2400x3000 px (above work.max_size): cropped and scaled. Drawn at
+    1200x1500 and enlarged 2x (drawing it at full size takes ten times as long; the working
+    copy is a fifth of that size either way), its truth mapped with the pixels."""
+    import types
+
+    import cv2
+
+    f = render_face(5, width=1200, height=1500)
+    image = cv2.resize(f.image, (2400, 3000), interpolation=cv2.INTER_CUBIC)
+    mask = cv2.resize(f.mask.astype(np.uint8), (2400, 3000),
+                      interpolation=cv2.INTER_NEAREST).astype(f.mask.dtype)
+    # the renderer's pixel i has its centre at i; cv2.resize's centres: 2 i + 0.5
+    points = f.points.mapped(lambda xy: (2 * xy[0] + 0.5, 2 * xy[1] + 0.5),
+                             image={"width": 2400, "height": 3000})
+    return types.SimpleNamespace(image=image, points=points, mask=mask)
 
 
 def test_small_photos_are_analysed_as_they_are():
