@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -203,9 +204,11 @@ def test_batch_command_shows_a_progress_bar_on_stderr(tmp_path, monkeypatch, cap
 
 # --- the real pipeline ------------------------------------------------------------------
 
+@functools.cache
 def _library_outcome(face: Path, expr: str, **kw):
     """What facegen.generate gives in this process on the truth points: an image or an error
-    message (the deformation module's own tests judge whether it should fail)."""
+    message (the deformation module's own tests judge whether it should fail). Cached: the
+    tests only read it."""
     src = facegen.load_image(face)
     try:
         return facegen.generate(src, facegen.read_points(face.with_suffix(".json")),
@@ -232,9 +235,9 @@ def test_generate_command_writes_the_expression(tmp_path):
     src, got = facegen.load_image(face), facegen.load_image(out)
     assert got.shape == src.shape and not np.array_equal(got, src)
     np.testing.assert_array_equal(got, _library_outcome(face, expr))
-    zero = tmp_path / "zero.png"
-    res = cli("generate", face, "-e", expr, "-k", "0", "--points", points, "-o", zero)
-    assert res.returncode == 0, res.stderr
+    zero = tmp_path / "zero.png"          # -k 0: in this process (the command is the same)
+    assert main(["generate", str(face), "-e", expr, "-k", "0", "--points", str(points),
+                 "-o", str(zero)]) == 0
     np.testing.assert_array_equal(facegen.load_image(zero), src)
 
 
@@ -351,7 +354,7 @@ def test_animate_writes_0_to_1_and_back_as_the_workbench_encodes_it(tmp_path, as
     frames = iio.imread(gif, index=None)[..., :3]
     assert frames.shape[0] == 6                      # 0, 1/3, 2/3, 1, 2/3, 1/3
     pts_in = facegen.read_points(pts)
-    made = animate.expression_frames(astronaut, pts_in, "happy", 4)
+    made = animate.expression_frames(astronaut, pts_in, "happy", 2)     # intensities 0, 1
     np.testing.assert_array_equal(made[0], astronaut)       # intensity 0: the photo itself
     assert np.abs(frames[0].astype(int) - astronaut).mean() < 3
     full = facegen.generate(astronaut, pts_in, "happy").image
