@@ -473,21 +473,26 @@ def color_constancy(rgb: np.ndarray, *, method: str = "shades_of_grey",
     rgb = _check_rgb(rgb)
     if method == "none" or strength == 0:
         return rgb, (1.0, 1.0, 1.0)
-    f = rgb.reshape(-1, 3)
+    f = np.ascontiguousarray(rgb).reshape(-1, 3)
     step = max(1, f.shape[0] // 50_000)           # a subsample is as good an estimate
-    f = f[::step].astype(np.float32)
-    ok = (np.maximum(np.maximum(f[:, 0], f[:, 1]), f[:, 2]) < 255) & \
-        (f[:, 0] + f[:, 1] + f[:, 2] > 30)
+    f = f[::step]
+    # on contiguous channel planes, in integers (exact: the float32 sums of whole numbers)
+    cr, cg, cb = np.ascontiguousarray(f.T)
+    ok = (np.maximum(np.maximum(cr, cg), cb) < 255) & (cr.astype(np.uint16) + cg + cb > 30)
     if ok.sum() < 16:
         return rgb, (1.0, 1.0, 1.0)
-    f = f[ok].astype(np.float64) / 255.0
+    f = f[ok]
     if method == "grey_world":
-        e = f.mean(axis=0)
+        e = (f.astype(np.float64) / 255.0).mean(axis=0)
     elif method == "shades_of_grey":
         if not np.isfinite(power) or power <= 0:
             raise InvalidImageError(f"constancy power must be a positive number, got {power}")
-        e = np.mean(f ** power, axis=0) ** (1.0 / power)
+        # (v / 255) ** power of the 256 values a channel can take, looked up: the same
+        # float64 numbers as the power of every pixel (and so the same mean), 10x faster
+        table = (np.arange(256, dtype=np.float64) / 255.0) ** power
+        e = np.mean(table[f], axis=0) ** (1.0 / power)
     elif method == "max_rgb":
+        f = f.astype(np.float64) / 255.0
         e = np.percentile(f, 99.5, axis=0)
     else:
         raise InvalidImageError(f"unknown colour constancy {method!r}; choose grey_world, "
@@ -496,9 +501,8 @@ def color_constancy(rgb: np.ndarray, *, method: str = "shades_of_grey",
     gains = (e.mean() / e) ** float(strength)
     gains = gains / gains.mean()
     lut = np.clip(np.arange(256)[None, :] * gains[:, None] + 0.5, 0, 255).astype(np.uint8)
-    out = np.empty_like(rgb)
-    for c in range(3):
-        out[..., c] = cv2.LUT(rgb[..., c], lut[c])
+    # one 3-channel table: each channel through its own row, in one pass
+    out = cv2.LUT(np.ascontiguousarray(rgb), np.ascontiguousarray(lut.T).reshape(1, 256, 3))
     return out, tuple(float(g) for g in gains)
 
 
