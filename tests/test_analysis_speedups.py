@@ -67,3 +67,35 @@ def test_color_constancy_on_a_large_strided_crop():
     got, gains = color_constancy(crop, method="shades_of_grey", power=6.0, strength=0.5)
     assert gains == want_gains
     assert np.array_equal(got, want)
+
+
+def _face_like(seed: int, shape=(173, 259)) -> np.ndarray:
+    """Skin tones, hair browns and greys mixed, so that every mask has both values."""
+    rng = np.random.default_rng(seed)
+    tones = np.array([[224, 172, 140], [198, 134, 66], [141, 85, 36], [90, 60, 40],
+                      [200, 200, 200], [250, 250, 250], [30, 30, 30]], np.float64)
+    img = tones[rng.integers(0, len(tones), shape)] + rng.normal(0, 12, (*shape, 3))
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("block", [1, 700, 65536, 10 ** 7])
+def test_skin_masks_do_not_depend_on_the_block_size(monkeypatch, block):
+    """The row blocks (and the Eq. 5 rows and inverse covariances made once for all blocks)
+    give every mask of the one-block computation, the model's as adaptive_skin_mask's."""
+    from facegen.analysis import skin
+    from facegen.params import SkinParams
+
+    img = _face_like(4)
+    p = SkinParams()
+    model = skin.fit_skin_model(img, (40, 20, 220, 160), params=p)
+    assert model is not None
+    monkeypatch.setattr(skin, "_BLOCK_PIXELS", 10 ** 8)
+    want = skin.skin_masks(img, p, model=model, radius=3.0)
+    monkeypatch.setattr(skin, "_BLOCK_PIXELS", block)
+    got = skin.skin_masks(img, p, model=model, radius=3.0)
+    assert set(got) == set(want)
+    for k in want:
+        assert np.array_equal(got[k], want[k]), k
+        assert 0 < got[k].sum() < got[k].size, k          # the case has both values
+    alone = skin.adaptive_skin_mask(img, model, radius=3.0, params=p)
+    assert np.array_equal(got["skin_model"], alone)

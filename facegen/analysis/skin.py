@@ -364,18 +364,26 @@ def skin_masks(rgb: np.ndarray, params: SkinParams | None = None, *,
     out = {k: np.empty((h, w), bool) for k in names}
     # Row blocks of about _BLOCK_PIXELS pixels keep every float32 temporary in cache (and
     # away from the allocator's fresh pages): same formulas, same results, 2-4x faster.
+    # What every block shares is made once (the Eq. 5 rows, the model's inverse covariances).
     step = max(1, _BLOCK_PIXELS // w)
+    m = np.hstack([np.asarray(p.ycbcr_matrix, np.float32).reshape(3, 3),
+                   np.asarray(p.ycbcr_offset, np.float32).reshape(3, 1)])
+    invs = None if model is None else (np.linalg.inv(model["cov_rg"]),
+                                       np.linalg.inv(model["cov_cbcr"]))
     for y0 in range(0, h, step):
-        _skin_block(rgb[y0:y0 + step], p, out, slice(y0, y0 + step), model, radius)
+        _skin_block(rgb[y0:y0 + step], p, out, slice(y0, y0 + step), model, radius, m, invs)
     return out
 
 
 _MASKS = ("skin_locus", "skin_white", "skin_rgb", "skin_cbcr", "skin")
-_BLOCK_PIXELS = 16384
+#: 64K pixels: 256 KB float32 temporaries; smaller blocks pay Python's per-block cost (at
+#: 16K, 40 % of the time on a 640x480 image), larger ones leave the caches
+_BLOCK_PIXELS = 65536
 
 
 def _skin_block(rgb: np.ndarray, p: SkinParams, out: dict[str, np.ndarray], rows: slice,
-                model: dict[str, Any] | None = None, radius: float = 0.0) -> None:
+                model: dict[str, Any] | None = None, radius: float = 0.0,
+                m: np.ndarray | None = None, invs: tuple | None = None) -> None:
     big, gch, bch = cv2.split(rgb)
     rf = big.astype(np.float32)
     gf = gch.astype(np.float32)
@@ -387,8 +395,9 @@ def _skin_block(rgb: np.ndarray, p: SkinParams, out: dict[str, np.ndarray], rows
     locus = skin_locus_mask(r, g, upper=p.locus_upper, lower=p.locus_lower)
     white = white_filter_mask(r, g, center=p.white_center, radius=p.white_radius)
     rule = _rgb_rule(big, gch, bch, p.min_r_minus_g, p.require_r_gt_g_gt_b)
-    m = np.hstack([np.asarray(p.ycbcr_matrix, np.float32).reshape(3, 3),
-                   np.asarray(p.ycbcr_offset, np.float32).reshape(3, 1)])
+    if m is None:
+        m = np.hstack([np.asarray(p.ycbcr_matrix, np.float32).reshape(3, 3),
+                       np.asarray(p.ycbcr_offset, np.float32).reshape(3, 1)])
     f = rgb.astype(np.float32)
     cb = cv2.transform(f, m[1:2]).reshape(r.shape)
     cr = cv2.transform(f, m[2:3]).reshape(r.shape)
@@ -401,14 +410,16 @@ def _skin_block(rgb: np.ndarray, p: SkinParams, out: dict[str, np.ndarray], rows
         out[name][rows] = mask
     if model is not None:
         out["skin_model"][rows] = _model_mask(r, g, cb, cr, (big, gch, bch), white, model,
-                                              radius)
+                                              radius, invs)
 
 
-def _model_mask(r, g, cb, cr, channels, white, model, radius) -> np.ndarray:
-    """:func:`adaptive_skin_mask` from its planes (Eq. 1, Eq. 5, Eq. 3's white filter)."""
+def _model_mask(r, g, cb, cr, channels, white, model, radius, invs=None) -> np.ndarray:
+    """:func:`adaptive_skin_mask` from its planes (Eq. 1, Eq. 5, Eq. 3's white filter);
+    ``invs``: the inverses of the model's two covariances, when made already."""
     r2 = float(radius) ** 2
-    m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"]) < r2
-    m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"]) < r2
+    inv_rg, inv_cbcr = (None, None) if invs is None else invs
+    m = _mahalanobis2(r, g, model["mean_rg"], model["cov_rg"], inv_rg) < r2
+    m &= _mahalanobis2(cb, cr, model["mean_cbcr"], model["cov_cbcr"], inv_cbcr) < r2
     big, gch, bch = channels
     top = cv2.max(cv2.max(big, gch), bch)
     m &= (top > 0) & (top < 250)                      # neither black nor clipped
@@ -587,8 +598,9 @@ def fit_skin_model(rgb: np.ndarray, box, *, seed: float = SkinParams.adaptive_se
             "seed_box": (sx0, sy0, sx1, sy1), "n": int(inl.sum())}
 
 
-def _mahalanobis2(x: np.ndarray, y: np.ndarray, mean, cov) -> np.ndarray:
-    inv = np.linalg.inv(cov)
+def _mahalanobis2(x: np.ndarray, y: np.ndarray, mean, cov, inv=None) -> np.ndarray:
+    if inv is None:
+        inv = np.linalg.inv(cov)
     dx = x - np.float32(mean[0])
     dy = y - np.float32(mean[1])
     return (np.float32(inv[0, 0]) * dx * dx + np.float32(2 * inv[0, 1]) * dx * dy
