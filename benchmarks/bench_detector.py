@@ -11,13 +11,16 @@ The anchor is dlib's HOG face detector (``get_frontal_face_detector``, no upsamp
 face-recognition-models) on the largest face found: what people reach for instead of facegen.
 Both get the same scenes (skimage's astronaut and the dev photos in ../shared/dev_faces when
 present, each scaled to the height of the size and padded to its width) as decoded RGB arrays
-(decoding is excluded), one OpenCV thread, best of ``--runs`` calls per scene; the figure of
-a size is the median over its scenes of those bests. facegen's call is the whole
-``facegen.analyze(img)`` in the default (robust) mode: find_faces, the working copy, every
-stage. Each call does the whole work: no result is kept from one call to the next (the only
-caches in facegen are the loaded cascade files and the decoded astronaut, listed at the start;
-``--cold`` also empties them before every call, which times loading the cascades too, as
-dlib's row would be if its models were loaded in each call).
+(decoding is excluded), one OpenCV thread, best of ``--runs`` calls per scene, the two taking
+turns call by call (so that a shared machine's load falls on both alike); the figure of a size
+is the median over its scenes of those bests, in wall time and in the thread's CPU time (the
+steadier ratio on a loaded machine: dlib's detector and predictor run in the calling thread).
+facegen's call is the whole ``facegen.analyze(img)`` in the default (robust) mode:
+find_faces, the working copy, every stage. Each call does the whole work: no result is kept
+from one call to the next (the only caches in facegen are the loaded cascade files and the
+decoded astronaut, listed at the start; ``--cold`` also empties them before every call, which
+times loading the cascades too, as dlib's row would be if its models were loaded in each
+call).
 
 The issue's targets: robust at most 0.5x dlib at 640x480 and 1000x1000, 0.05x at 12 MP.
 Without dlib the benchmark prints facegen's times alone and says so.
@@ -71,16 +74,29 @@ def facegen_caches() -> list:
 
 def best_of(fn, runs: int, before=None) -> float:
     """The fastest of ``runs`` calls (after one warm-up call), in milliseconds."""
-    fn()
-    times = []
-    for _ in range(runs):
-        if before is not None:
-            before()
-        gc.collect()
-        t0 = time.perf_counter()
+    return best_side_by_side([fn], runs, [before])[0][0]
+
+
+def best_side_by_side(fns, runs: int, befores=None) -> list[tuple[float, float]]:
+    """Each of ``fns`` called in turn, ``runs`` rounds (after one warm-up round): per
+    function the fastest call's wall time and the least thread CPU time, in ms. Taking turns
+    call by call exposes every function to the same load of a shared machine (timing one
+    after the other lets the load change between them: ratios moved 2x from run to run)."""
+    befores = befores or [None] * len(fns)
+    for fn in fns:
         fn()
-        times.append(time.perf_counter() - t0)
-    return 1000.0 * min(times)
+    wall = [[] for _ in fns]
+    cpu = [[] for _ in fns]
+    for _ in range(runs):
+        for i, (fn, before) in enumerate(zip(fns, befores, strict=True)):
+            if before is not None:
+                before()
+            gc.collect()
+            t0, c0 = time.perf_counter(), time.thread_time()
+            fn()
+            cpu[i].append(time.thread_time() - c0)
+            wall[i].append(time.perf_counter() - t0)
+    return [(1000.0 * min(w), 1000.0 * min(c)) for w, c in zip(wall, cpu, strict=True)]
 
 
 def load_dlib():
@@ -144,38 +160,46 @@ def main(argv: list[str] | None = None) -> int:
     params = facegen.Params.robust()          # = facegen.Params(), the default
     rows = []
     for size in args.sizes:
-        fg, dl, found = [], [], []
+        fg, dl, fg_cpu, dl_cpu, found = [], [], [], [], []
         for name, base in bases.items():
             img = scene(base, SIZES[size])
             img.flags.writeable = False
-            fg.append(best_of(functools.partial(facegen.analyze, img, params, partial=True),
-                              args.runs, before))
+            fns = [functools.partial(facegen.analyze, img, params, partial=True)]
+            if dlib_fn is not None:
+                fns.append(functools.partial(dlib_fn, img))
+            times = best_side_by_side(fns, args.runs, [before, None][:len(fns)])
+            fg.append(times[0][0])
+            fg_cpu.append(times[0][1])
             a = facegen.analyze(img, params, partial=True)
             ok = len(a.points) > 0 and not a.errors
             d_ok = None
             if dlib_fn is not None:
-                dl.append(best_of(functools.partial(dlib_fn, img), args.runs))
+                dl.append(times[1][0])
+                dl_cpu.append(times[1][1])
                 d_ok = dlib_fn(img) is not None
             found.append((name, ok, d_ok))
-        rows.append((size, statistics.median(fg), statistics.median(dl) if dl else None,
-                     found))
-    print(f"\nbest of {args.runs} calls per scene, median over {len(bases)} scenes "
-          f"({', '.join(bases)}), one OpenCV thread, ms"
+        med = statistics.median
+        rows.append((size, med(fg), med(dl) if dl else None, med(fg_cpu),
+                     med(dl_cpu) if dl_cpu else None, found))
+    print(f"\nbest of {args.runs} calls per scene (facegen and dlib taking turns), median "
+          f"over {len(bases)} scenes ({', '.join(bases)}), one OpenCV thread, ms of wall "
+          "time (and of the thread's CPU time)"
           + (", caches emptied before every call" if args.cold else ""))
     print(f"{'size':>10} {'facegen robust':>15} {'dlib HOG+68':>12} {'ratio':>7} "
-          f"{'target':>7}  result")
+          f"{'cpu ratio':>9} {'target':>7}  result")
     worst = True
-    for size, t_fg, t_dl, _found in rows:
+    for size, t_fg, t_dl, c_fg, c_dl, _found in rows:
         if t_dl is None:
-            print(f"{size:>10} {t_fg:15.1f} {'-':>12} {'-':>7} {TARGETS[size]:7.2f}")
+            print(f"{size:>10} {t_fg:15.1f} {'-':>12} {'-':>7} {'-':>9} "
+                  f"{TARGETS[size]:7.2f}")
             continue
         ratio = t_fg / t_dl
         ok = ratio <= TARGETS[size]
         worst &= ok
-        print(f"{size:>10} {t_fg:15.1f} {t_dl:12.1f} {ratio:7.3f} {TARGETS[size]:7.2f}  "
-              f"{'met' if ok else 'NOT met'}")
+        print(f"{size:>10} {t_fg:8.1f} ({c_fg:5.1f}) {t_dl:5.1f} ({c_dl:6.1f}) {ratio:7.3f} "
+              f"{c_fg / c_dl:9.3f} {TARGETS[size]:7.2f}  {'met' if ok else 'NOT met'}")
     print("\nfaces found (facegen every point / dlib a face):")
-    for size, _, _, found in rows:
+    for size, *_, found in rows:
         print(f"  {size:>10}: " + ", ".join(
             f"{n} {'y' if ok else 'n'}/{'-' if d is None else ('y' if d else 'n')}"
             for n, ok, d in found))

@@ -300,6 +300,11 @@ class WorkParams(_Checked):
     # is at least min_roll degrees
     derotate: bool = _flag(False)
     min_roll: float = _num(5.0, 0, 90)
+    # ours (speed): a crop that is halved on its way to the working size gets sides that are
+    # multiples of 2^halvings (grown by less than that), so that each halving is OpenCV's
+    # exact 2x area average and not its general path (15x slower on a 12 MP photo's crop);
+    # False: the crop as computed (the paper mode, and every mode before issue 23)
+    even_crop: bool = _flag(True)
 
 
 @dataclass(frozen=True)
@@ -722,10 +727,12 @@ class Params:
         band at the upper two fifths, brow rule 2 at 1 x the eye width, the brow start/end at
         the lowest pixel and the upper point's ties towards the ear over the whole brow. Kept:
         the parameters the paper gives no number for (search windows, in face widths), the
-        working resolution (the identity at the paper's image sizes, up to ``work.max_size``)
+        working resolution (the identity at the paper's image sizes, up to ``work.max_size``;
+        its crops as computed, ``work.even_crop`` off)
         and the corrections of misprinted formulas (PAPER_NOTES.md).
         """
         return cls.classic().replace(
+            work={"even_crop": False},
             warp={"mode": "triangles", "fade": 0.0},
             cleanup={"reference_size": 0},
             face={"length_mode": "ratio", "neck_mode": "ellipse", "margin": 0.0,

@@ -99,3 +99,56 @@ def test_skin_masks_do_not_depend_on_the_block_size(monkeypatch, block):
         assert 0 < got[k].sum() < got[k].size, k          # the case has both values
     alone = skin.adaptive_skin_mask(img, model, radius=3.0, params=p)
     assert np.array_equal(got["skin_model"], alone)
+
+
+def _geometries(seed: int, n: int = 60):
+    """Random photos (some 12 MP) and face boxes: the working geometry with and without
+    ``work.even_crop``."""
+    from facegen.analysis.records import FaceCandidate
+    from facegen.analysis.working import working_geometry
+    from facegen.params import WorkParams
+
+    rng = np.random.default_rng(seed)
+    on, off = WorkParams(), WorkParams(even_crop=False)
+    for _ in range(n):
+        h, w = int(rng.integers(801, 4200)), int(rng.integers(801, 4200))
+        fw = float(rng.uniform(40, 0.8 * min(h, w)))
+        x0, y0 = float(rng.uniform(-0.2 * fw, w - 0.8 * fw)), float(rng.uniform(0, h - fw))
+        face = FaceCandidate((x0, y0, x0 + fw, y0 + 1.2 * fw), 1.0, "haar")
+        yield (h, w), working_geometry((h, w), face, on), working_geometry((h, w), face, off)
+    for h, w in ((3000, 4000), (3001, 4003), (4003, 3001)):       # no face: the whole photo
+        yield (h, w), working_geometry((h, w), None, on), working_geometry((h, w), None, off)
+
+
+def test_even_crops_are_halved_exactly_and_barely_move():
+    from facegen.analysis.working import halvings
+
+    halved = 0
+    for (h, w), g, old in _geometries(5):
+        x0, y0, x1, y1 = g.crop
+        assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h
+        k = halvings((x1 - x0, y1 - y0), g.size)
+        m = 2 ** k
+        assert (x1 - x0) % m == 0 and (y1 - y0) % m == 0, (g, k)
+        halved += k > 0
+        # the crop moved by less than 2^k pixels per edge and the scale by less than 2^k
+        # pixels over the crop
+        assert all(abs(a - b) < m for a, b in zip(g.crop, old.crop, strict=True)), (g, old)
+        assert abs(g.sx - old.sx) * (x1 - x0) < m and abs(g.sy - old.sy) * (y1 - y0) < m
+        # without halvings nothing changes
+        if halvings((old.crop[2] - old.crop[0], old.crop[3] - old.crop[1]), old.size) == 0:
+            assert g == old
+    assert halved > 20                  # the cases include many halved crops
+
+
+def test_an_even_crop_s_first_halving_is_the_plain_2x2_mean():
+    """What makes the even crop fast is OpenCV's exact 2x area average: the rounded mean of
+    each 2x2 block, which an odd side (a scale of 2.0009) would not give."""
+    from facegen.analysis.working import shrink
+
+    rng = np.random.default_rng(7)
+    img = rng.integers(0, 256, (1200, 1604, 3), dtype=np.uint8)
+    crop = img[100:1100, 2:1602]                      # 1000 x 1600, a strided view
+    got = shrink(crop, (800, 500))                   # one halving, nothing left to do
+    blocks = crop.reshape(500, 2, 800, 2, 3).astype(np.int32).sum(axis=(1, 3))
+    assert np.array_equal(got, ((blocks + 2) // 4).astype(np.uint8))

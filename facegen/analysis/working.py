@@ -31,8 +31,9 @@ def shrink(image: np.ndarray, size: tuple[int, int], *, exact: bool = True) -> n
     """``image`` resized to ``size`` = (width, height): area averaging when it shrinks,
     bilinear when it grows.
 
-    A large reduction halves the image (OpenCV's fast integer path of area averaging) while
-    it is at least twice the target, then interpolates the rest of the way (less than 2x):
+    A large reduction halves the image (area averaging; OpenCV's fast integer path when the
+    sides are even, which :func:`working_geometry`'s crops are) while it is at least twice
+    the target, then interpolates the rest of the way (less than 2x):
     the pixel-centre mapping stays exactly ``(x + 0.5) * W' / W - 0.5``. With ``exact=False``
     (finding face candidates) a reduction of 4x or more takes the nearest pixels at twice the
     target and halves those: it reads a fraction of a 12 MP photo's bytes, and the picture is
@@ -45,7 +46,10 @@ def shrink(image: np.ndarray, size: tuple[int, int], *, exact: bool = True) -> n
         # nearest pixels at twice the size, then one exact halving (OpenCV's fast path)
         twice = cv2.resize(image, (2 * size[0], 2 * size[1]), interpolation=cv2.INTER_NEAREST)
         return cv2.resize(twice, size, interpolation=cv2.INTER_AREA)
-    image = np.ascontiguousarray(image)
+    # a crop of a photo is read where it lies (its rows are contiguous), never copied first
+    if image.ndim == 3 and image.strides[1:] != (image.shape[2] * image.itemsize,
+                                                 image.itemsize):
+        image = np.ascontiguousarray(image)
     while image.shape[1] >= 2 * size[0] and image.shape[0] >= 2 * size[1]:
         image = cv2.resize(image, (image.shape[1] // 2, image.shape[0] // 2),
                            interpolation=cv2.INTER_AREA)
@@ -166,6 +170,45 @@ class WorkGeometry:
         return turned.astype(bool) if out.dtype == np.bool_ else turned
 
 
+def halvings(crop_size: tuple[int, int], size: tuple[int, int]) -> int:
+    """How many times :func:`shrink` halves a ``crop_size`` image on its way to ``size``
+    (both (width, height))."""
+    cw, ch = crop_size
+    k = 0
+    while cw >= 2 * size[0] and ch >= 2 * size[1]:
+        cw, ch, k = cw // 2, ch // 2, k + 1
+    return k
+
+
+def _halvable(crop: tuple[int, int, int, int], s: float,
+              shape_wh: tuple[int, int]) -> tuple[int, int, int, int]:
+    """``crop`` (x0, y0, x1, y1) grown (or, at the photo's edge, shrunk) by less than 2^k
+    pixels per axis so that its width and height are multiples of 2^k, k the halvings of
+    :func:`shrink` at scale ``s``: every halving is then OpenCV's exact 2x area average (its
+    fast integer path; an odd side makes the scale 2.0009 and takes the general path, 15x
+    slower on a 12 MP photo's crop)."""
+    x0, y0, x1, y1 = crop
+    for _ in range(3):          # the rounded size can change the count: until it holds
+        size = (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s)))
+        m = 2 ** halvings((x1 - x0, y1 - y0), size)
+        if (x1 - x0) % m == 0 and (y1 - y0) % m == 0:
+            break
+        x0, x1 = _multiple(x0, x1, m, shape_wh[0])
+        y0, y1 = _multiple(y0, y1, m, shape_wh[1])
+    return x0, y0, x1, y1
+
+
+def _multiple(a: int, b: int, m: int, limit: int) -> tuple[int, int]:
+    """The span [a, b) made a multiple of ``m`` long inside [0, limit): grown at its end,
+    then at its start, else shrunk at its end."""
+    n = -(b - a) // m * -m                         # rounded up to a multiple of m
+    if n <= limit:
+        b2 = min(limit, a + n)
+        return b2 - n, b2
+    n = (b - a) // m * m
+    return a, a + max(m, n)
+
+
 def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
                      params: WorkParams | None = None) -> WorkGeometry:
     """The working copy for a photo of ``shape`` and the chosen candidate ``face``.
@@ -176,7 +219,8 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     the face is ``face_width`` pixels wide (never enlarged beyond ``max_upscale``); without
     one: the whole photo, scaled to a long side of ``max_size``. With ``derotate``, a
     candidate whose roll (``detail["roll"]``) is at least ``min_roll`` degrees is turned
-    upright (``angle``).
+    upright (``angle``). With ``even_crop`` a crop that :func:`shrink` halves has sides that
+    are multiples of 2^halvings (:func:`halvings`).
     """
     p = params or WorkParams()
     h, w = int(shape[0]), int(shape[1])
@@ -189,7 +233,11 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
         return WorkGeometry((0, 0, w, h), (w, h), angle, (cx - 0.5, cy - 0.5))
     if face is None:
         s = p.max_size / max(h, w)
-        return WorkGeometry((0, 0, w, h), (max(1, round(w * s)), max(1, round(h * s))))
+        x0, y0, x1, y1 = (0, 0, w, h)
+        if p.even_crop:
+            x0, y0, x1, y1 = _halvable((x0, y0, x1, y1), s, (w, h))
+        return WorkGeometry((x0, y0, x1, y1),
+                            (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s))))
     fw = max(1.0, face.width, 0.8 * face.height)
     m = p.context * fw
     x0 = max(0, int(math.floor(face.box[0] - m)))
@@ -199,6 +247,8 @@ def working_geometry(shape: Sequence[int], face: FaceCandidate | None,
     s = min(p.max_upscale, p.face_width / fw)
     # never larger than the whole photo at max_size would be: a huge face is scaled down
     s = min(s, max(1.0, p.max_size / max(h, w)) if s > 1 else s)
+    if p.even_crop:
+        x0, y0, x1, y1 = _halvable((x0, y0, x1, y1), s, (w, h))
     size = (max(1, round((x1 - x0) * s)), max(1, round((y1 - y0) * s)))
     if not angle:
         return WorkGeometry((x0, y0, x1, y1), size)
