@@ -1,6 +1,7 @@
 """Warp speed: facegen.generate beside scikit-image, the common OpenCV recipe, and the floor.
 
-Run by hand: ``.venv/bin/python benchmarks/bench_warp.py [--repeat N] [--skimage-repeat N]``.
+Run by hand: ``.venv/bin/python benchmarks/bench_warp.py [--repeat N] [--skimage-repeat N]
+[--modes-only]``.
 
 On one thread (cv2.setNumThreads(1)), for the same image, triangles and displacements (the
 "happy" preset on a face resized to 640x800 and 1280x1600), it prints the time of
@@ -16,10 +17,11 @@ On one thread (cv2.setNumThreads(1)), for the same image, triangles and displace
 
 and the ratios; then ``warp_mesh`` a = -1 with the numpy/scipy exact sampler (the fallback
 without numba) beside the numba one, and the first call's time (numba's import and compile)
-in a fresh process, without and with numba's disk cache; last, ``WarpParams.mode="smooth"``
-(the C1 deformation) beside ``"triangles"`` in the same run (generate and the warp alone,
-"happy" and "sad", with the ratio) and the crease of each
-(:func:`facegen.deformation.mesh.crease`). The face is
+in a fresh process, without and with numba's disk cache; last, each mode's faded field
+(the default, ``WarpParams.fade > 0``) beside the paper's mesh in both modes in the same run
+("happy", "sad" and "angry": thread CPU time, the ratios to the same mode's paper mesh and
+to the paper's triangles, the band measure, the crease, and the smooth mode's pixel map
+against the exact field; :func:`smooth_rows`). The face is
 ``../shared/dev_faces/df_img13.jpg`` with its 68 points when present, else the synthetic face
 ``facegen.synthetic.render_face(0)``.
 """
@@ -123,51 +125,97 @@ def first_call_times() -> tuple[float, float, float] | None:
     return times[0][1], times[1][1], min(times[0][0], times[1][0])
 
 
+def best_cpu(fns, repeat):
+    """The least thread CPU time (time.thread_time) of each of ``fns`` over ``repeat``
+    rounds, the functions taking turns within each round: on a shared machine the CPU time
+    does not count the time the process waits for a core, and the turns share whatever the
+    machine does."""
+    for fn in fns:
+        fn()
+    out = [float("inf")] * len(fns)
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t = time.thread_time()
+            fn()
+            out[k] = min(out[k], time.thread_time() - t)
+    return out
+
+
+def map_error(field, shape) -> float:
+    """Largest distance between the smooth mode's pixel map (the field on a grid, Keys'
+    cubic, exact where that would miss) and the field summed exactly at every pixel."""
+    from facegen.deformation.mesh.field import pixel_map
+
+    h, w = shape[:2]
+    maps = []
+    for kw in ({}, {"exact": True}):
+        m = np.stack([np.arange(h * w) % w, np.arange(h * w) // w], axis=1).astype(float)
+        flat, sx, sy = pixel_map(field, shape, **kw)
+        m[flat, 0], m[flat, 1] = sx, sy
+        maps.append(m)
+    return float(np.abs(maps[0] - maps[1]).max())
+
+
 def smooth_rows(img0, pts0, repeat) -> None:
     """Each warp mode beside the paper's (``WarpParams.fade = 0``: the paper's triangles, and
-    the C1 Clough-Tocher map over them) in the same run: generate's time, its ratio to the
-    paper mesh in the same mode (the target: within 1.2x), the moved pixels, the band
-    measure (:func:`facegen.deformation.measures.outline_seam`, target <= 4) and the
-    crease (the largest Jacobian jump across an interior edge of the mesh the warp used)."""
+    the C1 Clough-Tocher map over them) in the same run: generate's thread CPU time (the
+    four configurations taking turns, best of ``repeat``), the faded field's ratio to the
+    paper mesh in the same mode and to the paper's triangles (``Params.paper()``'s warp:
+    the target, within 1.2x), the moved pixels, the band measure
+    (:func:`facegen.deformation.measures.outline_seam`, target <= 4), the crease (the
+    largest Jacobian jump across an interior edge of the mesh the warp used) and, for the
+    smooth mode, how far its pixel map is from the exact field (target < 0.05 px)."""
     from facegen.deformation.measures import outline_seam
     from facegen.deformation.mesh.smooth import crease
 
-    print(f"{'mode':>20} {'':>5} {'paper':>8} {'faded':>8} {'ratio':>6} | {'moved px':>9} "
-          f"{'paper':>8} | seam: {'paper':>5} {'faded':>5} | crease: {'paper':>7} "
-          f"{'faded':>7}")
-    for mode in ("triangles", "smooth"):
-        faded = facegen.Params().replace(warp={"mode": mode})
-        paper = facegen.Params().replace(warp={"mode": mode, "fade": 0.0})
-        facegen.generate(img0, pts0, expression="happy", params=faded)   # compile / load
-        for w, h in ((640, 800), (1280, 1600)):
-            img, pts = scaled(img0, pts0, w, h)
-            for e in ("happy", "sad"):
-                rp = facegen.generate(img, pts, expression=e, params=paper)
-                rf = facegen.generate(img, pts, expression=e, params=faded)
-                t_p = best(lambda img=img, pts=pts, e=e, pp=paper: facegen.generate(
-                    img, pts, expression=e, params=pp), repeat)
-                t_f = best(lambda img=img, pts=pts, e=e, pp=faded: facegen.generate(
-                    img, pts, expression=e, params=pp), repeat)
+    print(f"{'mode':>20} {'':>5} {'paper':>7} {'faded':>7} {'/same':>6} {'/tri':>5} | "
+          f"{'moved px':>8} {'paper':>7} | seam: {'paper':>5} {'faded':>5} | crease: "
+          f"{'paper':>7} {'faded':>7} | map err")
+    params = {(m, f): facegen.Params().replace(warp={"mode": m, **({} if f else {"fade": 0.0})})
+              for m in ("triangles", "smooth") for f in (False, True)}
+    facegen.generate(img0, pts0, expression="happy")   # compile / load
+    for w, h in ((640, 800), (1280, 1600)):
+        img, pts = scaled(img0, pts0, w, h)
+        for e in ("happy", "sad", "angry"):
+            keys = list(params)
+            times = dict(zip(keys, best_cpu(
+                [lambda p=params[k], img=img, pts=pts, e=e: facegen.generate(
+                    img, pts, expression=e, params=p) for k in keys], repeat), strict=True))
+            for mode in ("triangles", "smooth"):
+                rp = facegen.generate(img, pts, expression=e, params=params[(mode, False)])
+                rf = facegen.generate(img, pts, expression=e, params=params[(mode, True)])
+                t_p, t_f = times[(mode, False)], times[(mode, True)]
+                t_tri = times[("triangles", False)]
                 s_p, s_f = outline_seam(img, rp.image), outline_seam(img, rf.image)
                 n_f = int((rf.image != img).any(axis=2).sum())
                 n_p = int((rp.image != img).any(axis=2).sum())
-                smooth = mode == "smooth"
-                c_p = crease(rp.transforms["face"], smooth=smooth)
+                c_p = crease(rp.transforms["face"], smooth=mode == "smooth")
                 c_f = crease(rf.transforms["face"])
-                print(f"{mode:>10} {w}x{h:<5} {e:>5} {t_p * 1e3:>7.2f}m {t_f * 1e3:>7.2f}m "
-                      f"{t_f / t_p:>6.2f} | {n_f:>9} {n_p:>8} | {s_p:>11.1f} {s_f:>5.1f} | "
-                      f"{c_p:>15.3g} {c_f:>7.3g}")
-    print("ratio: the faded field's generate time / the paper mesh's in the same mode; "
-          "seam in grey levels; crease in pixels per pixel (for the faded smooth mode: of "
-          "the field sampled on its drawing mesh, an upper bound)")
+                err = (f"{map_error(rf.faded, img.shape):.3f} px" if mode == "smooth"
+                       and rf.faded is not None else "")
+                print(f"{mode:>10} {w}x{h:<5} {e:>5} {t_p * 1e3:>6.1f}m {t_f * 1e3:>6.1f}m "
+                      f"{t_f / t_p:>6.2f} {t_f / t_tri:>5.2f} | {n_f:>8} {n_p:>7} | "
+                      f"{s_p:>11.1f} {s_f:>5.1f} | {c_p:>15.3g} {c_f:>7.3g} | {err}")
+    print("times: thread CPU ms; /same: the faded field's time over the paper mesh's in the "
+          "same mode; /tri: over the paper's triangles (Params.paper()'s warp); seam in grey "
+          "levels; crease in pixels per pixel (for the faded smooth mode: of the field "
+          "sampled on its drawing mesh, an upper bound); map err: the smooth mode's pixel "
+          "map against the exact field")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
     ap.add_argument("--skimage-repeat", type=int, default=1)
+    ap.add_argument("--modes-only", action="store_true",
+                    help="only the faded field beside the paper's mesh per mode")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.modes_only:
+        img0, pts0, name = face()
+        print(f"face: {name}; one thread; best of {args.repeat}")
+        smooth_rows(img0, pts0, args.repeat)
+        return
     from skimage.transform import PiecewiseAffineTransform, warp
 
     img0, pts0, name = face()

@@ -191,3 +191,107 @@ def test_default_shortens_and_says_so_strict_raises():
     with pytest.raises(MeshError):
         facegen.generate(img, case.points, displacements=big, clamp=False)
     assert facegen.Params().warp.clamp and facegen.Params().warp.mode == "smooth"
+
+
+def _map_error(field, shape):
+    """Largest |source position - p - B(p)| over the image between the warp's pixel map
+    (the field on a grid, Keys' cubic, exact where that would miss) and the field summed
+    exactly at every pixel."""
+    from facegen.deformation.mesh.field import pixel_map
+
+    h, w = shape[:2]
+    got = np.tile(np.arange(h * w, dtype=np.float64)[:, None], 2)
+    ref = got.copy()
+    for out, kw in ((got, {}), (ref, {"exact": True})):
+        flat, sx, sy = pixel_map(field, shape, **kw)
+        out[:, 0], out[:, 1] = np.arange(h * w) % w, np.arange(h * w) // w
+        out[flat, 0], out[flat, 1] = sx, sy
+    return float(np.abs(got - ref).max())
+
+
+def test_warp_map_is_the_field_within_five_hundredths():
+    """The smooth mode's pixel map is the faded field to < 0.05 px everywhere (a bilinear
+    map of nodes an eighth of the smallest radius apart, before: up to 3 px at 1280x1600
+    where the outline window and close pinned points make the field steep)."""
+    import cv2
+
+    from facegen.tools.synthetic import render_face
+
+    f0 = render_face(0)
+    faces = [("synthetic", f0.image, f0.points)]
+    if DEV.exists():
+        faces += _dev(("df_img16", "df_img17", "df_img59"))
+    worst = []
+    for name, img, pts in faces:
+        for scale in (1.0, 2.0):
+            im = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_LINEAR)
+            p = pts * scale if isinstance(pts, np.ndarray) else \
+                {n: (x * scale, y * scale) for n, (x, y) in pts.items()}
+            for e in PRESETS:
+                r = facegen.generate(im, p, e)
+                if r.faded is not None and not r.faded.empty:
+                    worst.append((_map_error(r.faded, im.shape), name, scale, e))
+    assert worst and max(worst)[0] < 0.05, max(worst)
+
+
+def test_grid_triangles_cover_the_grid_once_with_every_point():
+    """The field's mesh: a conforming triangulation of the grid box (areas add up to the
+    box, every inner edge shared by exactly two triangles, no edge on three), every point a
+    vertex, nothing degenerate; the mesh generate warps the triangles mode by."""
+    from facegen.deformation.generate import grid_triangles
+    from facegen.deformation.mesh.transform import signed_areas
+
+    rng = np.random.default_rng(3)
+    xs = np.r_[np.arange(0.0, 200.0, 7.0), 203.0]
+    ys = np.arange(0.0, 150.0, 7.0)
+    gx, gy = np.meshgrid(xs, ys)
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    pts = np.vstack([rng.uniform([5, 5], [198, 140], (40, 2)), [[100.2, 70.1], [101.0, 70.3]]])
+    dropped = np.hypot(*(grid[:, None] - pts[None]).transpose(2, 0, 1)).min(axis=1) < 7 / 3
+    tri = grid_triangles(pts, xs, ys, dropped)
+    xy = np.vstack([pts, grid[~dropped]])
+    area = np.abs(signed_areas(xy, tri))
+    assert area.min() > 1e-6
+    np.testing.assert_allclose(area.sum(), (xs[-1] - xs[0]) * (ys[-1] - ys[0]), rtol=1e-9)
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    _, count = np.unique(edges, axis=0, return_counts=True)
+    assert count.max() == 2
+    assert set(range(len(pts))) <= set(tri.ravel().tolist())
+
+
+def test_smooth_mode_makes_its_mesh_when_asked():
+    """The smooth mode does not build the field's mesh (only drawn) until it is read; then
+    it is the mesh the triangles mode would draw at that step, and the result pickles."""
+    import pickle
+
+    from facegen.tools.synthetic import render_face
+
+    f0 = render_face(0)
+    r = facegen.generate(f0.image, f0.points, "happy")
+    assert r.timings["field_mesh"] < r.timings["total"]
+    tr = r.transforms["face"]
+    assert tr.moved.any() and r.source_mesh.shape == (len(tr.triangles), 3, 2)
+    names = r.meshes["face"].names
+    assert "mouth_top" in names
+    # a moved point's vertex sits at its achieved target
+    i = names.index("mouth_top")
+    np.testing.assert_allclose(tr.dst[i], np.asarray(r.target_points["mouth_top"]), atol=1e-6)
+    back = pickle.loads(pickle.dumps(r))
+    assert np.array_equal(back.target_mesh, r.target_mesh)
+    assert np.array_equal(back.image, r.image)
+
+
+def test_smooth_paper_mesh_shortens_instead_of_raising():
+    """WarpParams(fade=0, mode="smooth") on df_img13 at 1280x1600, sad: shortening only the
+    blamed points folded a triangle they share with an unshortened one, and generate raised
+    MeshError despite clamp (it shortens every moved point of that mesh then)."""
+    import cv2
+
+    (name, img, p), = _dev(("df_img13",))
+    sy, sx = 1600 / img.shape[0], 1280 / img.shape[1]
+    big = cv2.resize(img, (1280, 1600), interpolation=cv2.INTER_AREA)
+    prm = facegen.Params().replace(warp={"mode": "smooth", "fade": 0.0})
+    r = facegen.generate(big, p * [sx, sy], "sad", params=prm)
+    assert 0.5 < r.share < 1 and r.clamped
+    with pytest.raises(MeshError):
+        facegen.generate(big, p * [sx, sy], "sad", params=prm, strict=True)

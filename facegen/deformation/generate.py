@@ -158,6 +158,38 @@ class GenerateResult:
         return f"applied {share:.0%} of the table's displacement{why}: {pts}"
 
 
+
+def _lazy_mesh(name: str) -> property:
+    def get(self):
+        if self._mesh_parts.get(name) is None and self._mesh_args is not None:
+            mesh, tr = field_mesh(*self._mesh_args[:4], step=self._mesh_args[4],
+                                  min_area_fraction=self._mesh_args[5])
+            self._mesh_parts.update(source_mesh=mesh.xy[mesh.triangles],
+                                    target_mesh=tr.dst[tr.triangles], meshes={"face": mesh},
+                                    transforms={"face": tr})
+        return self._mesh_parts.get(name)
+
+    def put(self, value):
+        self.__dict__.setdefault("_mesh_parts", {})[name] = value
+
+    return property(get, put, doc=f"GenerateResult.{name}, made when first read.")
+
+
+class _FieldResult(GenerateResult):
+    """A :class:`GenerateResult` of the faded field's smooth mode: the field's mesh (only
+    drawn, :func:`field_mesh`) is made when one of ``source_mesh``, ``target_mesh``,
+    ``meshes`` or ``transforms`` is first read, not by generate (the warp does not use it)."""
+
+    def __init__(self, *args: Any, mesh_args: tuple | None = None, **kwargs: Any) -> None:
+        self._mesh_args = mesh_args
+        super().__init__(*args, **kwargs)
+
+    source_mesh = _lazy_mesh("source_mesh")
+    target_mesh = _lazy_mesh("target_mesh")
+    meshes = _lazy_mesh("meshes")
+    transforms = _lazy_mesh("transforms")
+
+
 def applied_share(table: Mapping[str, Sequence[float]],
                   applied: Mapping[str, Sequence[float]]) -> tuple[dict[str, float], float]:
     """How much of a table displacement was applied, per point and overall.
@@ -319,20 +351,34 @@ def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, cla
         raise MeshError(f"the smooth deformation folds in triangle "
                         f"{tuple(mesh.names[i] for i in t)} (moving {n!r}); use a smaller "
                         "intensity, clamp=True, or mode='triangles'", point=n)
+    every = [int(i) for i in np.flatnonzero(moved)]
     for _ in range(len(disp)):
         blame = sorted({int(i) for t in mesh.triangles[bad] for i in t if moved[i]})
-        lo, hi = 0.0, 1.0
-        for _ in range(14):
-            mid = 0.5 * (lo + hi)
+        # the blamed points first; when shortening only them folds a triangle they share
+        # with a point that keeps its move, every moved point of the mesh together
+        for who in (blame, every):
+            lo, hi = 0.0, 1.0
+            for _ in range(14):
+                mid = 0.5 * (lo + hi)
+                kk = k.copy()
+                kk[who] *= mid
+                try:
+                    b2 = build(kk)[2]
+                    fails = bool({int(i) for t in mesh.triangles[b2] for i in t} & set(who))
+                except MeshError:
+                    fails = True
+                if fails:
+                    hi = mid
+                else:
+                    lo = mid
             kk = k.copy()
-            kk[blame] *= mid
-            b2 = build(kk)[2]
-            if {int(i) for t in mesh.triangles[b2] for i in t} & set(blame):
-                hi = mid
-            else:
-                lo = mid
-        k[blame] *= lo
-        tr, st, bad = build(k)
+            kk[who] *= lo
+            try:
+                tr, st, bad = build(kk)
+            except MeshError:
+                continue
+            k = kk
+            break
         if not bad.size:
             break
     return tr, st, k
@@ -370,14 +416,100 @@ def _add_moves(disp: dict, table: dict, displacements: Mapping | None, movable: 
         table[n] = (old[0] + dx, old[1] + dy)
 
 
+def grid_triangles(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndarray
+                   ) -> np.ndarray:
+    """Triangles over ``pts`` and the nodes of the rectilinear grid ``xs`` x ``ys`` not
+    ``dropped``, vertices numbered ``pts`` first, then the kept nodes row by row.
+
+    Away from the points each grid cell is split along its diagonal from lower left to
+    upper right (a Delaunay triangulation of those nodes; the other diagonal gives one grey
+    level more band measure on df_img14 sad); the cells holding a point or touching a
+    dropped node, with one cell around them, are gathered into rectangles of cells
+    (merged until none overlap), each triangulated by Delaunay over its own nodes and
+    points. The rectangles' edges carry the same grid nodes as the cells beside them, so
+    the mesh is conforming; the one large Delaunay of the whole grid (slow: qhull on many
+    co-circular points) is avoided.
+
+    Parameters
+    ----------
+    pts : ndarray (P, 2)
+        Points strictly inside the grid's extent, none closer than a few hundredths of a
+        pixel to another or to a kept node.
+    xs, ys : ndarray
+        Increasing node coordinates (at least two each).
+    dropped : bool ndarray (len(ys) * len(xs),)
+        Nodes left out (row-major).
+
+    Returns
+    -------
+    int64 ndarray (T, 3)
+    """
+    from scipy.ndimage import binary_dilation, find_objects, label
+    from scipy.spatial import Delaunay
+
+    nx, ny = len(xs), len(ys)
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    dropped = np.asarray(dropped, dtype=bool).reshape(ny, nx)
+    special = np.zeros((ny - 1, nx - 1), bool)
+    ci = np.clip(np.searchsorted(xs, pts[:, 0], side="right") - 1, 0, nx - 2)
+    cj = np.clip(np.searchsorted(ys, pts[:, 1], side="right") - 1, 0, ny - 2)
+    special[cj, ci] = True
+    dj, di = np.nonzero(dropped)
+    for oj in (-1, 0):
+        for oi in (-1, 0):
+            jj, ii = dj + oj, di + oi
+            ok = (jj >= 0) & (jj < ny - 1) & (ii >= 0) & (ii < nx - 1)
+            special[jj[ok], ii[ok]] = True
+    special = binary_dilation(special, np.ones((3, 3), bool))
+    # rectangles of cells: the bounding boxes of the special regions, merged while any two
+    # overlap
+    boxes = [[sl[0].start, sl[0].stop, sl[1].start, sl[1].stop]
+             for sl in find_objects(label(special, np.ones((3, 3), int))[0]) if sl is not None]
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(boxes)):
+            for b in range(a + 1, len(boxes)):
+                p, q = boxes[a], boxes[b]
+                if p[0] < q[1] and q[0] < p[1] and p[2] < q[3] and q[2] < p[3]:
+                    boxes[a] = [min(p[0], q[0]), max(p[1], q[1]), min(p[2], q[2]),
+                                max(p[3], q[3])]
+                    del boxes[b]
+                    merged = True
+                    break
+            if merged:
+                break
+    free = np.ones((ny - 1, nx - 1), bool)
+    for j0, j1, i0, i1 in boxes:
+        free[j0:j1, i0:i1] = False
+    node = np.full(ny * nx, -1, np.int64)
+    kept = ~dropped.reshape(-1)
+    node[kept] = len(pts) + np.arange(int(kept.sum()))
+    node = node.reshape(ny, nx)
+    fj, fi = np.nonzero(free)
+    a, b = node[fj, fi], node[fj, fi + 1]
+    c, d = node[fj + 1, fi], node[fj + 1, fi + 1]
+    tris = [np.stack([a, b, c], axis=1), np.stack([b, d, c], axis=1)]
+    gx, gy = np.meshgrid(xs, ys)
+    for j0, j1, i0, i1 in boxes:
+        blk = node[j0:j1 + 1, i0:i1 + 1]
+        bx, by = gx[j0:j1 + 1, i0:i1 + 1], gy[j0:j1 + 1, i0:i1 + 1]
+        have = blk >= 0
+        inside = np.flatnonzero((ci >= i0) & (ci < i1) & (cj >= j0) & (cj < j1))
+        ids = np.concatenate([inside, blk[have]])
+        xy = np.vstack([pts[inside], np.stack([bx[have], by[have]], axis=1)])
+        tris.append(ids[Delaunay(xy).simplices])
+    return np.vstack(tris).astype(np.int64)
+
+
 def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
                shape: Sequence[int], *, step: int | None = None,
                min_area_fraction: float = WarpParams.min_area_fraction
                ) -> tuple[OrganMesh, MeshTransform]:
     """The faded field sampled on a mesh: the points' targets and a grid ``step`` pixels
     apart over the field's support (a sixth of the smallest radius by default; generate uses a
-    tenth in the triangles mode), Delaunay
-    triangulated in the target; each vertex's source is its target plus the field there.
+    tenth in the triangles mode), triangulated in the target (:func:`grid_triangles`); each
+    vertex's source is its target plus the field there.
     What ``WarpParams.mode = "triangles"`` warps by (one affine map per triangle), and what
     is drawn in the other mode.
 
@@ -387,8 +519,6 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
         ``"face"``: source positions; grid vertices are named ``field_NNNN``.
     transform : MeshTransform
     """
-    from scipy.spatial import Delaunay
-
     h, w = int(shape[0]), int(shape[1])
     tg = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
     names = list(names)
@@ -427,9 +557,12 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
         drop = np.zeros(len(grid), bool)
         drop[cl[dmin < step / 3]] = True
         grid = grid[~drop]
+    else:
+        drop = np.zeros(len(grid), bool)
+    dropped = drop
     dst = np.vstack([pts_a, grid])
     vnames = pnames + [f"field_{k:04d}" for k in range(len(grid))]
-    tri = Delaunay(dst).simplices.astype(np.int64)
+    tri = grid_triangles(pts_a, xs, ys, drop)
     area = signed_areas(dst, tri)
     tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
     tri = tri[np.abs(area) > 1e-9]
@@ -449,7 +582,7 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
         dst, src = dst[keep], src[keep]
         vnames = [vnames[i] for i in keep]
         pts_a = pts_a[[i for i in range(len(pts_a)) if i not in drop]]
-        tri = Delaunay(dst).simplices.astype(np.int64)
+        tri = grid_triangles(pts_a, xs, ys, dropped)
         area = signed_areas(dst, tri)
         tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
         tri = tri[np.abs(area) > 1e-9]
@@ -522,9 +655,11 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
     faded, keep = safe_field(xy, d, names, pinned, img.shape[:2], eye_dist, strict=not clamp,
                              fade=wp.fade, fade_min=wp.fade_min,
                              min_area_fraction=wp.min_area_fraction, window=window)
+    t_field = time.perf_counter()
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
     targets = _achieved_targets(faded, xy, xy + d * keep[:, None])
+    t_targets = time.perf_counter()
     for i, n in enumerate(names):
         if d[i].any():
             move = targets[i] - xy[i]
@@ -532,13 +667,20 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
             if keep[i] < 1:
                 clamped[n] = float(keep[i])
     # the triangles mode warps by this mesh: a tenth of the smallest radius apart; the smooth
-    # mode only draws it: half
+    # mode only draws it: half, made when first asked for (the warp does not need it)
     grid = None if faded.empty else max(2, int(float(faded.radii.min())
                                                / (10 if mode == "triangles" else 2)))
-    mesh, tr = field_mesh(faded, names, targets, img.shape[:2], step=grid,
-                          min_area_fraction=wp.min_area_fraction)
+    mesh_args = (faded, names, targets, img.shape[:2], grid, wp.min_area_fraction)
+    if mode == "triangles" or faded.empty:
+        mesh, tr = field_mesh(faded, names, targets, img.shape[:2], step=grid,
+                              min_area_fraction=wp.min_area_fraction)
     t1 = time.perf_counter()
+    # mesh: everything from the points to the warp; of it, the fold-checked field, the
+    # points' targets and the field's mesh
     timings["mesh"] = t1 - t0
+    timings["field"] = t_field - t0
+    timings["targets"] = t_targets - t_field
+    timings["field_mesh"] = t1 - t_targets
     out = img.copy()
     if not faded.empty:
         if mode == "smooth":
@@ -547,9 +689,13 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
             warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
     timings["total"] = time.perf_counter() - t_start
     per_point, _ = applied_share(table, applied)
-    result = GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles], {"face": mesh},
-                            {"face": tr}, fp, applied, clamped, timings, table, per_point, {},
-                            faded)
+    if mode == "triangles" or faded.empty:
+        result = GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles],
+                                {"face": mesh}, {"face": tr}, fp, applied, clamped, timings,
+                                table, per_point, {}, faded)
+    else:
+        result = _FieldResult(out, None, None, None, None, fp, applied, clamped, timings,
+                              table, per_point, {}, faded, mesh_args=mesh_args)
     result.source = img
     if fp.points68 is not None:
         p68 = np.asarray(fp.points68, dtype=np.float64)
@@ -646,12 +792,12 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     expr = get_expression(expression)
     # the limits of the warp that will run: the faded field is as smooth as the C1 mode
     limits_mode = mode if wp.fade == 0 else "smooth"
-    disp = dict(expr.displacements(fp, intensity=intensity, mode=limits_mode))
     table = dict(expr.displacements(fp, intensity=intensity, limits=False, mode=limits_mode))
     if wp.fade > 0:
         disp = dict(field_limits(expr).displacements(fp, intensity=intensity))
         _add_moves(disp, table, displacements, set(fp.keys()))
         return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0)
+    disp = dict(expr.displacements(fp, intensity=intensity, mode=limits_mode))
     meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
     names_in_mesh = {n for m in meshes.values() for n in m.names}
     _add_moves(disp, table, displacements, names_in_mesh)

@@ -13,7 +13,7 @@ import time
 import cv2
 import numpy as np
 
-from facegen.deformation.mesh.field import FadedField
+from facegen.deformation.mesh.field import FadedField, pixel_map
 from facegen.deformation.mesh.smooth import (
     SmoothTransform,
     barycentric_table,
@@ -481,7 +481,7 @@ def _numba_sampler():
     """The numba-compiled exact sampler, built on first use (None without numba).
 
     Returns the compiled (:func:`_sample_kernel`, :func:`_span_positions`,
-    :func:`_span_positions_smooth`, :func:`_field_pixels`).
+    :func:`_span_positions_smooth`).
 
     Compiled with ``cache=True`` (kept on disk beside this module, or in numba's user cache
     directory), falling back to an in-memory compile when no cache directory is writable
@@ -494,7 +494,7 @@ def _numba_sampler():
         except ImportError:
             _NUMBA = False
             return None
-        fns = (_sample_kernel, _span_positions, _span_positions_smooth, _field_pixels)
+        fns = (_sample_kernel, _span_positions, _span_positions_smooth)
         try:
             _NUMBA = tuple(numba.njit(cache=True, nogil=True)(f) for f in fns)
         except RuntimeError:          # "cannot cache function ...: no locator available"
@@ -842,14 +842,13 @@ def warp_smooth(image: np.ndarray, smooth: SmoothTransform, *,
 
 
 def field_positions(field: FadedField, shape: tuple[int, int], *, step: int | None = None,
-                    eps: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    eps: float = 1e-3, tol: float = 0.04
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The pixels a :class:`facegen.deformation.mesh.field.FadedField` moves and where each
-    samples the input.
-
-    The field is evaluated on nodes ``step`` pixels apart over its support (an eighth of the
-    smallest radius by default) and interpolated bilinearly to the pixels (the field is
-    smooth on the scale of its radii: the error is far below a hundredth of a pixel at the
-    default step); pixels moved by less than ``eps`` pixels keep their value.
+    samples the input: :func:`facegen.deformation.mesh.field.pixel_map` (the radial sum on
+    nodes ``step`` pixels apart, Keys' cubic between them, summed exactly where that would
+    miss by more than about ``tol`` pixels; the outline window's radius interpolated the
+    same way across its band). Pixels moved by less than ``eps`` pixels keep their value.
 
     Returns
     -------
@@ -858,66 +857,7 @@ def field_positions(field: FadedField, shape: tuple[int, int], *, step: int | No
     sx, sy : float32 ndarray (P,)
         Source positions.
     """
-    h, w = int(shape[0]), int(shape[1])
-    x0, y0, x1, y1 = field.box((h, w))
-    if field.empty or x1 <= x0 or y1 <= y0:
-        return np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32)
-    if step is None:
-        step = max(1, int(float(field.radii.min()) / 8))
-    (_, _), g = field.grid(x0, y0, x1, y1, step)
-    gx = (np.arange(x0, x1, dtype=np.float32) - x0) / step
-    gy = (np.arange(y0, y1, dtype=np.float32) - y0) / step
-    ix = np.minimum(gx.astype(np.int64), g.shape[1] - 2)
-    iy = np.minimum(gy.astype(np.int64), g.shape[0] - 2)
-    fx = (gx - ix)[None, :, None]
-    fy = (gy - iy)[:, None, None]
-    g = np.ascontiguousarray(g, dtype=np.float32)
-    fns = _numba_sampler()
-    if fns is not None:
-        n = (x1 - x0) * (y1 - y0)
-        flat = np.empty(n, np.int64)
-        sx, sy = np.empty(n, np.float32), np.empty(n, np.float32)
-        m = fns[3](g, x0, y0, x1, y1, int(step), w, np.float32(eps), flat, sx, sy)
-        return flat[:m], sx[:m], sy[:m]
-    fx = (gx - ix)[None, :, None]
-    fy = (gy - iy)[:, None, None]
-    top = g[iy][:, ix] * (1 - fx) + g[iy][:, ix + 1] * fx
-    bot = g[iy + 1][:, ix] * (1 - fx) + g[iy + 1][:, ix + 1] * fx
-    b = top * (1 - fy) + bot * fy                          # (rows, cols, 2)
-    mask = np.abs(b).max(axis=2) > eps
-    rr, cc = np.nonzero(mask)
-    sx = (cc + x0).astype(np.float32) + b[rr, cc, 0]
-    sy = (rr + y0).astype(np.float32) + b[rr, cc, 1]
-    flat = (rr + y0).astype(np.int64) * w + (cc + x0)
-    return flat, sx, sy
-
-
-def _field_pixels(g, x0, y0, x1, y1, step, w, eps, flat, sx, sy):  # pragma: no cover (numba)
-    """:func:`field_positions`' bilinear interpolation, one pixel at a time, in the same
-    float32 operations as its numpy form; returns the number of pixels written."""
-    m = 0
-    ny, nx = g.shape[0], g.shape[1]
-    inv = np.float32(1.0) / np.float32(step)
-    for y in range(y0, y1):
-        gy = np.float32(y - y0) * inv
-        iy = min(int(gy), ny - 2)
-        fy = gy - np.float32(iy)
-        for x in range(x0, x1):
-            gx = np.float32(x - x0) * inv
-            ix = min(int(gx), nx - 2)
-            fx = gx - np.float32(ix)
-            top = g[iy, ix, 0] * (1 - fx) + g[iy, ix + 1, 0] * fx
-            bot = g[iy + 1, ix, 0] * (1 - fx) + g[iy + 1, ix + 1, 0] * fx
-            b0 = top * (1 - fy) + bot * fy
-            top = g[iy, ix, 1] * (1 - fx) + g[iy, ix + 1, 1] * fx
-            bot = g[iy + 1, ix, 1] * (1 - fx) + g[iy + 1, ix + 1, 1] * fx
-            b1 = top * (1 - fy) + bot * fy
-            if abs(b0) > eps or abs(b1) > eps:
-                flat[m] = y * w + x
-                sx[m] = np.float32(x) + b0
-                sy[m] = np.float32(y) + b1
-                m += 1
-    return m
+    return pixel_map(field, shape, step=step, tol=tol, eps=eps)
 
 
 def warp_field(image: np.ndarray, field: FadedField, *,

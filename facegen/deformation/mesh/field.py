@@ -30,8 +30,9 @@ import numpy as np
 from facegen.errors import MeshError
 from facegen.params import WarpParams
 
-__all__ = ["FadedField", "OutlineWindow", "achieved", "faded_field", "organ_group", "point_arrays",
-           "safe_field", "smootherstep", "wendland", "wendland_slope"]
+__all__ = ["FadedField", "OutlineWindow", "achieved", "faded_field", "keys_weights",
+           "organ_group", "pixel_map", "point_arrays", "safe_field", "smootherstep", "wendland",
+           "wendland_slope"]
 
 
 def wendland(r: np.ndarray) -> np.ndarray:
@@ -134,9 +135,11 @@ class FadedField:
                 g = (-20.0 * np.clip(1 - r, 0, None) ** 3 / (rk * rk))[:, None] * dn
                 jac[near] += ck[None, :, None] * g[:, None, :]
         if self.window is not None:
-            m, gm = self.window.evaluate(xy)
             if jac is not None:
+                m, gm = self.window.evaluate(xy)
                 jac = m[:, None, None] * jac + out[:, :, None] * gm[:, None, :]
+            else:
+                m = self.window.value(xy)
             out = out * m[:, None]
         return out, jac
 
@@ -201,20 +204,30 @@ class OutlineWindow:
         p = self.exponent
         return (x ** p + y ** p) ** (1 / p)
 
+    def value(self, xy: np.ndarray) -> np.ndarray:
+        """The window at ``(N, 2)`` points (what :meth:`evaluate` gives first)."""
+        span = max(self.outer - self.inner, 1e-9)
+        kern = _compiled_window()
+        if kern is not None:
+            q = np.ascontiguousarray(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+            out = np.empty(len(q))
+            kern(q, float(self.centre[0]), float(self.centre[1]), float(self.half_width[0]),
+                 float(self.half_width[1]), float(self.half_height), float(self.u[0]),
+                 float(self.u[1]), float(self.v[0]), float(self.v[1]), float(self.exponent),
+                 float(self.inner), span, float(self.widen), out)
+            return out
+        return 1.0 - smootherstep((self.radius(xy) - self.inner) / span)
+
     def evaluate(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The window at ``(N, 2)`` points and its gradient ``(N, 2)`` (central
         differences, a hundredth of a pixel)."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        span = max(self.outer - self.inner, 1e-9)
-
-        def m(q):
-            return 1.0 - smootherstep((self.radius(q) - self.inner) / span)
-
         h = 0.01
         ex, ey = np.array([h, 0.0]), np.array([0.0, h])
-        g = np.stack([(m(xy + ex) - m(xy - ex)) / (2 * h), (m(xy + ey) - m(xy - ey)) / (2 * h)],
-                     axis=1)
-        return m(xy), g
+        # the five stencils in one call (the same numbers as five calls)
+        v = self.value(np.vstack([xy, xy + ex, xy - ex, xy + ey, xy - ey])).reshape(5, -1)
+        g = np.stack([(v[1] - v[2]) / (2 * h), (v[3] - v[4]) / (2 * h)], axis=1)
+        return v[0], g
 
     def box(self) -> tuple[int, int, int, int]:
         """(x0, y0, x1, y1) bounding the window's lower part and its sides (unbounded
@@ -232,16 +245,17 @@ class OutlineWindow:
 
 def _eval_kernel(xy, centres, radii, coef, out, jac, want_jac):  # pragma: no cover (numba)
     """The sum of :meth:`FadedField.evaluate` (and its Jacobian), one point at a time."""
+    rad2 = radii * radii
+    inv = 1.0 / radii
     for i in range(xy.shape[0]):
         px, py = xy[i, 0], xy[i, 1]
         for k in range(centres.shape[0]):
             rk = radii[k]
             dx, dy = px - centres[k, 0], py - centres[k, 1]
-            if dx >= rk or dx <= -rk or dy >= rk or dy <= -rk:
+            d2 = dx * dx + dy * dy
+            if d2 >= rad2[k]:
                 continue
-            r = (dx * dx + dy * dy) ** 0.5 / rk
-            if r >= 1.0:
-                continue
+            r = d2 ** 0.5 * inv[k]
             q = 1.0 - r
             q3 = q * q * q
             phi = q3 * q * (4.0 * r + 1.0)
@@ -256,7 +270,44 @@ def _eval_kernel(xy, centres, radii, coef, out, jac, want_jac):  # pragma: no co
                 jac[i, 1, 1] += coef[k, 1] * gy
 
 
+def _window_kernel(xy, cx, cy, hw0, hw1, hh, u0, u1, v0, v1, p, inner, span, widen,
+                   out):  # pragma: no cover (numba)
+    """:meth:`OutlineWindow.value`, one point at a time (the same formulas as
+    :meth:`OutlineWindow.radius` and :func:`smootherstep`)."""
+    for i in range(xy.shape[0]):
+        dx, dy = xy[i, 0] - cx, xy[i, 1] - cy
+        du = dx * u0 + dy * u1
+        dv = dx * v0 + dy * v1
+        t = (0.3 * hh - dv) / (0.4 * hh)
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        sc = 1.0 + widen * (t * t * t * (t * (6 * t - 15) + 10))
+        x = abs(du) / ((hw0 if du < 0 else hw1) * sc)
+        y = (dv if dv > 0.0 else 0.0) / hh
+        r = (x ** p + y ** p) ** (1 / p)
+        t = (r - inner) / span
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        out[i] = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
+
+
 _NUMBA = None
+_NUMBA_WINDOW = None
+
+
+def _compiled_window():
+    """:func:`_window_kernel` compiled by numba on first use (None without numba: the numpy
+    form gives the same numbers up to rounding)."""
+    global _NUMBA_WINDOW
+    if _NUMBA_WINDOW is None:
+        try:
+            import numba
+        except ImportError:
+            _NUMBA_WINDOW = False
+            return None
+        try:
+            _NUMBA_WINDOW = numba.njit(cache=True, nogil=True)(_window_kernel)
+        except RuntimeError:
+            _NUMBA_WINDOW = numba.njit(cache=False, nogil=True)(_window_kernel)
+    return _NUMBA_WINDOW or None
 
 
 def _compiled():
@@ -357,17 +408,22 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
         # own points: what they still lack; the others: held (no change from this level)
         res = np.where(own[idx][:, None], want[idx] - have, 0.0)
         # merge points that coincide
-        keep, rows = [], []
-        for j, i in enumerate(idx):
-            for kk, m in enumerate(keep):
-                if np.hypot(*(tgt[i] - tgt[m])) < merge:
-                    rows[kk].append(j)
-                    break
+        pd = np.hypot(*(tgt[idx][:, None] - tgt[idx][None]).transpose(2, 0, 1))
+        keep_j: list[int] = []
+        rows: list[list[int]] = []
+        for j in range(len(idx)):
+            hit = np.flatnonzero(pd[j, keep_j] < merge) if keep_j else ()
+            if len(hit):
+                rows[int(hit[0])].append(j)
             else:
-                keep.append(i)
+                keep_j.append(j)
                 rows.append([j])
+        keep = idx[keep_j]
         c = tgt[keep]
-        r = np.array([res[rr].mean(axis=0) for rr in rows])
+        r = res[[rr[0] for rr in rows]]
+        for kk, rr in enumerate(rows):
+            if len(rr) > 1:
+                r[kk] = res[rr].mean(axis=0)
         coef = _fit_level(c, r, radius, ridge)
         cs.append(c)
         rs.append(np.full(len(c), radius))
@@ -533,3 +589,288 @@ def point_arrays(points: Mapping[str, Sequence[float]], disp: Mapping[str, Seque
     loc = set(located)
     pinned = np.array([(n in loc) or bool(np.any(d[i])) for i, n in enumerate(names)])
     return names, xy, d, pinned
+
+
+def keys_weights(t: np.ndarray, a: float = -0.5) -> np.ndarray:
+    """Keys' cubic convolution weights ``(..., 4)`` of the nodes -1, 0, 1, 2 at fractional
+    positions ``t`` in [0, 1); ``a = -0.5`` reproduces quadratics (third-order accurate)."""
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    u = 1.0 - t
+    return np.concatenate([a * t * (t - 1) ** 2, ((a + 2) * t - (a + 3)) * t * t + 1,
+                           ((a + 2) * u - (a + 3)) * u * u + 1, a * u * t * t], axis=-1)
+
+
+def _map_kernel(g, step, x0, y0, x1, y1, cls, wt, centres, radii, coef, win, wimg, eps,
+                flat, sx, sy):  # pragma: no cover (numba)
+    """:func:`pixel_map`, a cell of the grid at a time: each pixel's ``S`` by Keys' cubic
+    from the 4 x 4 nodes around its cell (``cls`` 1 or 3) or by the exact sum (2 or 4), times
+    the outline window where the cell crosses its band (3: its radius, ``g[..., 2]``,
+    interpolated the same way; 4, and 5 with the cubic ``S``: exact); written when it
+    moves."""
+    m = 0
+    ncy, ncx = cls.shape
+    cx, cy, hw0, hw1, hh = win[0], win[1], win[2], win[3], win[4]
+    u0, u1, v0, v1, p, inner, span, widen = (win[5], win[6], win[7], win[8], win[9], win[10],
+                                             win[11], win[12])
+    rows = np.empty((ncx, 4, step, 3))
+    rad2 = radii * radii
+    inv = 1.0 / radii
+    for cj in range(ncy):
+        for ci in range(ncx):
+            c = cls[cj, ci]
+            if c == 1 or c == 3 or c == 5:
+                # separably: the four node rows interpolated at each column of the cell
+                for k in range(4):
+                    for dx in range(step):
+                        r0 = 0.0
+                        r1 = 0.0
+                        r2 = 0.0
+                        for ll in range(4):
+                            r0 += wt[dx, ll] * g[cj + k, ci + ll, 0]
+                            r1 += wt[dx, ll] * g[cj + k, ci + ll, 1]
+                            r2 += wt[dx, ll] * g[cj + k, ci + ll, 2]
+                        rows[ci, k, dx, 0] = r0
+                        rows[ci, k, dx, 1] = r1
+                        rows[ci, k, dx, 2] = r2
+        # the pixels row by row (the sampler reads the image in that order)
+        for dy in range(step):
+            y = y0 + cj * step + dy
+            if y >= y1:
+                break
+            for ci in range(ncx):
+                c = cls[cj, ci]
+                if c == 0:
+                    continue
+                cubic = c == 1 or c == 3 or c == 5
+                for dx in range(step):
+                    x = x0 + ci * step + dx
+                    if x >= x1:
+                        break
+                    b0 = 0.0
+                    b1 = 0.0
+                    rw = 0.0
+                    if cubic:
+                        for k in range(4):
+                            b0 += wt[dy, k] * rows[ci, k, dx, 0]
+                            b1 += wt[dy, k] * rows[ci, k, dx, 1]
+                            rw += wt[dy, k] * rows[ci, k, dx, 2]
+                    else:
+                        for k in range(centres.shape[0]):
+                            ex, ey = x - centres[k, 0], y - centres[k, 1]
+                            d2 = ex * ex + ey * ey
+                            if d2 >= rad2[k]:
+                                continue
+                            r = d2 ** 0.5 * inv[k]
+                            q = 1.0 - r
+                            q2 = q * q
+                            phi = q2 * q2 * (4.0 * r + 1.0)
+                            b0 += phi * coef[k, 0]
+                            b1 += phi * coef[k, 1]
+                    if c == 3:
+                        # the window's radius is smooth (C2): interpolated like S
+                        t = (rw - inner) / span
+                        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                        mv = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
+                        b0 *= mv
+                        b1 *= mv
+                    elif c >= 4:
+                        ex, ey = x - cx, y - cy
+                        du = ex * u0 + ey * u1
+                        dv = ex * v0 + ey * v1
+                        t = (0.3 * hh - dv) / (0.4 * hh)
+                        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                        sc = 1.0 + widen * (t * t * t * (t * (6 * t - 15) + 10))
+                        xx = abs(du) / ((hw0 if du < 0 else hw1) * sc)
+                        yy = (dv if dv > 0.0 else 0.0) / hh
+                        if p == 2.5:
+                            r = (xx * xx * xx ** 0.5 + yy * yy * yy ** 0.5) ** 0.4
+                        else:
+                            r = (xx ** p + yy ** p) ** (1 / p)
+                        t = (r - inner) / span
+                        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+                        mv = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
+                        b0 *= mv
+                        b1 *= mv
+                    if abs(b0) > eps or abs(b1) > eps:
+                        flat[m] = y * wimg + x
+                        sx[m] = np.float32(x + b0)
+                        sy[m] = np.float32(y + b1)
+                        m += 1
+    return m
+
+
+_NUMBA_MAP = None
+
+
+def _compiled_map():
+    """:func:`_map_kernel` compiled by numba on first use (None without numba)."""
+    global _NUMBA_MAP
+    if _NUMBA_MAP is None:
+        try:
+            import numba
+        except ImportError:
+            _NUMBA_MAP = False
+            return None
+        try:
+            _NUMBA_MAP = numba.njit(cache=True, nogil=True)(_map_kernel)
+        except RuntimeError:
+            _NUMBA_MAP = numba.njit(cache=False, nogil=True)(_map_kernel)
+    return _NUMBA_MAP or None
+
+
+def pixel_map(field: FadedField, shape: Sequence[int], *, step: int | None = None,
+              tol: float = 0.04, eps: float = 1e-3, exact: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels a faded field moves and where each samples the input: ``p + B(p)``.
+
+    ``B = window * S``: the radial sum ``S`` is evaluated on nodes ``step`` pixels apart
+    and interpolated to the pixels with Keys' cubic (third order); on the cells where that
+    interpolation would miss (close feature points pinned to different moves make ``S``
+    steep there), and on the cells around them, ``S`` is summed exactly at every pixel.
+    The check uses the nodes themselves: Keys' cubic over every other node, at the nodes
+    between them, misses by about eight times what the cubic over all nodes misses (third
+    order); cells whose nodes see it miss by more than ``2 tol`` are summed exactly.
+
+    The outline window is 1 on the cells inside its inner radius and 0 beyond its outer
+    one (those cells are left out); across its band its radius (smooth) is interpolated
+    the same way, and evaluated exactly where that estimate, times the window's slope and
+    the move, exceeds ``4 tol`` (near the centre line, where the two half widths meet).
+    Pixels moved by less than ``eps`` keep their value.
+
+    Parameters
+    ----------
+    field : FadedField
+    shape : (H, W, ...)
+    step : int, optional
+        Node spacing; default a twelfth of the smallest radius, 2 to 6 pixels.
+    tol : float
+        The interpolation's error bound aimed at, pixels (the tests hold it to ``tol`` on
+        the dev faces and the hard cases).
+    eps : float
+    exact : bool
+        Sum the field exactly at every pixel (the reference; the form used without numba).
+
+    Returns
+    -------
+    flat : int64 ndarray (P,)
+        Row-major pixel indices.
+    sx, sy : float32 ndarray (P,)
+        Source positions.
+    """
+    h, w = int(shape[0]), int(shape[1])
+    x0, y0, x1, y1 = field.box((h, w))
+    none = (np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+    if field.empty or x1 <= x0 or y1 <= y0:
+        return none
+    kern = _compiled_map()
+    if exact or kern is None:
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        flat = (yy * w + xx).ravel().astype(np.int64)
+        b = field(np.stack([xx.ravel(), yy.ravel()], axis=1).astype(np.float64))
+        keep = np.abs(b).max(axis=1) > eps
+        return (flat[keep], (xx.ravel()[keep] + b[keep, 0]).astype(np.float32),
+                (yy.ravel()[keep] + b[keep, 1]).astype(np.float32))
+    if step is None:
+        step = int(np.clip(round(float(field.radii.min()) / 12), 2, 6))
+    bare = dataclasses.replace(field, window=None)
+    ncx, ncy = -(-(x1 - x0) // step), -(-(y1 - y0) // step)
+    xs = x0 + step * np.arange(-1, ncx + 3, dtype=np.float64)
+    ys = y0 + step * np.arange(-1, ncy + 3, dtype=np.float64)
+    gx, gy = np.meshgrid(xs, ys)
+    need = np.ones(gx.shape, bool)
+    beyond = np.zeros((ncy, ncx), bool)
+    if field.window is not None:
+        wd = field.window
+        # the window's radius at the cells' corners: inside its inner radius (by a margin)
+        # the window is 1, beyond the outer one 0 (the cell is left out), between: its band
+        rn = wd.radius(np.stack([gx.ravel(), gy.ravel()], axis=1)).reshape(gx.shape)
+        r = rn[1:ncy + 2, 1:ncx + 2]
+        corners = np.stack([r[:-1, :-1], r[:-1, 1:], r[1:, :-1], r[1:, 1:]])
+        margin = 0.01 * (wd.outer - wd.inner) + 0.002
+        inside = corners.max(axis=0) <= wd.inner - margin
+        beyond = corners.min(axis=0) >= wd.outer + margin
+        # the nodes some cell within the window needs (its 4 x 4), and three more each way
+        # (the error estimate's reach)
+        need[:] = False
+        for k in range(4):
+            for ll in range(4):
+                need[k:k + ncy, ll:ll + ncx] |= ~beyond
+        for _ in range(3):
+            grown = need.copy()
+            grown[1:] |= need[:-1]
+            grown[:-1] |= need[1:]
+            grown[:, 1:] |= grown[:, :-1].copy()
+            grown[:, :-1] |= grown[:, 1:].copy()
+            need = grown
+    g = np.zeros((len(ys), len(xs), 3))
+    g[need, :2] = bare(np.stack([gx[need], gy[need]], axis=1))
+    if field.window is not None:
+        g[..., 2] = rn
+    wt = np.ascontiguousarray(keys_weights(np.arange(step) / step))      # (step, 4)
+    # the 4 x 4 nodes of each cell: zero everywhere -> nothing moves there
+    gs = g[..., :2]
+    mag = np.abs(gs).max(axis=2)
+    live = np.zeros((ncy, ncx), bool)
+    for k in range(4):
+        for ll in range(4):
+            live |= mag[k:k + ncy, ll:ll + ncx] > 0
+    # the interpolation's error estimated from the nodes themselves: Keys' cubic over every
+    # other node, at the nodes in between, misses them by about 8 times what the cubic over
+    # all nodes misses between them (third order); cells whose 4 x 4 nodes see more than
+    # ``2 tol`` (a quarter of 8 tol: a margin of 4) there, and the cells around them, are summed
+    # exactly
+    half = np.array([-1.0, 9.0, 9.0, -1.0]) / 16.0
+    est = np.zeros(mag.shape)
+    ex = np.abs(gs[:, 3:-3:2] - sum(half[k] * gs[:, 2 * k:2 * k + g.shape[1] - 6:2]
+                                    for k in range(4))).max(axis=2)
+    est[:, 3:-3:2] = ex
+    ey = np.abs(gs[3:-3:2] - sum(half[k] * gs[2 * k:2 * k + g.shape[0] - 6:2]
+                                 for k in range(4))).max(axis=2)
+    est[3:-3:2] = np.maximum(est[3:-3:2], ey)
+    # the rim of nodes the estimate cannot reach: taken as missing when they carry a move
+    rim = np.ones(mag.shape, bool)
+    rim[3:-3, 3:-3] = False
+    est[rim & (mag > 0)] = np.inf
+    miss = np.zeros((ncy, ncx), bool)
+    for k in range(4):
+        for ll in range(4):
+            miss |= est[k:k + ncy, ll:ll + ncx] > 2 * tol
+    miss &= live
+    grow = miss.copy()
+    grow[1:] |= miss[:-1]
+    grow[:-1] |= miss[1:]
+    grow[:, 1:] |= grow[:, :-1].copy()
+    grow[:, :-1] |= grow[:, 1:].copy()
+    cls = np.where(live, np.where(grow, 2, 1), 0).astype(np.int8)
+    win = np.zeros(13)
+    if field.window is not None:
+        cls[beyond] = 0
+        cls[(cls > 0) & ~inside] += 2
+        # the window's radius is only C2 where the face's half widths meet (the centre
+        # line): where its interpolation, times the window's slope and the move, would
+        # miss by more than ``4 tol`` (the same estimate as for S), it is evaluated exactly
+        rn2 = g[..., 2]
+        er = np.zeros(mag.shape)
+        er[:, 3:-3:2] = np.abs(rn2[:, 3:-3:2] - sum(half[k] * rn2[:, 2 * k:2 * k + g.shape[1]
+                                                                   - 6:2] for k in range(4)))
+        er[3:-3:2] = np.maximum(er[3:-3:2], np.abs(
+            rn2[3:-3:2] - sum(half[k] * rn2[2 * k:2 * k + g.shape[0] - 6:2] for k in range(4))))
+        er = er * mag * (1.875 / max(wd.outer - wd.inner, 1e-9))
+        er[rim] = np.inf
+        rmiss = np.zeros((ncy, ncx), bool)
+        for k in range(4):
+            for ll in range(4):
+                rmiss |= er[k:k + ncy, ll:ll + ncx] > 4 * tol
+        cls[(cls == 3) & rmiss] = 5
+        win[:] = (wd.centre[0], wd.centre[1], wd.half_width[0], wd.half_width[1],
+                  wd.half_height, wd.u[0], wd.u[1], wd.v[0], wd.v[1], wd.exponent, wd.inner,
+                  max(wd.outer - wd.inner, 1e-9), wd.widen)
+    n = (x1 - x0) * (y1 - y0)
+    flat = np.empty(n, np.int64)
+    sx, sy = np.empty(n, np.float32), np.empty(n, np.float32)
+    m = kern(g, int(step), int(x0), int(y0), int(x1), int(y1), cls, wt,
+             np.ascontiguousarray(field.centres, dtype=np.float64),
+             np.ascontiguousarray(field.radii, dtype=np.float64),
+             np.ascontiguousarray(field.coef, dtype=np.float64), win, w, float(eps), flat, sx,
+             sy)
+    return flat[:m], sx[:m], sy[:m]
