@@ -532,22 +532,31 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
         raise MeshError(f"moving {', '.join(names[i] for i in who[:4])} folds the face near "
                         f"({bad[0][0]:.0f}, {bad[0][1]:.0f}); use a smaller intensity, or "
                         "strict=False to shorten it", point=n)
+    garr = np.asarray(groups)
     for _ in range(8):
         who = blame(off, bad, k)
         if not who:
             break
-        sel = np.zeros(len(xy), bool)
-        sel[sorted(who)] = True
-        lo, hi = 0.0, 1.0
-        for _ in range(7):
-            mid = 0.5 * (lo + hi)
-            kk = k.copy()
-            kk[sel] *= mid
-            _, o2, b2 = trial(kk)
-            if (o2.size or len(b2)) and blame(o2, b2, kk) & who:
-                hi = mid
-            else:
-                lo = mid
+        # the blamed points first; when no share of their moves is safe (shortening only
+        # some points of an organ folds it between them and the others), every moved point
+        # of their organs together
+        organs = set(garr[sorted(who)].tolist())
+        whole = {int(i) for i in np.flatnonzero(moved & np.isin(garr, list(organs)))}
+        for cand in (who, whole):
+            sel = np.zeros(len(xy), bool)
+            sel[sorted(cand)] = True
+            lo, hi = 0.0, 1.0
+            for _ in range(7):
+                mid = 0.5 * (lo + hi)
+                kk = k.copy()
+                kk[sel] *= mid
+                _, o2, b2 = trial(kk)
+                if (o2.size or len(b2)) and blame(o2, b2, kk) & cand:
+                    hi = mid
+                else:
+                    lo = mid
+            if lo > 0 or cand == whole:
+                break
         k[sel] *= lo
         f, off, bad = trial(k)
         if not off.size and not len(bad):
