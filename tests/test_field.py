@@ -94,8 +94,10 @@ def test_no_seam_on_three_dev_faces():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="df_img25 happy in the smooth mode: 5 grey levels, the "
-                   "target is 4 (issue 21)")
+@pytest.mark.xfail(strict=True, reason="smooth mode (at least): 5 grey levels on df_img25 happy "
+                   "and angry and df_img16 sad, the target is 4 (issue 21): along the outline "
+                   "window's outer edge in the beard, where its fall-off is steep; the exact "
+                   "pixel map shows it where the old bilinear one smeared it")
 def test_no_seam_on_every_dev_face():
     assert not _seams(_dev())
 
