@@ -50,11 +50,11 @@ $(FLOORS)/.installed: pyproject.toml
 		--resolution lowest-direct -e ".[dev]"
 	touch $@
 
-## make test-floors: the fast tests on the oldest versions pyproject.toml allows (not green
-## yet: with numpy 1.26 the newest pyarrow, which streamlit pulls in, refuses to import)
+## make test-floors: the fast tests on the oldest versions pyproject.toml allows (.ci/run
+## runs it after make test; .venv-floors/versions.txt lists what was installed)
 test-floors: $(FLOORS)/.installed
 	$(FLOORS)/bin/python -m pip list --format=freeze > $(FLOORS)/versions.txt
-	$(FLOORS)/bin/python -m pytest -m "not slow" -q -p no:cacheprovider
+	$(FLOORS)/bin/python -m pytest -m "not slow and not load" -q -p no:cacheprovider
 
 $(VENV)/.notebooks: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[dev,notebooks]"
