@@ -304,3 +304,30 @@ def test_smooth_paper_mesh_shortens_instead_of_raising():
     assert 0.5 < r.share < 1 and r.clamped
     with pytest.raises(MeshError):
         facegen.generate(big, p * [sx, sy], "sad", params=prm, strict=True)
+
+
+def test_symmetric_preset_is_shortened_on_both_sides():
+    """A fold near one brow shortens its mirror image too (``safe_field(symmetric=True)``,
+    the default): one brow lowered and the other not reads as a sneer. Without it, only the
+    folding side is shortened."""
+    from helpers import face68
+
+    from facegen.deformation.expressions import get_expression
+    from facegen.deformation.mesh.field import point_arrays, safe_field
+
+    p68 = face68()
+    p68[23:26, 1] += 12         # the left brow (x > 200) low, its upper lid high: only it folds
+    p68[43:45, 1] -= 4
+    fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
+    disp = get_expression("brow_lower").displacements(fp)
+    pts = {n: np.asarray(p, float) for n, p in fp.items()}
+    located = [n for n in pts if fp.meta[n].source != "correction"]
+    names, xy, d, pinned = point_arrays(pts, disp, located)
+    keep = {}
+    for sym in (True, False):
+        _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=sym)
+        keep[sym] = dict(zip(names, k, strict=True))
+    free, both = keep[False], keep[True]
+    assert free["brow_l_top"] < free["brow_r_top"] == 1.0        # one side folds
+    for s in ("top", "center", "inner", "inner_upper"):
+        assert both[f"brow_l_{s}"] == both[f"brow_r_{s}"] < 1.0

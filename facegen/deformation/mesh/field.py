@@ -448,7 +448,8 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
                shape: Sequence[int], eye_dist: float, *, strict: bool = False,
                fade: float = WarpParams.fade, fade_min: float = WarpParams.fade_min,
                min_area_fraction: float = WarpParams.min_area_fraction,
-               window: OutlineWindow | None = None) -> tuple[FadedField, np.ndarray]:
+               window: OutlineWindow | None = None, symmetric: bool = True
+               ) -> tuple[FadedField, np.ndarray]:
     """:func:`faded_field`, with the moves of an organ whose field would fold shortened.
 
     The backward map ``p -> p + B(p)`` folds where the determinant of its Jacobian is at or
@@ -469,6 +470,10 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     min_area_fraction : float
     window : OutlineWindow, optional
         As in :func:`faded_field`.
+    symmetric : bool
+        Shorten a point's mirror image (``brow_r_top`` for ``brow_l_top``) with it when both
+        move by about the same length (within a quarter), as a symmetric preset moves them:
+        one brow lowered and the other not reads as a sneer, not as the expression.
 
     Returns
     -------
@@ -533,10 +538,12 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
                         f"({bad[0][0]:.0f}, {bad[0][1]:.0f}); use a smaller intensity, or "
                         "strict=False to shorten it", point=n)
     garr = np.asarray(groups)
+    twin = _mirror_pairs(names, disp) if symmetric else {}
     for _ in range(8):
         who = blame(off, bad, k)
         if not who:
             break
+        who |= {twin[i] for i in who if i in twin}
         # the blamed points first; when no share of their moves is safe (shortening only
         # some points of an organ folds it between them and the others), every moved point
         # of their organs together
@@ -565,6 +572,22 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
         k[:] = 0.0
         f, _, _ = trial(k)
     return f, k
+
+
+def _mirror_pairs(names: Sequence[str], disp: np.ndarray) -> dict[int, int]:
+    """index -> index of its mirror image (``_r_`` for ``_l_``), for the moved pairs whose
+    moves are of about the same length."""
+    where = {n: i for i, n in enumerate(names)}
+    length = np.hypot(disp[:, 0], disp[:, 1])
+    out = {}
+    for n, i in where.items():
+        for a, b in (("_r_", "_l_"), ("_l_", "_r_")):
+            if a in f"{n}_":
+                j = where.get(f"{n}_".replace(a, b, 1)[:-1])
+                if (j is not None and length[i] > 1e-9 and length[j] > 1e-9
+                        and abs(length[i] - length[j]) <= 0.25 * max(length[i], length[j])):
+                    out[i] = j
+    return out
 
 
 def achieved(field: FadedField, xy: np.ndarray, targets: np.ndarray, *, steps: int = 6
