@@ -14,6 +14,7 @@ __all__ = [
     "InvalidImageError",
     "InvalidParamsError",
     "MeshError",
+    "describe",
 ]
 
 
@@ -78,3 +79,26 @@ class MeshError(FaceGenError):
         super().__init__(message)
         self.point = point
         self.triangle = triangle
+
+
+def describe(exc: BaseException, *, sentence: bool = False) -> str:
+    """What went wrong, in one line, for a person: the batch manifest's ``error`` column and
+    the workbench's messages.
+
+    A :class:`FaceGenError` is its message (which already says what to do); any other
+    exception is a bug rather than bad input, and says so: ``"internal error: <type>:
+    <message>"``. Runs of whitespace (newlines included) become one space; an exception
+    without a message gives its type's name. ``sentence``: the first letter in capitals
+    (the workbench shows the line on its own).
+
+    >>> describe(FaceNotFoundError("no skin   in this photo"))
+    'no skin in this photo'
+    >>> describe(RuntimeError("boom"), sentence=True)
+    'Internal error: RuntimeError: boom'
+    """
+    text = " ".join(str(exc).split())
+    if isinstance(exc, FaceGenError):
+        text = text or type(exc).__name__
+    else:
+        text = f"internal error: {type(exc).__name__}" + (f": {text}" if text else "")
+    return text[:1].upper() + text[1:] if sentence else text

@@ -64,11 +64,10 @@ def _session_work(rgb: np.ndarray, p) -> tuple:
     up to the points, a view of the photo, a deformation on it."""
     key = state.register_image(rgb)
     state.st.session_state["image"], state.st.session_state["image_key"] = rgb, key
-    o = state._stage(key, "corrections", state.logic.deps_json(p, "corrections"), None)
+    o = state._stage(key, "corrections", state.logic.stage_params(p, "corrections"), None)
     pts = o.a.points
     view = state._view_rgb(key, (0, 0, rgb.shape[1], rgb.shape[0]), 0.5, False)
-    r, _ = state._generate(key, state.points_json(pts), "happy", 1.0, (),
-                           state.Params(warp=p.warp).to_json(indent=None), None)
+    r, _ = state._generate(key, state.points_json(pts), "happy", 1.0, (), p.warp, None)
     img = None if isinstance(r, BaseException) else r.image
     return pts.to_json(indent=None), tuple(o.status.items()), view.tobytes(), \
         None if img is None else img.tobytes()

@@ -124,8 +124,9 @@ an outcome of an unexpected error is not kept. The small memos of points objects
 (:class:`_Memo`) have a lock each.
 
 Each analysis stage is one entry keyed on the image key, the
-chosen face (``face_choice``), the stage name and the JSON of the parameters of that stage
-and the stages before it (see ``logic.STAGE_DEPS``): moving an eye slider reruns the eye
+chosen face (``face_choice``), the stage name and the parameters of that stage and the
+stages before it (``logic.stage_params``: a frozen Params, hashed by value, with the paper's
+defaults for the later stages; see ``logic.STAGE_DEPS``): moving an eye slider reruns the eye
 stage and what follows, never skin or cleanup. The start of the analysis (the candidate
 faces and the working copy, ``facegen.analysis.start``) is an entry of its own, keyed on
 ``logic.START_DEPS`` (the face candidates read the skin, cleanup and face-region values, so
@@ -162,8 +163,8 @@ import streamlit as st
 import facegen
 from facegen.analysis.pipeline import run_stage, start
 from facegen.analysis.records import STAGES, Analysis
-from facegen.errors import FaceGenError, FaceNotFoundError, FeatureNotFoundError
-from facegen.params import Params
+from facegen.errors import FaceGenError, FaceNotFoundError, FeatureNotFoundError, describe
+from facegen.params import Params, WarpParams
 from facegen.points import FeaturePoints
 
 #: Stages whose failure stops everything after them (the feature stages do not).
@@ -498,11 +499,6 @@ def reset_deformation(*, keep_expression: bool = False) -> None:
 
 
 # --- the cached stages -----------------------------------------------------------------------
-def _describe(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text[0].upper() + text[1:] if text else text
-
-
 def _no_error(o: Outcome) -> bool:
     """Keep an outcome unless a stage hit an unexpected error (which may be of this session's
     moment only, e.g. memory, and must not be handed to another session)."""
@@ -510,30 +506,31 @@ def _no_error(o: Outcome) -> bool:
 
 
 @bytecache.cached(lambda: pictures(), "start", keep=_no_error)
-def _start(image_key: str, face, deps: str) -> Outcome:
+def _start(image_key: str, face, p: Params) -> Outcome:
     """The start of an analysis: the candidate faces and the working copy around the chosen
-    one (``facegen.analysis.start``), cached on the image, the face and what it reads."""
-    p = logic.params_from_deps_json(deps)
+    one (``facegen.analysis.start``), cached on the image, the face and what it reads
+    (``p``: ``logic.stage_params(params, "start")``, frozen and hashed by value)."""
     try:
         return Outcome(start(_stored_image(image_key), p, face=face))
     except FaceGenError as exc:  # e.g. a grayscale photo: nothing can run
         rgb = _stored_image(image_key)
         return Outcome(Analysis(image=rgb, params=p), {"skin": "failed"},
-                       {"skin": _describe(exc)})
+                       {"skin": describe(exc, sentence=True)})
 
 
 @bytecache.cached(lambda: pictures(), "stage", keep=_no_error)
-def _stage(image_key: str, stage: str, deps: str, face=None) -> Outcome:
-    """Run ``stage`` on the cached result of the stage before it (cache key: the arguments)."""
+def _stage(image_key: str, stage: str, p: Params, face=None) -> Outcome:
+    """Run ``stage`` on the cached result of the stage before it (cache key: the arguments;
+    ``p`` is ``logic.stage_params(params, stage)``: the values of this stage and the ones
+    before it, the paper's defaults elsewhere, frozen and hashed by value)."""
     i = STAGES.index(stage)
-    p = logic.params_from_deps_json(deps)
     if i == 0:
-        prev = _start(image_key, face, logic.deps_json(p, "start"))
+        prev = _start(image_key, face, logic.stage_params(p, "start"))
         if prev.status:
             return prev
     else:
         before = STAGES[i - 1]
-        prev = _stage(image_key, before, logic.deps_json(p, before), face)
+        prev = _stage(image_key, before, logic.stage_params(p, before), face)
     out = Outcome(prev.a, dict(prev.status), dict(prev.messages))
     if prev.blocked:
         first = next(s for s in BLOCKING if prev.status.get(s) not in (None, "ok"))
@@ -548,20 +545,20 @@ def _stage(image_key: str, stage: str, deps: str, face=None) -> Outcome:
         exc.partial = None
         a.errors.append(exc)
         a.done = a.done + (stage,)
-        out.a, out.status[stage], out.messages[stage] = a, "failed", _describe(exc)
+        out.a, out.status[stage], out.messages[stage] = a, "failed", describe(exc, sentence=True)
     except FaceNotFoundError as exc:
         a = exc.partial if exc.partial is not None else prev.a.copy()
         exc.partial = None
-        out.a, out.status[stage], out.messages[stage] = a, "failed", _describe(exc)
+        out.a, out.status[stage], out.messages[stage] = a, "failed", describe(exc, sentence=True)
     except (ImportError, NotImplementedError) as exc:
         out.status[stage] = "unavailable"
         out.messages[stage] = (f"The {STAGE_TITLES[stage].lower()} stage is not available in "
-                               f"this build yet ({_describe(exc)}).")
+                               f"this build yet ({describe(exc)}).")
     except FaceGenError as exc:
-        out.status[stage], out.messages[stage] = "failed", _describe(exc)
+        out.status[stage], out.messages[stage] = "failed", describe(exc, sentence=True)
     except Exception as exc:  # a bug in a stage must not take the page down
         out.status[stage] = "error"
-        out.messages[stage] = f"{type(exc).__name__}: {_describe(exc)}"
+        out.messages[stage] = describe(exc, sentence=True)
     return out
 
 
@@ -572,14 +569,14 @@ def outcome(stage: str = "corrections", p: Params | None = None) -> Outcome:
     p = cur if p is None else p
     ss = st.session_state
     face = ss.get("face_choice")
-    o = _stage(ss["image_key"], stage, logic.deps_json(p, stage), face)
+    o = _stage(ss["image_key"], stage, logic.stage_params(p, stage), face)
     if isinstance(face, int) and o.status.get("skin") == "failed" and \
             "candidate face" in o.messages.get("skin", ""):
         # the chosen face is gone (a threshold changed the candidates): the best one
         ss["face_choice"] = None
         ss["notice"] = ("info", f"Face {face + 1} is no longer among the candidates; "
                                 "analysing the best one.")
-        o = _stage(ss["image_key"], stage, logic.deps_json(p, stage), None)
+        o = _stage(ss["image_key"], stage, logic.stage_params(p, stage), None)
     return o
 
 
@@ -698,10 +695,11 @@ def reset_points() -> None:
 # --- the deformation -------------------------------------------------------------------------
 @bytecache.cached(lambda: pictures(), "generate")
 def _generate(image_key: str, points_json: str, expression: str, intensity: float,
-              disp: tuple, warp_json: str, view: tuple | None = None):
+              disp: tuple, warp: WarpParams, view: tuple | None = None):
     """``facegen.generate`` on the image, or with ``view = (box, scale)`` on that view of it
-    (the crop at screen size the Expression page shows)."""
-    p = Params.from_json(warp_json)
+    (the crop at screen size the Expression page shows). ``warp``: the (frozen, hashable)
+    WarpParams, with the paper's defaults for every other stage (the warp reads none)."""
+    p = Params(warp=warp)
     pts = FeaturePoints.from_json(points_json)
     img = _stored_image(image_key) if view is None else _view_rgb(image_key, *view)
     t0 = time.perf_counter()
@@ -772,12 +770,6 @@ def view_encoded(view: logic.View, side: int = logic.DISPLAY_SIDE) -> tuple[byte
                          float(view.scale), int(side))
 
 
-@functools.lru_cache(maxsize=64)
-def _warp_json(warp) -> str:
-    """The JSON of Params with these warp values (the warp's cache key), once per value."""
-    return Params(warp=warp).to_json(indent=None)
-
-
 def generate(pts: FeaturePoints, expression: str, intensity: float,
              displacements: dict[str, tuple[float, float]], view: logic.View | None = None,
              warp: dict | None = None):
@@ -800,9 +792,8 @@ def generate(pts: FeaturePoints, expression: str, intensity: float,
         key_view = (tuple(int(v) for v in view.box), s)
     disp = tuple(sorted(disp.items()))
     wp = params().warp if not warp else dataclasses.replace(params().warp, **warp)
-    warp_json = _warp_json(wp)
     r, seconds = _generate(st.session_state["image_key"], points_json(pts), expression,
-                           round(float(intensity), 4), disp, warp_json, key_view)
+                           round(float(intensity), 4), disp, wp, key_view)
     if isinstance(r, BaseException):  # a copy: the cached one may be raised in another thread
         raise copy.copy(r).with_traceback(None)
     return r, seconds

@@ -13,7 +13,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from facegen.errors import FaceGenError, InvalidParamsError
+from facegen.errors import FaceGenError, InvalidParamsError, describe
 from facegen.tools.batch.discovery import discover_inputs, input_signature, output_readable
 from facegen.tools.batch.engine import Stop, graceful_ctrl_c, iter_dask, iter_inprocess, iter_pool
 from facegen.tools.batch.manifest import (
@@ -23,7 +23,7 @@ from facegen.tools.batch.manifest import (
     remove_stale_temporaries,
 )
 from facegen.tools.batch.naming import parse_expressions, plan_output_names, safe_output_path
-from facegen.tools.batch.work import FaceGenPipeline, Job, Pipeline, describe_error
+from facegen.tools.batch.work import FaceGenPipeline, Job, Pipeline
 
 # --- the driver ----------------------------------------------------------------------------
 
@@ -170,7 +170,7 @@ def run_batch(in_dir: str | os.PathLike, out_dir: str | os.PathLike,
                         path = safe_output_path(out_root, name)
                     except FaceGenError as exc:
                         row = {"input": rel, "expression": expr, "output": name,
-                               "status": "failed", "error": describe_error(exc),
+                               "status": "failed", "error": describe(exc),
                                "intensity": intensity, "settings": settings, "input_sig": sig,
                                "finished": now}
                         manifest.append([row])

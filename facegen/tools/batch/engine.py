@@ -16,9 +16,9 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from facegen.errors import FaceGenError
+from facegen.errors import FaceGenError, describe
 from facegen.tools.batch.naming import path_hash
-from facegen.tools.batch.work import Job, Pipeline, describe_error, run_job
+from facegen.tools.batch.work import Job, Pipeline, run_job
 
 #: How long to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT = "10s"
@@ -160,7 +160,7 @@ def iter_pool(jobs: Sequence[Job], pipeline: Pipeline, workers: int, stop: Stop,
                         rows = _died_rows(job, "internal error: the worker process died "
                                                "while working on this image")
                     except Exception as exc:  # e.g. the pipeline could not be pickled
-                        rows = _died_rows(job, describe_error(exc))
+                        rows = _died_rows(job, describe(exc))
                     yield job, rows
             clean = True
         finally:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from facegen.errors import FaceGenError, InvalidParamsError
+from facegen.errors import FaceGenError, InvalidParamsError, describe
 from facegen.tools.batch.naming import safe_output_path
 
 # --- the work ------------------------------------------------------------------------------
@@ -156,13 +156,6 @@ def _worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def describe_error(exc: BaseException) -> str:
-    if isinstance(exc, FaceGenError):
-        return " ".join(str(exc).split()) or type(exc).__name__
-    text = " ".join(str(exc).split())
-    return f"internal error: {type(exc).__name__}" + (f": {text}" if text else "")
-
-
 def run_job(job: Job, pipeline: Pipeline) -> list[dict[str, Any]]:
     """Do one job: load the image, ``pipeline.prepare`` it once, and for each expression
     ``pipeline.render`` and save the output atomically. Never raises for a bad input: every
@@ -190,13 +183,13 @@ def run_job(job: Job, pipeline: Pipeline) -> list[dict[str, Any]]:
     try:
         image = load_image(job.input)
     except Exception as exc:
-        return fail_all(describe_error(exc), load_s=time.perf_counter() - t_start)
+        return fail_all(describe(exc), load_s=time.perf_counter() - t_start)
     t_loaded = time.perf_counter()
     load_s = t_loaded - t_start
     try:
         state = pipeline.prepare(image, job)
     except Exception as exc:
-        return fail_all(describe_error(exc), load_s=load_s,
+        return fail_all(describe(exc), load_s=load_s,
                         analyze_s=time.perf_counter() - t_loaded)
     analyze_s = time.perf_counter() - t_loaded
     base.update(load_s=format_seconds(load_s), analyze_s=format_seconds(analyze_s))
@@ -224,7 +217,7 @@ def run_job(job: Job, pipeline: Pipeline) -> list[dict[str, Any]]:
                        save_s=format_seconds(t2 - t1),
                        total_s=format_seconds(load_s + analyze_s + t2 - t0))
         except Exception as exc:
-            row.update(status="failed", error=describe_error(exc),
+            row.update(status="failed", error=describe(exc),
                        total_s=format_seconds(load_s + analyze_s + time.perf_counter() - t0))
         rows.append(row)
     return rows
