@@ -7,7 +7,8 @@ Every function returns a new RGB uint8 ``(H, W, 3)`` array and leaves its input 
 - on a photo: :func:`draw_points` (the feature points coloured by group),
   :func:`draw_ellipse`, :func:`draw_box`, :func:`draw_face_region` (the ellipse, its box,
   the top and bottom rows), :func:`draw_mesh` (an organ mesh's triangles coloured by organ),
-  :func:`draw_triangles` (bare triangle outlines), :func:`draw_arrows`;
+  :func:`draw_triangles` (bare triangle outlines), :func:`draw_arrows`, :func:`draw_moves`
+  (where points were and where they went), :func:`draw_text`;
 - comparisons: :func:`mask_difference` (two masks), :func:`image_difference` (two photos),
   :func:`before_after` (before, after and their difference side by side);
 - layout: :func:`crop`, :func:`label`, :func:`strip` (panels side by side with titles;
@@ -36,13 +37,16 @@ __all__ = [
     "GROUP_COLORS",
     "as_picture",
     "before_after",
+    "changed_box",
     "crop",
     "draw_arrows",
     "draw_box",
     "draw_ellipse",
     "draw_face_region",
     "draw_mesh",
+    "draw_moves",
     "draw_points",
+    "draw_text",
     "draw_triangles",
     "grid",
     "heat_picture",
@@ -135,10 +139,13 @@ def as_picture(a: Any) -> np.ndarray:
 
 def labels_picture(labels: np.ndarray, keep: int | None = None) -> np.ndarray:
     """A label image (0..65535) as colours: 0 black, each label its own colour (the same
-    colour for a label in every picture), the ``keep`` label bright green."""
+    colour for a label in every picture); with ``keep``, that label bright green and the
+    others muted (no channel above 170), so that the kept one stands out."""
     lab = np.asarray(labels).astype(np.int64)
     top = int(lab.max(initial=0))
     palette = np.random.default_rng(12345).integers(60, 256, (top + 1, 3), dtype=np.uint8)
+    if keep is not None:
+        palette = (60 + (palette.astype(np.int32) - 60) * 110 // 196).astype(np.uint8)
     palette[0] = 0
     if keep is not None and 0 < keep <= top:
         palette[keep] = (40, 230, 90)
@@ -181,8 +188,9 @@ def overlay(rgb: np.ndarray, mask: np.ndarray, color: Sequence[int] = (0, 200, 2
 
 def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]],
                 color: Sequence[int] | None = None, *, names: Iterable[str] | None = None,
-                radius: float | None = None, labels: bool = False, marker: str = "dot"
-                ) -> np.ndarray:
+                groups: Iterable[str] | None = None, radius: float | None = None,
+                labels: bool = False, marker: str = "dot", boxed: Iterable[str] = (),
+                selected: str | None = None) -> np.ndarray:
     """The picture with a dot on each point.
 
     Parameters
@@ -195,29 +203,47 @@ def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]],
         (:data:`GROUP_COLORS`), correction points (Table 1) hollow.
     names : iterable of str, optional
         Only these points (default all).
+    groups : iterable of str, optional
+        Only the points of these groups (``POINT_SPECS[name].group``; default all); the
+        ``selected`` point is drawn whatever its group.
     radius : float, optional
         Dot radius in pixels; default from the picture's size.
     labels : bool
         Write each point's name beside it.
     marker : {"dot", "cross"}
         A dot with a black rim, or a cross (to show found points over reference dots).
+    boxed : iterable of str
+        Points drawn inside a white square too (e.g. the ones placed by hand).
+    selected : str, optional
+        A point marked with a crosshair and its name on a dark label beside it (kept inside
+        the picture).
     """
     if marker not in ("dot", "cross"):
         raise ValueError(f"marker must be 'dot' or 'cross', got {marker!r}")
     out = _copy(rgb)
     r = max(2.0, max(out.shape[:2]) / 160) if radius is None else float(radius)
     keep = None if names is None else set(names)
+    keep_groups = None if groups is None else set(groups)
+    boxed = set(boxed)
     for name, xy in points.items():
         if keep is not None and name not in keep:
+            continue
+        spec = POINT_SPECS.get(name)
+        if keep_groups is not None and name != selected and \
+                (spec.group if spec else "") not in keep_groups:
             continue
         x, y = float(xy[0]), float(xy[1])
         if not (math.isfinite(x) and math.isfinite(y)):
             continue
-        spec = POINT_SPECS.get(name)
         c = tuple(int(v) for v in color) if color is not None else \
             GROUP_COLORS.get(spec.group if spec else "", (255, 255, 255))
         hollow = color is None and spec is not None and spec.correction
         p = _at(x, y)
+        if name in boxed:
+            q = round((r + 3) * _ONE)
+            for ink, t in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+                cv2.rectangle(out, (p[0] - q, p[1] - q), (p[0] + q, p[1] + q), ink, t,
+                              cv2.LINE_AA, shift=_SHIFT)
         if marker == "cross":
             cv2.drawMarker(out, (round(x), round(y)), c, cv2.MARKER_CROSS, round(4 * r),
                            max(1, round(r / 2)))
@@ -228,6 +254,59 @@ def draw_points(rgb: np.ndarray, points: Mapping[str, Sequence[float]],
         if labels:
             cv2.putText(out, _text(name), (round(x + r + 2), round(y - r)), _FONT,
                         max(0.3, 0.15 * r), c, 1, cv2.LINE_AA)
+    if selected is not None and selected in points:
+        x, y = (float(v) for v in points[selected][:2])
+        if math.isfinite(x) and math.isfinite(y):
+            _crosshair(out, x, y, r, selected)
+    return out
+
+
+def _crosshair(out: np.ndarray, x: float, y: float, r: float, name: str) -> None:
+    """A white crosshair with a black rim around ``(x, y)`` (clear of a dot of radius ``r``)
+    and ``name`` on a dark label above right of it, or to its left where the picture ends."""
+    p = _at(x, y)
+    g = 3 * r
+    for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        a = (p[0] + round(dx * (r + 2) * _ONE), p[1] + round(dy * (r + 2) * _ONE))
+        b = (p[0] + round(dx * g * _ONE), p[1] + round(dy * g * _ONE))
+        cv2.line(out, a, b, (0, 0, 0), 3, cv2.LINE_AA, shift=_SHIFT)
+        cv2.line(out, a, b, (255, 255, 255), 1, cv2.LINE_AA, shift=_SHIFT)
+    text = _text(name)
+    scale = max(0.45, r / 8)
+    (tw, th), _ = cv2.getTextSize(text, _FONT, scale, 1)
+    ix, iy, gi = round(x), round(y), round(g)
+    ox = min(ix + gi + 2, out.shape[1] - tw - 4)
+    oy = max(iy - gi, th + 4)
+    if ox < ix + gi and oy > iy - gi - th:  # no room to the right: to the left
+        ox = max(2, ix - gi - 2 - tw)
+    _put_text(out, (ox, oy), text, (255, 255, 255), scale, 1, background=(20, 20, 20))
+
+
+def _put_text(out: np.ndarray, org: tuple[int, int], text: str, color: Sequence[int],
+              scale: float, thickness: int, *, outline: bool = False,
+              background: Sequence[int] | None = None) -> None:
+    if background is not None:
+        (tw, th), base = cv2.getTextSize(text, _FONT, scale, thickness)
+        cv2.rectangle(out, (org[0] - 3, org[1] - th - 3), (org[0] + tw + 3, org[1] + base + 1),
+                      tuple(int(v) for v in background), -1)
+    if outline:  # a black halo: the text one pixel off in each direction
+        for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+            cv2.putText(out, text, (org[0] + dx, org[1] + dy), _FONT, scale, (0, 0, 0),
+                        thickness, cv2.LINE_AA)
+    cv2.putText(out, text, org, _FONT, scale, tuple(int(v) for v in color), thickness,
+                cv2.LINE_AA)
+
+
+def draw_text(rgb: np.ndarray, xy: Sequence[float], text: str,
+              color: Sequence[int] = (255, 255, 255), *, scale: float = 0.5,
+              thickness: int = 1, outline: bool = False,
+              background: Sequence[int] | None = None) -> np.ndarray:
+    """The picture with ``text`` written from ``xy`` (the left end of its baseline, in
+    pixels): over a black stroke with ``outline`` (legible on any photo), or on a box of
+    ``background`` colour."""
+    out = _copy(rgb)
+    _put_text(out, (round(float(xy[0])), round(float(xy[1]))), _text(text), color, scale,
+              thickness, outline=outline, background=background)
     return out
 
 
@@ -259,10 +338,13 @@ def draw_face_region(rgb: np.ndarray, face: Any) -> np.ndarray:
 
 
 def draw_box(rgb: np.ndarray, box: Sequence[float], color: Sequence[int] = (255, 220, 0), *,
-             thickness: int = 1) -> np.ndarray:
-    """The picture with the outline of the box ``(x0, y0, x1, y1)`` (exclusive ends)."""
+             thickness: int = 1, outline: bool = False) -> np.ndarray:
+    """The picture with the outline of the box ``(x0, y0, x1, y1)`` (exclusive ends); with
+    ``outline`` over a black line two pixels wider (legible on any photo)."""
     out = _copy(rgb)
     x0, y0, x1, y1 = (int(round(float(v))) for v in box)
+    if outline:
+        cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), (0, 0, 0), thickness + 2)
     cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), tuple(int(v) for v in color), thickness)
     return out
 
@@ -303,6 +385,39 @@ def draw_arrows(rgb: np.ndarray, start: np.ndarray, end: np.ndarray, *,
     return out
 
 
+def draw_moves(rgb: np.ndarray, start: Sequence[Any], end: Sequence[Any], *,
+               color: Sequence[int] = (255, 255, 0), from_color: Sequence[int] = (255, 60, 60),
+               radius: float | None = None, thickness: int = 1) -> np.ndarray:
+    """Where points were and where they went: a ring in ``from_color`` at each ``start``
+    point, a dot in ``color`` at its ``end`` and a line between them (each over a black
+    rim). ``start`` and ``end`` are sequences of ``(x, y)`` of one length; a None (or
+    non-finite) entry draws only the other end."""
+    if len(start) != len(end):
+        raise ValueError(f"{len(start)} start points but {len(end)} end points")
+    out = _copy(rgb)
+    r = max(2.0, max(out.shape[:2]) / 160) if radius is None else float(radius)
+    ring, dot = round((r + 1) * _ONE), round(r * _ONE)
+    c, c0 = tuple(int(v) for v in color), tuple(int(v) for v in from_color)
+
+    def at(p: Any) -> tuple[int, int] | None:
+        if p is None:
+            return None
+        x, y = float(p[0]), float(p[1])
+        return _at(x, y) if math.isfinite(x) and math.isfinite(y) else None
+
+    for a, b in zip(map(at, start), map(at, end), strict=True):
+        if a is not None and b is not None:
+            cv2.line(out, a, b, (0, 0, 0), thickness + 2, cv2.LINE_AA, shift=_SHIFT)
+            cv2.line(out, a, b, c, thickness, cv2.LINE_AA, shift=_SHIFT)
+        if a is not None:
+            cv2.circle(out, a, ring, (0, 0, 0), 3, cv2.LINE_AA, shift=_SHIFT)
+            cv2.circle(out, a, ring, c0, 1, cv2.LINE_AA, shift=_SHIFT)
+        if b is not None:
+            cv2.circle(out, b, ring, (0, 0, 0), -1, cv2.LINE_AA, shift=_SHIFT)
+            cv2.circle(out, b, dot, c, -1, cv2.LINE_AA, shift=_SHIFT)
+    return out
+
+
 # --- comparisons -----------------------------------------------------------------------------
 
 def mask_difference(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -317,21 +432,76 @@ def mask_difference(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return out
 
 
-def image_difference(before: np.ndarray, after: np.ndarray, *, hi: float | None = None
-                     ) -> np.ndarray:
+def image_difference(before: np.ndarray, after: np.ndarray, *, hi: float | None = None,
+                     changed: Sequence[int] | None = None) -> np.ndarray:
     """Where two pictures of one size differ: the largest channel difference as a heat map,
     black where they are identical, brightest at ``hi`` (default the 98th percentile of the
-    changed pixels, at least 16)."""
+    changed pixels, at least 16).
+
+    ``changed``: a box ``(x0, y0, x1, y1)`` outside which the two are known to be identical
+    (a warp changes a few organs, not the photo); found here when not given. Only that box
+    is compared and coloured (through a 256-entry table: the difference is 8-bit), so a
+    picture of a small change on a large photo takes a few milliseconds.
+    """
     b, a = as_picture(before), as_picture(after)
     if a.shape != b.shape:
         raise ValueError(f"pictures of different shapes: {b.shape} and {a.shape}")
-    d = cv2.absdiff(np.ascontiguousarray(b), np.ascontiguousarray(a)).max(axis=2)
-    changed = d[d > 0]
+    out = np.zeros(a.shape[:2] + (3,), np.uint8)
+    box = changed_box(b, a) if changed is None else _clip_box(changed, a.shape)
+    if box is None:
+        return out
+    x0, y0, x1, y1 = box
+    d = _max_channel(cv2.absdiff(np.ascontiguousarray(b[y0:y1, x0:x1]),
+                                 np.ascontiguousarray(a[y0:y1, x0:x1])))
+    counts = np.bincount(d.reshape(-1), minlength=256)
+    counts[0] = 0
+    n = int(counts.sum())
     if hi is None:
-        hi = max(16.0, float(np.percentile(changed, 98.0))) if changed.size else 16.0
-    out = heat_picture(d.astype(np.float32), colormap=cv2.COLORMAP_MAGMA, lo=0.0, hi=hi)
-    out[d == 0] = 0
+        hi = max(16.0, _percentile_of_counts(counts, n, 98.0)) if n else 16.0
+    hi = max(float(hi), 1e-6)
+    levels = np.arange(256, dtype=np.float32)
+    u8 = np.clip(levels / np.float32(hi) * 255 + 0.5, 0, 255).astype(np.uint8)
+    lut = cv2.cvtColor(cv2.applyColorMap(u8[:, None], cv2.COLORMAP_MAGMA),
+                       cv2.COLOR_BGR2RGB)[:, 0]
+    lut[0] = 0
+    out[y0:y1, x0:x1] = lut[d]
     return out
+
+
+def changed_box(before: np.ndarray, after: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The box ``(x0, y0, x1, y1)`` (exclusive ends) around every pixel where two RGB uint8
+    pictures of one size differ, or None when they are identical."""
+    d = cv2.absdiff(np.ascontiguousarray(before), np.ascontiguousarray(after))
+    ch = d.shape[2] if d.ndim == 3 else 1
+    bx, by, bw, bh = cv2.boundingRect(d.reshape(d.shape[0], -1))  # (H, W * 3): the bytes
+    if bw == 0 or bh == 0:
+        return None
+    return bx // ch, by, (bx + bw - 1) // ch + 1, by + bh
+
+
+def _max_channel(d: np.ndarray) -> np.ndarray:
+    if d.ndim == 2:
+        return d
+    r, g, b = cv2.split(d)
+    return cv2.max(cv2.max(r, g), b)
+
+
+def _clip_box(box: Sequence[int], shape: tuple[int, ...]) -> tuple[int, int, int, int] | None:
+    h, w = shape[:2]
+    x0, y0 = max(0, int(box[0])), max(0, int(box[1]))
+    x1, y1 = min(w, int(box[2])), min(h, int(box[3]))
+    return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+
+
+def _percentile_of_counts(counts: np.ndarray, n: int, q: float) -> float:
+    """``np.percentile`` (linear interpolation) of the ``n`` values whose histogram over
+    0..len(counts)-1 is ``counts``."""
+    rank = (n - 1) * q / 100.0
+    lo_i, hi_i = int(np.floor(rank)), int(np.ceil(rank))
+    cum = np.cumsum(counts)
+    v_lo = float(np.searchsorted(cum, lo_i, side="right"))
+    v_hi = float(np.searchsorted(cum, hi_i, side="right"))
+    return v_lo + (v_hi - v_lo) * (rank - lo_i)
 
 
 def before_after(before: np.ndarray, after: np.ndarray, *, height: int | None = None,

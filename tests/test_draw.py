@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -36,6 +37,10 @@ def test_labels_picture_marks_the_kept_label():
     lab = np.array([[0, 1, 2]])
     out = draw.labels_picture(lab, keep=2)
     assert out[0, 2].tolist() == [40, 230, 90] and out[0, 1].tolist() != [40, 230, 90]
+    many = draw.labels_picture(np.arange(200).reshape(10, 20), keep=7)
+    others = np.delete(many.reshape(-1, 3), [0, 7], axis=0)
+    assert others.max() <= 170 and others.min() >= 60        # muted beside the kept one
+    assert draw.labels_picture(np.arange(200).reshape(10, 20)).max() > 170
 
 
 def test_overlay_tints_only_the_mask_and_dims_the_rest():
@@ -95,6 +100,109 @@ def test_mask_and_image_differences():
     diff = draw.image_difference(img, other)
     assert diff[5, 7].any() and np.count_nonzero(diff.any(axis=2)) == 1
     assert not draw.image_difference(img, img).any()
+
+
+def test_heat_picture_orders_low_to_high_and_nan_is_low():
+    rgb = draw.heat_picture(np.array([[0.0, 0.5, 1.0]], np.float32), lo=0.0, hi=1.0)
+    lum = rgb.astype(int).sum(axis=2)[0]
+    assert lum[0] < lum[1] < lum[2] and rgb.dtype == np.uint8 and rgb.shape == (1, 3, 3)
+    assert draw.heat_picture(np.full((2, 2), np.nan, np.float32)).max() == 0
+
+
+def test_image_difference_is_brightest_at_the_98th_percentile_and_a_box_hint_changes_nothing():
+    a = np.zeros((10, 10, 3), np.uint8)
+    b = a.copy()
+    b[2, 3, 0] = 40                      # below the 98th percentile of the changes: dimmer
+    b[2:4, 5:9, 1] = 255                 # 8 pixels at 255: the 98th percentile is 255
+    out = draw.image_difference(a, b)
+    assert out[0, 0].tolist() == [0, 0, 0] and out[9, 9].tolist() == [0, 0, 0]
+    assert out[2, 5].sum() > out[2, 3].sum() > 0
+    box = draw.changed_box(a, b)
+    assert box == (3, 2, 9, 4)
+    assert np.array_equal(draw.image_difference(a, b, changed=box), out)
+    assert not draw.image_difference(a, b, changed=(0, 0, 0, 0)).any()  # "identical"
+    assert draw.changed_box(a, a.copy()) is None
+
+
+def test_image_difference_is_the_heat_map_of_the_largest_channel_difference():
+    """The table-driven picture is the plain one: heat_picture of max |a - b| from 0 to the
+    98th percentile of the changed pixels (at least 16), black where nothing changed."""
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        h, w = (int(v) for v in rng.integers(1, 30, 2))
+        a = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        b = a.copy()
+        k = int(rng.integers(0, a.size + 1))
+        b.reshape(-1)[rng.choice(a.size, k, replace=False)] = rng.integers(0, 256, k)
+        d = np.abs(a.astype(int) - b.astype(int)).max(axis=2)
+        changed = d[d > 0]
+        hi = max(16.0, float(np.percentile(changed, 98.0))) if changed.size else 16.0
+        want = draw.heat_picture(d.astype(np.float32), colormap=cv2.COLORMAP_MAGMA, lo=0.0,
+                                 hi=hi)
+        want[d == 0] = 0
+        assert np.array_equal(draw.image_difference(a, b), want)
+
+
+def test_draw_points_boxes_the_hand_placed_ones_and_marks_the_selected_one():
+    img = np.zeros((100, 100, 3), np.uint8)
+    pts = {"mouth_r_corner": (30.0, 50.0), "mouth_l_corner": (70.0, 50.0)}
+    plain = draw.draw_points(img, pts)
+    boxed = draw.draw_points(img, pts, boxed=["mouth_l_corner"])
+    ys, xs = np.nonzero(np.any(plain != boxed, axis=2))
+    assert xs.size and xs.min() > 55              # only around the hand-placed point
+    square = draw.draw_points(img, pts, boxed=["mouth_l_corner"], radius=4)
+    assert near(square[50, 77], (255, 255, 255)) and square[50, 79].tolist() == [0, 0, 0]
+    sel = draw.draw_points(img, pts, selected="mouth_r_corner")
+    ys, xs = np.nonzero(np.any(sel != plain, axis=2))
+    assert xs.min() < 30 < xs.max()               # the crosshair around the selected one
+    assert ys.min() < 50 - 6                      # and its name on a label above it
+    # near the right edge the name goes to the left of the point
+    edge = draw.draw_points(img, {"mouth_r_corner": (95.0, 50.0)}, selected="mouth_r_corner")
+    ys, xs = np.nonzero(np.any(edge != draw.draw_points(img, {"mouth_r_corner": (95.0, 50.0)}),
+                               axis=2))
+    assert xs.min() < 60 and xs.max() <= 99
+
+
+def test_draw_points_keeps_the_chosen_groups_and_the_selected_point():
+    img = grey()
+    pts = {"eye_l_inner": (30.0, 20.0), "mouth_center": (50.0, 40.0)}
+    eyes = draw.draw_points(img, pts, groups=["eyes"], radius=4)
+    assert eyes[20, 30].tolist() == list(draw.GROUP_COLORS["eyes"])
+    assert eyes[40, 50].tolist() == [100] * 3
+    both = draw.draw_points(img, pts, groups=["eyes"], radius=4, selected="mouth_center")
+    assert both[40, 50].tolist() == list(draw.GROUP_COLORS["mouth"])
+
+
+def test_draw_text_writes_at_its_place_with_an_outline_or_a_background():
+    img = grey()
+    out = draw.draw_text(img, (10, 30), "12", (255, 220, 0), scale=0.7, thickness=2)
+    ys, xs = np.nonzero(np.any(out != 100, axis=2))
+    assert 8 <= xs.min() and xs.max() < 40 and ys.max() <= 31 and ys.min() > 10
+    assert (img == 100).all()
+    rim = draw.draw_text(img, (10, 30), "12", (255, 220, 0), scale=0.7, thickness=2,
+                         outline=True)
+    assert rim.sum(axis=2).min() < out.sum(axis=2).min() - 100  # a dark rim
+    boxd = draw.draw_text(img, (10, 30), "x", background=(20, 20, 20))
+    assert boxd[30, 9].tolist() == [20, 20, 20]
+
+
+def test_draw_box_with_an_outline_has_a_black_rim_beside_the_colour():
+    img = grey()
+    out = draw.draw_box(img, (10, 10, 40, 40), (0, 220, 255), thickness=2, outline=True)
+    assert near(out[10, 25], (0, 220, 255), 0) and out[25, 25].tolist() == [100] * 3
+    assert out[7, 25].tolist() == [100] * 3 and (out[8:13, 25] == 0).all(axis=1).any()
+
+
+def test_draw_moves_rings_the_start_dots_the_end_and_joins_them():
+    img = grey()
+    out = draw.draw_moves(img, [(15.0, 30.0), None], [(60.0, 30.0), (40.0, 10.0)], radius=6)
+    assert out[30, 60].tolist() == [255, 255, 0]            # the end: a filled dot
+    assert near(out[27, 15], (100, 100, 100), 15)           # the start: a ring, hollow ...
+    assert near(out[30, 8], (255, 60, 60), 60)              # ... in red
+    assert near(out[30, 38], (255, 255, 0), 40)             # the line between them
+    assert out[10, 40].tolist() == [255, 255, 0]            # an end alone is drawn
+    with pytest.raises(ValueError):
+        draw.draw_moves(img, [(1.0, 1.0)], [])
 
 
 def test_strip_and_before_after_lay_out_titled_panels():

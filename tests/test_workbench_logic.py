@@ -22,29 +22,45 @@ from facegen.points import FeaturePoints
 
 
 # --- cache keys: a late slider never reruns an early stage --------------------------------------
-def test_deps_json_ignores_later_stages():
+def test_stage_params_ignore_later_stages():
     p0 = Params()
     p1 = p0.replace(eyes={"canny_low": 10.0}, mouth={"eta_factor": 0.8}, warp={"clamp": True})
     for stage in ("skin", "cleanup", "face"):
-        assert logic.deps_json(p1, stage) == logic.deps_json(p0, stage)
-    assert logic.deps_json(p1, "maps") != logic.deps_json(p0, "maps")
-    assert logic.deps_json(p1, "eyes") != logic.deps_json(p0, "eyes")
+        assert logic.stage_params(p1, stage) == logic.stage_params(p0, stage)
+    assert logic.stage_params(p1, "maps") != logic.stage_params(p0, "maps")
+    assert logic.stage_params(p1, "eyes") != logic.stage_params(p0, "eyes")
 
 
-def test_deps_json_follows_earlier_stages():
+def test_stage_params_follow_earlier_stages():
     p0 = Params()
     p1 = p0.replace(skin={"white_radius": 0.05})
-    for stage in ("skin", "cleanup", "face", "maps", "eyes", "brows", "mouth", "nose",
+    for stage in ("start", "skin", "cleanup", "face", "maps", "eyes", "brows", "mouth", "nose",
                   "corrections"):
-        assert logic.deps_json(p1, stage) != logic.deps_json(p0, stage)
+        assert logic.stage_params(p1, stage) != logic.stage_params(p0, stage)
 
 
-def test_params_from_deps_json_round_trips_the_stage_values():
+def test_stage_params_keep_the_stage_values_and_default_the_rest():
     p = Params().replace(skin={"cb_range": (80.0, 130.0)}, cleanup={"kernel_size": 5},
                          face={"aspect_ratio": 1.3}, eyes={"canny_low": 30.0})
-    q = logic.params_from_deps_json(logic.deps_json(p, "face"))
+    q = logic.stage_params(p, "face")
     assert q.skin == p.skin and q.cleanup == p.cleanup and q.face == p.face
     assert q.eyes == Params().eyes  # not a dependency of "face": the default
+
+
+def test_stage_params_are_hashed_by_value_not_identity():
+    """The cache key of a stage is the Params' value: the same Params rebuilt (a new object,
+    e.g. from its JSON or a slider set back) finds the same entry; a changed value does not."""
+    p = Params.robust().replace(eyes={"canny_low": 31.0})
+    q = Params.from_json(p.to_json())
+    assert q is not p
+    for stage in ("start", "skin", "maps", "corrections"):
+        a, b = logic.stage_params(p, stage), logic.stage_params(q, stage)
+        assert a == b and hash(a) == hash(b)
+        assert {a: 1}[b] == 1
+    back = p.replace(eyes={"canny_low": 30.0}).replace(eyes={"canny_low": 31.0})
+    assert hash(logic.stage_params(back, "eyes")) == hash(logic.stage_params(p, "eyes"))
+    other = p.replace(eyes={"canny_low": 32.0})
+    assert {logic.stage_params(p, "eyes"): 1}.get(logic.stage_params(other, "eyes")) is None
 
 
 def test_every_stage_has_deps():
@@ -52,7 +68,7 @@ def test_every_stage_has_deps():
 
     assert tuple(logic.STAGE_DEPS) == STAGES
     with pytest.raises(ValueError, match="unknown stage"):
-        logic.deps_json(Params(), "warp")
+        logic.stage_params(Params(), "warp")
 
 
 def test_image_key_tells_images_apart():
@@ -101,32 +117,6 @@ def test_fit_width_downscales_only():
     assert logic.fit_width(img, 1000) is img
 
 
-def test_overlay_mask_tints_only_the_mask():
-    img = np.full((2, 2, 3), 100, np.uint8)
-    m = np.array([[True, False], [False, False]])
-    out = logic.overlay_mask(img, m, (200, 0, 0), 0.5, dim_outside=0.5)
-    assert tuple(out[0, 0]) == (150, 50, 50)
-    assert tuple(out[1, 1]) == (50, 50, 50)
-    assert tuple(img[0, 0]) == (100, 100, 100)   # the input is not modified
-
-
-def test_colorize_map_orders_low_to_high():
-    m = np.array([[0.0, 0.5, 1.0]], np.float32)
-    rgb = logic.colorize_map(m, lo=0.0, hi=1.0)
-    lum = rgb.astype(int).sum(axis=2)[0]
-    assert lum[0] < lum[1] < lum[2]
-    assert rgb.dtype == np.uint8 and rgb.shape == (1, 3, 3)
-    assert logic.colorize_map(np.full((2, 2), np.nan, np.float32)).max() == 0
-
-
-def test_labels_to_rgb_highlights_the_kept_label():
-    lab = np.array([[0, 1, 2]], np.int32)
-    rgb = logic.labels_to_rgb(lab, keep=2)
-    assert tuple(rgb[0, 0]) == (0, 0, 0)
-    assert tuple(rgb[0, 2]) == (40, 230, 90)
-    assert tuple(rgb[0, 1]) != (40, 230, 90)
-
-
 def test_abs_diff_is_the_largest_channel_difference():
     a = np.zeros((2, 2, 3), np.uint8)
     b = a.copy()
@@ -135,14 +125,6 @@ def test_abs_diff_is_the_largest_channel_difference():
     d = logic.abs_diff(a, b)
     assert d.tolist() == [[0, 250], [1, 0]]
     assert logic.abs_diff(b, a).tolist() == d.tolist()
-
-
-def test_diff_map_is_black_where_identical():
-    a = np.full((3, 3, 3), 90, np.uint8)
-    b = a.copy()
-    b[1, 1] = 200
-    out = logic.diff_map(a, b)
-    assert out[0, 0].max() == 0 and out[1, 1].max() > 100
 
 
 def test_rg_sample_is_eq1_and_skips_black():
@@ -299,19 +281,6 @@ def test_diff_stats_agree_with_abs_diff_on_random_images():
             assert np.count_nonzero(d[y0:y1, x0:x1]) == n
 
 
-def test_diff_map_brightest_at_the_98th_percentile_and_box_hint_changes_nothing():
-    a = np.zeros((10, 10, 3), np.uint8)
-    b = a.copy()
-    b[2, 3, 0] = 40                      # 40 is below the 16..98th-percentile bound: dimmer
-    b[2:4, 5:9, 1] = 255                 # 8 pixels at 255: the 98th percentile is 255
-    out = logic.diff_map(a, b)
-    assert out[0, 0].tolist() == [0, 0, 0] and out[9, 9].tolist() == [0, 0, 0]
-    assert out[2, 5].sum() > out[2, 3].sum() > 0
-    hint = logic.diff_stats(a, b)[2]
-    assert np.array_equal(logic.diff_map(a, b, changed=hint), out)
-    assert not logic.diff_map(a, b, changed=(0, 0, 0, 0)).any()  # "identical": all black
-
-
 def test_encode_image_jpeg_and_png_decode_to_the_picture():
     from PIL import Image
 
@@ -379,19 +348,6 @@ def test_merge_manual_marks_the_points_and_moves_their_correction_points():
     assert both[c] == (1.0, 2.0) and both.meta[c].source == "manual"
     rows = logic.manual_trace({"brow_r_outer": (x - 6, y + 2)}, located)
     assert rows[0]["rule"] == "by hand" and rows[0]["before"] == f"{x:.1f}, {y:.1f}"
-
-
-def test_draw_points_marks_manual_and_selected_points():
-    img = np.zeros((100, 100, 3), np.uint8)
-    pts = {"mouth_r_corner": (30.0, 50.0), "mouth_l_corner": (70.0, 50.0)}
-    plain = logic.draw_points(img, pts)
-    marked = logic.draw_points(img, pts, manual=["mouth_l_corner"])
-    diff = np.any(plain != marked, axis=2)
-    ys, xs = np.nonzero(diff)
-    assert diff.any() and xs.min() > 55            # only around the hand-placed point
-    sel = logic.draw_points(img, pts, selected="mouth_r_corner")
-    ys, xs = np.nonzero(np.any(sel != plain, axis=2))
-    assert xs.min() < 30 < xs.max()                # the crosshair around the selected one
 
 
 def test_palette_stands_for_the_colours_and_maps_them_to_stops():
@@ -530,11 +486,13 @@ def test_stage_params_is_a_hashable_key_blind_to_later_stages():
         assert k0 == k1 and hash(k0) == hash(k1)
     assert logic.stage_params(p1, "eyes") != logic.stage_params(p0, "eyes")
     assert logic.stage_params(p1, "eyes").eyes.canny_low == 10.0
-    # what the stage reads is the same as through the JSON key
+    # what the stage reads keeps the session's values, the rest is the paper's
     robust = Params.robust()
     for stage in ("skin", "maps", "corrections"):
-        assert logic.stage_params(robust, stage) == \
-            logic.params_from_deps_json(logic.deps_json(robust, stage))
+        k = logic.stage_params(robust, stage)
+        for f in logic.STAGE_DEPS[stage]:
+            assert getattr(k, f) == getattr(robust, f), (stage, f)
+    assert logic.stage_params(robust, "skin").eyes == Params().eyes
 
 
 def test_params_diff_names_the_tuned_values():

@@ -21,6 +21,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from facegen import draw
 from facegen.analysis.pipeline import STAGE_PARAMS, START_PARAMS
 from facegen.errors import InvalidImageError, InvalidParamsError
 from facegen.io import DEFAULT_MAX_PIXELS
@@ -35,16 +36,11 @@ __all__ = [
     "apply_point_edits",
     "click_to_image",
     "check_upload",
-    "colorize_map",
     "crop_box",
-    "deps_json",
-    "diff_map",
     "diff_stats",
     "displacement_range",
     "drag_to_box",
     "draw_face_boxes",
-    "draw_face_region",
-    "draw_points",
     "draw_search_band",
     "encode_image",
     "face_at",
@@ -52,16 +48,12 @@ __all__ = [
     "fit_width",
     "gif_bytes",
     "image_key",
-    "labels_to_rgb",
     "manual_trace",
     "maps_zip",
     "merge_manual",
-    "mask_to_rgb",
     "nonzero_displacements",
-    "overlay_mask",
     "palette",
     "palette_colorscale",
-    "params_from_deps_json",
     "point_edits",
     "parse_json_upload",
     "polyline_quadratic",
@@ -100,26 +92,6 @@ def _cumulative_deps(stage: str) -> tuple[str, ...]:
             if f not in fields and f in Params.__dataclass_fields__:
                 fields.append(f)
     return tuple(fields)
-
-
-def deps_json(params: Params, stage: str) -> str:
-    """The JSON of the parameters ``stage`` and the stages before it depend on (a cache key).
-
-    Two Params that differ only in a later stage's values give the same string. Memoised on
-    the (frozen, hashable) Params: every rerun of a page asks for it.
-    """
-    return _deps_json(params, stage)
-
-
-@functools.lru_cache(maxsize=256)
-def _deps_json(params: Params, stage: str) -> str:
-    full = params.to_dict()
-    return json.dumps({f: full[f] for f in _cumulative_deps(stage)}, sort_keys=True)
-
-
-def params_from_deps_json(text: str) -> Params:
-    """Params with the values of :func:`deps_json` and the paper's defaults elsewhere."""
-    return Params.from_dict(json.loads(text))
 
 
 def image_key(rgb: np.ndarray) -> str:
@@ -202,81 +174,6 @@ def fit_width(rgb: np.ndarray, max_side: int) -> np.ndarray:
                       interpolation=cv2.INTER_AREA)
 
 
-def mask_to_rgb(mask: np.ndarray) -> np.ndarray:
-    """A bool mask as a white-on-black RGB uint8 image."""
-    m = np.asarray(mask, dtype=bool)
-    return np.repeat((m * np.uint8(255))[..., None], 3, axis=2)
-
-
-def overlay_mask(rgb: np.ndarray, mask: np.ndarray, color=(0, 200, 255), alpha: float = 0.45,
-                 *, dim_outside: float = 0.0) -> np.ndarray:
-    """The photo with ``mask`` tinted in ``color``; ``dim_outside`` darkens the rest.
-
-    OpenCV's saturating arithmetic on the whole picture, then one masked copy (a few ms on a
-    screen-sized picture where float numpy took tens)."""
-    src = np.ascontiguousarray(rgb, dtype=np.uint8)
-    m = np.asarray(mask, dtype=bool)
-    out = cv2.convertScaleAbs(src, alpha=1.0 - dim_outside) if dim_outside else src.copy()
-    solid = np.empty_like(src)
-    solid[:] = np.asarray(color, np.uint8)
-    tinted = cv2.addWeighted(src, 1.0 - alpha, solid, alpha, 0.0)
-    cv2.copyTo(tinted, np.ascontiguousarray(m).view(np.uint8), out)
-    return out
-
-
-def colorize_map(m: np.ndarray, *, colormap: int = cv2.COLORMAP_INFERNO,
-                 lo: float | None = None, hi: float | None = None) -> np.ndarray:
-    """A float map as an RGB heat map (``lo``..``hi``, default its 1st..99.5th percentile)."""
-    a = np.asarray(m, dtype=np.float32)
-    finite = a[np.isfinite(a)]
-    if finite.size == 0:
-        return np.zeros(a.shape + (3,), np.uint8)
-    lo = float(np.percentile(finite, 1.0)) if lo is None else lo
-    hi = float(np.percentile(finite, 99.5)) if hi is None else hi
-    if hi <= lo:
-        hi = lo + 1e-6
-    u8 = np.clip((np.nan_to_num(a, nan=lo) - lo) / (hi - lo) * 255 + 0.5, 0, 255)
-    bgr = cv2.applyColorMap(u8.astype(np.uint8), colormap)
-    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-
-
-def labels_to_rgb(labels: np.ndarray, keep: int | None = None) -> np.ndarray:
-    """Connected-component labels as colours: background black, each label a muted colour,
-    the ``keep`` label bright green."""
-    lab = np.asarray(labels)
-    n = int(lab.max(initial=0))
-    rng = np.random.default_rng(7)
-    lut = np.zeros((n + 1, 3), np.uint8)
-    if n:
-        lut[1:] = rng.integers(60, 170, size=(n, 3), dtype=np.uint8)
-    if keep is not None and 0 < keep <= n:
-        lut[keep] = (40, 230, 90)
-    return lut[np.clip(lab, 0, n)]
-
-
-def _thickness(shape) -> int:
-    return max(1, round(max(shape[:2]) / 300))
-
-
-def draw_face_region(rgb: np.ndarray, face: Any) -> np.ndarray:
-    """The photo with the face ellipse (yellow), its bounding box (cyan) and the neck cut (red).
-
-    ``face`` is a :class:`facegen.FaceRegion`.
-    """
-    out = np.ascontiguousarray(rgb.copy())
-    t = _thickness(rgb.shape)
-    (cx, cy), (ax, ay) = face.center, face.axes
-    cv2.ellipse(out, (round(cx), round(cy)), (max(1, round(ax)), max(1, round(ay))), 0, 0, 360,
-                (255, 220, 0), t + 1, cv2.LINE_AA)
-    x0, y0, x1, y1 = (int(v) for v in face.bbox)
-    cv2.rectangle(out, (x0, y0), (x1 - 1, y1 - 1), (0, 220, 255), t, cv2.LINE_AA)
-    cv2.line(out, (0, int(face.bottom)), (rgb.shape[1] - 1, int(face.bottom)),
-             (255, 40, 40), t, cv2.LINE_AA)
-    cv2.line(out, (0, int(face.top)), (rgb.shape[1] - 1, int(face.top)), (120, 255, 120), t,
-             cv2.LINE_AA)
-    return out
-
-
 def draw_search_band(rgb: np.ndarray, face: Any, fraction: float, *, lower: bool = False,
                      color=(0, 220, 255)) -> np.ndarray:
     """Tint the band of the face box where a feature is searched: the upper ``fraction`` of
@@ -290,7 +187,7 @@ def draw_search_band(rgb: np.ndarray, face: Any, fraction: float, *, lower: bool
         r0, r1 = round(top), round(top + fraction * length)
     mask = np.zeros(rgb.shape[:2], bool)
     mask[max(0, r0):max(0, r1), max(0, x0):max(0, x1)] = True
-    return overlay_mask(rgb, mask, color, 0.25, dim_outside=0.35)
+    return draw.overlay(rgb, mask, color, 0.25, dim_outside=0.35)
 
 
 def tint_box(rgb: np.ndarray, box: tuple[float, float, float, float],
@@ -299,67 +196,7 @@ def tint_box(rgb: np.ndarray, box: tuple[float, float, float, float],
     x0, y0, x1, y1 = (int(round(float(v))) for v in box)
     mask = np.zeros(rgb.shape[:2], bool)
     mask[max(0, y0):max(0, y1), max(0, x0):max(0, x1)] = True
-    return overlay_mask(rgb, mask, color, 0.25, dim_outside=0.35)
-
-
-_GROUP_COLORS = {"brows": (255, 170, 0), "eyes": (0, 200, 255), "nose": (255, 80, 200),
-                 "mouth": (255, 60, 60), "face": (120, 255, 120)}
-
-
-def draw_points(rgb: np.ndarray, points: Mapping[str, tuple[float, float]], *,
-                groups: Iterable[str] | None = None, labels: bool = False,
-                manual: Iterable[str] = (), selected: str | None = None) -> np.ndarray:
-    """The photo with points as filled dots coloured by group (correction points hollow);
-    ``manual`` points (placed by hand) in a white square, the ``selected`` one with a
-    crosshair and its name. Drawn with sub-pixel precision."""
-    out = np.ascontiguousarray(rgb.copy())
-    keep = None if groups is None else set(groups)
-    manual = set(manual)
-    r = max(3, round(max(rgb.shape[:2]) / 160))
-    sh = 4  # 2 bits of sub-pixel precision for OpenCV's drawing
-
-    def at(x, y):
-        return (round(x * sh), round(y * sh))
-
-    for name, (x, y) in points.items():
-        spec = POINT_SPECS[name]
-        if keep is not None and spec.group not in keep and name != selected:
-            continue
-        c = _GROUP_COLORS.get(spec.group, (255, 255, 255))
-        p = at(x, y)
-        if name in manual:
-            q = r + 3
-            cv2.rectangle(out, (p[0] - q * sh, p[1] - q * sh), (p[0] + q * sh, p[1] + q * sh),
-                          (0, 0, 0), 3, cv2.LINE_AA, shift=2)
-            cv2.rectangle(out, (p[0] - q * sh, p[1] - q * sh), (p[0] + q * sh, p[1] + q * sh),
-                          (255, 255, 255), 1, cv2.LINE_AA, shift=2)
-        cv2.circle(out, p, (r + 1) * sh, (0, 0, 0), -1, cv2.LINE_AA, shift=2)
-        cv2.circle(out, p, r * sh, c, 1 if spec.correction else -1, cv2.LINE_AA, shift=2)
-        if labels:
-            ip = (round(x), round(y))
-            cv2.putText(out, name, (ip[0] + r + 2, ip[1] - r), cv2.FONT_HERSHEY_SIMPLEX,
-                        0.3 * r / 2, c, 1, cv2.LINE_AA)
-    if selected is not None and selected in points:
-        x, y = points[selected]
-        p = at(x, y)
-        g = 3 * r
-        for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            a = (p[0] + dx * (r + 2) * sh, p[1] + dy * (r + 2) * sh)
-            b = (p[0] + dx * g * sh, p[1] + dy * g * sh)
-            cv2.line(out, a, b, (0, 0, 0), 3, cv2.LINE_AA, shift=2)
-            cv2.line(out, a, b, (255, 255, 255), 1, cv2.LINE_AA, shift=2)
-        ip = (round(x), round(y))
-        scale = max(0.45, r / 8)
-        (tw, th), base = cv2.getTextSize(selected, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-        # the name on a dark label above right of the point, kept inside the picture
-        ox = min(ip[0] + g + 2, out.shape[1] - tw - 4)
-        oy = max(ip[1] - g, th + 4)
-        if ox < ip[0] + g and oy > ip[1] - g - th:  # no room to the right: to the left
-            ox = max(2, ip[0] - g - 2 - tw)
-        cv2.rectangle(out, (ox - 3, oy - th - 3), (ox + tw + 3, oy + base + 1), (20, 20, 20), -1)
-        cv2.putText(out, selected, (ox, oy), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1,
-                    cv2.LINE_AA)
-    return out
+    return draw.overlay(rgb, mask, color, 0.25, dim_outside=0.35)
 
 
 def abs_diff(before: np.ndarray, after: np.ndarray) -> np.ndarray:
@@ -370,48 +207,6 @@ def abs_diff(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     return cv2.max(cv2.max(r, g), b)
 
 
-def diff_map(before: np.ndarray, after: np.ndarray, *,
-             changed: tuple[int, int, int, int] | None = None) -> np.ndarray:
-    """Where two RGB images differ: the largest channel difference as a heat map (black =
-    identical, the 98th percentile of the changes and above = brightest).
-
-    The same picture as :func:`colorize_map` of the difference with ``lo=0`` and ``hi`` that
-    percentile, computed through a 256-entry table (the difference is uint8) and only inside
-    the box around the changes: a few ms less on every slider move of the Expression page.
-
-    ``changed`` : the box ``(x0, y0, x1, y1)`` (in these arrays) outside which the two are
-    known to be identical, e.g. from :func:`diff_stats`; found here when not given.
-    """
-    out = np.zeros(np.shape(before)[:2] + (3,), np.uint8)
-    box = _changed_box(before, after) if changed is None else _clip_box(changed, out.shape)
-    if box is None:
-        return out
-    x0, y0, x1, y1 = box  # every changed pixel is in here: the rest stays black
-    d = abs_diff(before[y0:y1, x0:x1], after[y0:y1, x0:x1])
-    counts = np.bincount(d.reshape(-1), minlength=256)
-    counts[0] = 0
-    n = int(counts.sum())
-    hi = max(16.0, _percentile_of_counts(counts, n, 98.0)) if n else 16.0
-    levels = np.arange(256, dtype=np.float32)
-    u8 = np.clip((levels - np.float32(0.0)) / np.float32(hi - 0.0) * 255 + 0.5, 0, 255)
-    lut = cv2.cvtColor(cv2.applyColorMap(u8.astype(np.uint8)[:, None], cv2.COLORMAP_MAGMA),
-                       cv2.COLOR_BGR2RGB)[:, 0]
-    lut[0] = 0
-    out[y0:y1, x0:x1] = lut[d]
-    return out
-
-
-def _percentile_of_counts(counts: np.ndarray, n: int, q: float) -> float:
-    """``np.percentile`` (linear interpolation) of the ``n`` values whose histogram over
-    0..len(counts)-1 is ``counts``."""
-    rank = (n - 1) * q / 100.0
-    lo_i, hi_i = int(np.floor(rank)), int(np.ceil(rank))
-    cum = np.cumsum(counts)
-    v_lo = float(np.searchsorted(cum, lo_i, side="right"))
-    v_hi = float(np.searchsorted(cum, hi_i, side="right"))
-    return v_lo + (v_hi - v_lo) * (rank - lo_i)
-
-
 def diff_stats(before: np.ndarray, after: np.ndarray) -> tuple[int, int, tuple | None]:
     """How two RGB uint8 images of one size differ: ``(pixels changed, largest channel
     difference, box)``, ``box`` the ``(x0, y0, x1, y1)`` around every changed pixel (None when
@@ -420,21 +215,12 @@ def diff_stats(before: np.ndarray, after: np.ndarray) -> tuple[int, int, tuple |
     The same numbers as ``count_nonzero`` and ``max`` of :func:`abs_diff`, but the per-pixel
     maximum is taken only inside the box (a warp changes a few organs, not the photo).
     """
-    box = _changed_box(before, after)
+    box = draw.changed_box(before, after)
     if box is None:
         return 0, 0, None
     x0, y0, x1, y1 = box
     m = abs_diff(before[y0:y1, x0:x1], after[y0:y1, x0:x1])
     return int(cv2.countNonZero(m)), int(m.max()), (x0, y0, x1, y1)
-
-
-def _changed_box(before: np.ndarray, after: np.ndarray) -> tuple[int, int, int, int] | None:
-    """The ``(x0, y0, x1, y1)`` around every pixel where two RGB uint8 images differ, or None."""
-    d = cv2.absdiff(np.ascontiguousarray(before), np.ascontiguousarray(after))
-    bx, by, bw, bh = cv2.boundingRect(d.reshape(d.shape[0], -1))  # (H, W * 3): the bytes
-    if bw == 0 or bh == 0:
-        return None
-    return bx // 3, by, (bx + bw - 1) // 3 + 1, by + bh
 
 
 def _clip_box(box, shape) -> tuple[int, int, int, int] | None:
@@ -725,8 +511,8 @@ def draw_face_boxes(img: np.ndarray, view: View, boxes: Iterable[tuple[float, ..
     """Numbered candidate boxes (full-image coordinates) over an already rendered ``view``:
     the chosen one yellow and thick, the others cyan; ``extra`` (a box of the user's) in
     magenta. ``indices``: each box's candidate index (its number is the index + 1; default
-    its place in ``boxes``), which ``chosen`` refers to."""
-    out = np.ascontiguousarray(img.copy())
+    its place in ``boxes``), which ``chosen`` refers to. Drawn with ``facegen.draw``."""
+    out = img
     t = max(2, round(max(out.shape[:2]) / 300))
     boxes = list(boxes)
     idx = list(range(len(boxes))) if indices is None else [int(i) for i in indices]
@@ -737,17 +523,13 @@ def draw_face_boxes(img: np.ndarray, view: View, boxes: Iterable[tuple[float, ..
         p0 = view.to_view(b[:2]).round().astype(int)
         p1 = view.to_view(b[2:4]).round().astype(int)
         c = (255, 220, 0) if i == chosen else ((255, 0, 200) if i == -1 else (0, 220, 255))
-        cv2.rectangle(out, tuple(int(v) for v in p0), tuple(int(v) for v in p1), (0, 0, 0),
-                      t + 2, cv2.LINE_AA)
-        cv2.rectangle(out, tuple(int(v) for v in p0), tuple(int(v) for v in p1), c,
-                      t if i != chosen else t + 1, cv2.LINE_AA)
+        # the box's last pixel is p1 itself (draw_box's ends are exclusive)
+        out = draw.draw_box(out, (*p0, p1[0] + 1, p1[1] + 1), c,
+                            thickness=t if i != chosen else t + 1, outline=True)
         if i >= 0:
-            org = (int(p0[0]) + 4, int(p0[1]) + 22)
-            cv2.putText(out, str(i + 1), org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 4,
-                        cv2.LINE_AA)
-            cv2.putText(out, str(i + 1), org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, c, 2,
-                        cv2.LINE_AA)
-    return out
+            out = draw.draw_text(out, (int(p0[0]) + 4, int(p0[1]) + 22), str(i + 1), c,
+                                 scale=0.7, thickness=2, outline=True)
+    return out if out is not img else draw.as_picture(img).copy()
 
 
 def zoom_view(base: View, center: tuple[float, float] | None, zoom: float,
@@ -808,8 +590,8 @@ def map_to_png_array(m: np.ndarray) -> np.ndarray:
     if a.ndim == 3 and a.dtype == np.uint8:
         return a
     if np.issubdtype(a.dtype, np.integer):
-        return labels_to_rgb(a)
-    return colorize_map(a)
+        return draw.labels_picture(a)
+    return draw.heat_picture(a)
 
 
 def maps_zip(maps: Mapping[str, np.ndarray], extra: Mapping[str, bytes] | None = None) -> bytes:
@@ -874,7 +656,7 @@ def render_view(img: np.ndarray, view: View, *, sharp: bool = False) -> np.ndarr
     """The crop of ``img`` (RGB, a bool mask, or a map already coloured) at the view's scale;
     ``sharp``: enlarged pixels drawn as squares (nearest neighbour) from 3x on, so that a
     point can be placed on the right pixel."""
-    a = mask_to_rgb(img) if img.dtype == bool else img
+    a = draw.as_picture(img) if img.dtype == bool else img
     x0, y0, x1, y1 = view.box
     crop = a[y0:y1, x0:x1]
     size = (max(1, round((x1 - x0) * view.scale)), max(1, round((y1 - y0) * view.scale)))
@@ -887,14 +669,16 @@ def draw_points_view(img: np.ndarray, view: View, points: Mapping[str, tuple[flo
                      groups: Iterable[str] | None = None, manual: Iterable[str] = (),
                      selected: str | None = None, sharp: bool = False,
                      shown: np.ndarray | None = None) -> np.ndarray:
-    """:func:`draw_points` on the zoomed crop (crisp dots at any zoom). A point (x, y) of the
-    image (pixel centres at integers) is drawn at the centre of its enlarged pixel.
-    ``shown``: the crop already rendered (e.g. cached)."""
+    """``facegen.draw.draw_points`` on the zoomed crop (crisp dots at any zoom): the points
+    of ``groups`` coloured by group, correction points hollow, the ``manual`` ones (placed by
+    hand) in a white square, the ``selected`` one with a crosshair and its name. A point
+    (x, y) of the image (pixel centres at integers) is drawn at the centre of its enlarged
+    pixel. ``shown``: the crop already rendered (e.g. cached)."""
     shown = render_view(img, view, sharp=sharp) if shown is None else shown
     x0, y0 = view.box[:2]
     moved = {n: ((p[0] - x0 + 0.5) * view.scale - 0.5, (p[1] - y0 + 0.5) * view.scale - 0.5)
              for n, p in points.items()}
-    return draw_points(shown, moved, groups=groups, manual=manual, selected=selected)
+    return draw.draw_points(shown, moved, groups=groups, boxed=manual, selected=selected)
 
 
 def mesh_arrays(mesh: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -931,33 +715,6 @@ def folded(src_xy: np.ndarray, dst_xy: np.ndarray, triangles: np.ndarray, *,
     d = signed_areas(np.asarray(dst_xy, np.float64), tri)
     sign = np.where(s < 0, -1.0, 1.0)
     return d * sign < min_area_fraction * np.abs(s)
-
-
-_ORGAN_COLORS = [(0, 220, 255), (255, 90, 90), (255, 200, 0), (120, 255, 120)]
-
-
-def draw_mesh(img: np.ndarray, view: View, xy: np.ndarray, triangles: np.ndarray, *,
-              color=(0, 220, 255), bad: np.ndarray | None = None,
-              fill_moved: np.ndarray | None = None) -> np.ndarray:
-    """Triangle edges over an already rendered view; ``bad`` triangles filled red,
-    ``fill_moved`` triangles lightly tinted."""
-    out = np.ascontiguousarray(img.copy())
-    pv = np.round(view.to_view(xy) * 4).astype(np.int32)  # 2 bits of sub-pixel precision
-    tris = [pv[t] for t in np.asarray(triangles)]
-    if fill_moved is not None and np.any(fill_moved):
-        layer = out.copy()
-        cv2.fillPoly(layer, [t for t, m in zip(tris, fill_moved, strict=True) if m], color,
-                     cv2.LINE_AA, shift=2)
-        out = cv2.addWeighted(layer, 0.18, out, 0.82, 0)
-    if bad is not None and np.any(bad):
-        layer = out.copy()
-        cv2.fillPoly(layer, [t for t, b in zip(tris, bad, strict=True) if b], (255, 0, 0),
-                     cv2.LINE_AA, shift=2)
-        out = cv2.addWeighted(layer, 0.55, out, 0.45, 0)
-    cv2.polylines(out, tris, True, color, 1, cv2.LINE_AA, shift=2)
-    for p in pv:
-        cv2.circle(out, (int(p[0]), int(p[1])), 8, (255, 255, 255), -1, cv2.LINE_AA, shift=2)
-    return out
 
 
 # --- what a later step did to a stage's points ------------------------------------------------
@@ -1081,28 +838,17 @@ def changes_sentence(rows: list[dict[str, Any]], stage_title: str) -> str:
 
 def draw_changes(shown: np.ndarray, view: View, rows: list[dict[str, Any]],
                  *, width: int = 1) -> np.ndarray:
-    """Arrows over a rendered view from where a stage found each point (hollow circle) to
-    where the final points have it (filled dot): :func:`later_changes`' rows."""
-    out = np.ascontiguousarray(shown.copy())
-    r = max(3, round(max(out.shape[:2]) / 160))
-    sh = 4
-
+    """Lines over a rendered view from where a stage found each point (a red ring) to
+    where the final points have it (a yellow dot): :func:`later_changes`' rows, drawn by
+    ``facegen.draw.draw_moves``."""
     def at(p):
-        v = view.to_view([p[0] + 0.5, p[1] + 0.5]) - 0.5
-        return (round(float(v[0]) * sh), round(float(v[1]) * sh))
+        if p is None:
+            return None
+        return view.to_view([p[0] + 0.5, p[1] + 0.5]) - 0.5
 
-    for row in rows:
-        a, b = row["found"], row["final"]
-        if a is not None and b is not None:
-            cv2.line(out, at(a), at(b), (0, 0, 0), width + 2, cv2.LINE_AA, shift=2)
-            cv2.line(out, at(a), at(b), (255, 255, 0), width, cv2.LINE_AA, shift=2)
-        if a is not None:
-            cv2.circle(out, at(a), (r + 1) * sh, (0, 0, 0), 3, cv2.LINE_AA, shift=2)
-            cv2.circle(out, at(a), (r + 1) * sh, (255, 60, 60), 1, cv2.LINE_AA, shift=2)
-        if b is not None:
-            cv2.circle(out, at(b), (r + 1) * sh, (0, 0, 0), -1, cv2.LINE_AA, shift=2)
-            cv2.circle(out, at(b), r * sh, (255, 255, 0), -1, cv2.LINE_AA, shift=2)
-    return out
+    return draw.draw_moves(shown, [at(r["found"]) for r in rows],
+                           [at(r["final"]) for r in rows], thickness=width,
+                           radius=max(3, round(max(shown.shape[:2]) / 160)))
 
 
 # --- the difference of a deformation, for a person to see its edges ------------------------------
@@ -1117,7 +863,7 @@ def seam_map(before: np.ndarray, after: np.ndarray, *, gain: float = 8.0,
     zeros when nothing changed). A seamless warp has a rim far below its inside."""
     out = np.zeros(np.shape(before)[:2] + (3,), np.uint8)
     stats = {"rim": 0.0, "inside": 0.0, "rim_share": 0.0}
-    box = _changed_box(before, after) if changed is None else _clip_box(changed, out.shape)
+    box = draw.changed_box(before, after) if changed is None else _clip_box(changed, out.shape)
     if box is None:
         return out, stats
     d = abs_diff(before, after)
@@ -1179,8 +925,9 @@ def params_diff(a: Params, b: Params) -> list[str]:
 def stage_params(params: Params, stage: str) -> Params:
     """The Params a stage's result depends on, as a (frozen, hashable) Params: the values of
     ``stage`` and the stages before it (:data:`STAGE_DEPS`, :data:`START_DEPS`) taken from
-    ``params``, the paper's defaults elsewhere. Two Params that differ only in a later
-    stage's values give equal (and equally hashed) results: a cache key without JSON."""
+    ``params``, ``Params()``' defaults elsewhere. Two Params that differ only in a later
+    stage's values give equal (and equally hashed) results: the key of a stage in
+    ``state``'s cache, and the Params the stage runs with."""
     return _stage_params(params, stage)
 
 

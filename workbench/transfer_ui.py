@@ -7,13 +7,13 @@ until its toggle is on, so that the Expression page's sliders stay fast.
 
 from __future__ import annotations
 
-import cv2
 import logic
 import numpy as np
 import state
 import streamlit as st
 import ui
 
+from facegen import draw
 from facegen.errors import FaceGenError
 
 _PLACES = {"click": "where I click", "forehead": "the forehead", "mouth": "the mouth",
@@ -25,10 +25,8 @@ _ORGANS = {"eye_r": "right eye", "eye_l": "left eye", "brow_r": "right brow",
 
 def _outline(rgb: np.ndarray, view: logic.View, xy: np.ndarray, tri: np.ndarray,
              color: tuple[int, int, int]) -> np.ndarray:
-    out = np.ascontiguousarray(rgb.copy())
-    pv = np.round(view.to_view(xy) * 4).astype(np.int32)
-    cv2.polylines(out, [pv[t] for t in tri], True, color, 1, cv2.LINE_AA, shift=2)
-    return out
+    """The triangles ``tri`` of the points ``xy`` (full-image coordinates) over a view."""
+    return draw.draw_triangles(rgb, view.to_view(xy)[np.asarray(tri)], color)
 
 
 def section(img: np.ndarray, pts, result) -> None:

@@ -13,6 +13,8 @@ import pandas as pd
 import state
 import streamlit as st
 
+from facegen import draw
+
 #: Longest side of the pictures sent to the browser (the analysis keeps full size).
 DISPLAY_SIDE = logic.DISPLAY_SIDE
 
@@ -324,7 +326,7 @@ def other_maps(maps: dict[str, np.ndarray], keys: Sequence[str], view) -> None:
         for i, k in enumerate(keys):
             with cols[i % 3]:
                 a = maps[k]
-                show(view(a if a.dtype == bool else logic.colorize_map(a)), k, side=360)
+                show(view(a if a.dtype == bool else draw.heat_picture(a)), k, side=360)
 
 
 def why_points(o: state.Outcome, names: Iterable[str], stages: Iterable[str], t0: float) -> None:

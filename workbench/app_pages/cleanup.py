@@ -6,6 +6,8 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
+
 cp = state.params().cleanup
 page = ui.StagePage(
     "cleanup", "Noise filtering",
@@ -46,7 +48,7 @@ def kept_view(oc):
         return None
     wk = state.work(oc)
     m = wk.maps["cleaned"]
-    return (logic.overlay_mask(logic.fit_width(wk.image, ui.DISPLAY_SIDE), ui.fit_mask(m),
+    return (draw.overlay(logic.fit_width(wk.image, ui.DISPLAY_SIDE), ui.fit_mask(m),
                                (40, 230, 90), 0.5, dim_outside=0.5), f"kept {ui.share(m)}")
 
 
@@ -69,7 +71,7 @@ with page.view:
         with c1:
             if "labels" in m:
                 n = int(m["labels"].max(initial=0))
-                ui.show(logic.labels_to_rgb(m["labels"], keep),
+                ui.show(draw.labels_picture(m["labels"], keep),
                         f"4. {n} components (8-connected); the kept one in green")
         with c2:
             ui.show(kept_view(o)[0], "The kept region over the photo")

@@ -5,6 +5,7 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
 from facegen.points import POINT_SPECS
 
 ep = state.params().eyes
@@ -76,7 +77,7 @@ with page.view:
     c1, c2 = st.columns(2)
     with c1:
         if "eyemap" in m:
-            ui.show(z(logic.colorize_map(m["eyemap"])), "EyeMap (Eq. 7): bright = eye-like")
+            ui.show(z(draw.heat_picture(m["eyemap"])), "EyeMap (Eq. 7): bright = eye-like")
     with c2:
         if "canny" in m:
             ui.show(z(m["canny"].astype(bool)),
@@ -102,7 +103,7 @@ with page.view:
         above = logic.threshold_share(m["eyemap"], ep.eyemap_threshold, box=searched)
         c5, _ = st.columns(2)
         with c5:
-            ui.show(z(logic.overlay_mask(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
+            ui.show(z(draw.overlay(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
                     f"EyeMap at or above {ep.eyemap_threshold:.2f} x its maximum where the "
                     f"eyes were searched (down to {ep.max_fraction:.0%} of the face): "
                     f"{ui.share(above)}")

@@ -7,6 +7,8 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
+
 fp = state.params().face
 page = ui.StagePage(
     "face", "Face region",
@@ -65,7 +67,7 @@ def region_view(oc, zoomed: bool = True):
     v = logic.face_view(wk.face, wk.image.shape, side=ui.DISPLAY_SIDE, margin=0.6) \
         if zoomed else logic.face_view(None, wk.image.shape, side=ui.DISPLAY_SIDE)
     f = wk.face
-    return (logic.draw_face_region(logic.render_view(wk.image, v), _in_view(f, v)),
+    return (draw.draw_face_region(logic.render_view(wk.image, v), _in_view(f, v)),
             f"w = {f.width:.0f}, L = {f.length:.0f} px (working copy)")
 
 
@@ -106,7 +108,7 @@ with page.view:
                     "Ellipse (yellow), top row (green), neck cut (red), box (cyan)")
         with c2:
             if "face_mask" in o.a.maps:
-                ui.show(z(logic.overlay_mask(img, o.a.maps["face_mask"], (255, 220, 0), 0.35,
+                ui.show(z(draw.overlay(img, o.a.maps["face_mask"], (255, 220, 0), 0.35,
                                              dim_outside=0.7)), "The face region (face_mask)")
         k = st.columns(5)
         k[0].metric("Face width w", f"{face.width:.0f} px",

@@ -6,6 +6,7 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
 from facegen.points import POINT_SPECS
 
 mp = state.params().mouth
@@ -72,12 +73,12 @@ with page.view:
     c1, c2, c3 = st.columns(3)
     with c1:
         if "lip_color" in m:
-            ui.show(z(logic.overlay_mask(img, m["lip_color"], (255, 0, 90), 0.7,
+            ui.show(z(draw.overlay(img, m["lip_color"], (255, 0, 90), 0.7,
                                          dim_outside=0.6)),
                     f"Lip colour (Eq. 8 and 9): {ui.share(m['lip_color'])}", side=480)
     with c2:
         if "mouthmap" in m:
-            ui.show(z(logic.colorize_map(m["mouthmap"])), "MouthMap (Eq. 10)", side=480)
+            ui.show(z(draw.heat_picture(m["mouthmap"])), "MouthMap (Eq. 10)", side=480)
     with c3:
         if "mouthmap" in m:
             binary = m.get("mouth_mask")
@@ -90,7 +91,7 @@ with page.view:
     c4, c5 = st.columns(2)
     with c4:
         if "sobel" in m:
-            ui.show(z(logic.colorize_map(np.abs(m["sobel"]))),
+            ui.show(z(draw.heat_picture(np.abs(m["sobel"]))),
                     f"|vertical Sobel| (kernel {npar.sobel_ksize}): the nose bridge")
     with c5:
         if face is not None:  # the points in full-image coordinates, over the photo

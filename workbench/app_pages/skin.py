@@ -7,6 +7,8 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
+
 p = state.params().skin
 page = ui.StagePage(
     "skin", "Skin colour segmentation",
@@ -79,7 +81,7 @@ def skin_view(oc):
     if not oc.ok("skin"):
         return None
     wk = state.work(oc)
-    return (logic.overlay_mask(logic.fit_width(wk.image, ui.DISPLAY_SIDE),
+    return (draw.overlay(logic.fit_width(wk.image, ui.DISPLAY_SIDE),
                                ui.fit_mask(wk.maps["skin"]), (0, 255, 120), 0.55,
                                dim_outside=0.6), f"skin {ui.share(wk.maps['skin'])}")
 

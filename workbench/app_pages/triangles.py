@@ -9,6 +9,7 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
 from facegen.deformation import explain
 from facegen.errors import FaceGenError, MeshError
 
@@ -114,10 +115,10 @@ for organ, m in mesh_objs.items():
         bad |= logic.folded(m.xy, dxy, tri,
                                min_area_fraction=state.params().warp.min_area_fraction)
         moved = np.linalg.norm(dxy - m.xy, axis=1)[tri].max(axis=1) > 1e-6
-        right = explain.draw_organs(right, m, dxy, paper_only=paper_only, scale=view.scale,
-                                    origin=view.box[:2], fill_moved=moved, bad=bad)
-    left = explain.draw_organs(left, m, paper_only=paper_only, scale=view.scale,
-                               origin=view.box[:2], bad=bad)
+        right = draw.draw_mesh(right, m, dxy, paper_only=paper_only, scale=view.scale,
+                               origin=view.box[:2], fill_moved=moved, bad=bad)
+    left = draw.draw_mesh(left, m, paper_only=paper_only, scale=view.scale,
+                          origin=view.box[:2], bad=bad)
     table = explain.organ_table(m, dxy)
     if len(mesh_objs) > 1:
         table.insert(0, "mesh", organ)
@@ -171,10 +172,9 @@ with pick:
     st.markdown("Click a pixel of a tinted (moved) triangle in the result, or type it.")
     shown = right if right is not None else left
     px, py = int(ss["px_x"]), int(ss["px_y"])
-    marked = shown.copy()
     pv = view.to_view((px, py))
-    cv2.drawMarker(marked, (int(round(pv[0])), int(round(pv[1]))), (255, 255, 255),
-                   cv2.MARKER_CROSS, 18, 2, cv2.LINE_AA)
+    marked = draw.draw_points(shown, {"P": (round(pv[0]), round(pv[1]))}, (255, 255, 255),
+                              marker="cross", radius=4.5)
     clicked = None
     try:
         from streamlit_image_coordinates import streamlit_image_coordinates
@@ -252,14 +252,12 @@ if e is not None:
         z = 360 / max(hi[0] - lo[0] + 1, hi[1] - lo[1] + 1)
         crop = cv2.resize(rgb[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1], None, fx=z, fy=z,
                           interpolation=cv2.INTER_NEAREST)
-        p = np.round((np.vstack([tri_xy, mark_xy]) - lo + 0.5) * z * 4).astype(np.int32)
-        cv2.polylines(crop, [p[:3]], True, color, 2, cv2.LINE_AA, shift=2)
+        p = (np.vstack([tri_xy, mark_xy]) - lo + 0.5) * z
+        crop = draw.draw_triangles(crop, p[None, :3], color, thickness=2)
         for q, name in zip(p[:3], "ABC", strict=True):
-            cv2.putText(crop, name, (int(q[0] / 4) + 4, int(q[1] / 4) - 4),
-                        cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
-        cv2.drawMarker(crop, (int(p[3, 0] / 4), int(p[3, 1] / 4)), (255, 0, 0),
-                       cv2.MARKER_CROSS, 16, 2, cv2.LINE_AA)
-        return crop
+            crop = draw.draw_text(crop, (int(q[0]) + 4, int(q[1]) - 4), name, outline=True)
+        return draw.draw_points(crop, {"P": (int(p[3, 0]), int(p[3, 1]))}, (255, 0, 0),
+                                marker="cross", radius=4)
 
     with g1:
         ui.show(_zoom(result.image, e.deformed, np.array([e.x, e.y], float), info.color),
@@ -276,11 +274,11 @@ if e is not None:
                 wv = e.weights[j, i]
                 lum = float(np.mean(e.taps[j, i]))
                 ink = (0, 0, 0) if lum > 128 else (255, 255, 255)
-                cv2.putText(nb, f"{wv:+.3f}", (i * cell + 4, j * cell + 38),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.42, ink, 1, cv2.LINE_AA)
+                nb = draw.draw_text(nb, (i * cell + 4, j * cell + 38), f"{wv:+.3f}", ink,
+                                    scale=0.42)
         q = ((e.sample_xy - np.array([e.cols[0], e.rows[0]], np.float32)) + 0.5) * cell
-        cv2.drawMarker(nb, (int(q[0]), int(q[1])), (255, 0, 0), cv2.MARKER_CROSS, 16, 2,
-                       cv2.LINE_AA)
+        nb = draw.draw_points(nb, {"P'": (int(q[0]), int(q[1]))}, (255, 0, 0), marker="cross",
+                              radius=4)
         ui.show(nb, "The 4 x 4 taps around P' (red cross) with their Eq. 13 weights")
     st.dataframe(e.tap_table(), hide_index=True, width="stretch", height=300)
 
