@@ -221,6 +221,34 @@ def test_eyes_canny_threshold_changes_the_edges():
     assert main_images(at) != after
 
 
+def test_eyemap_threshold_changes_its_own_picture_and_no_point():
+    """Issue 26: the slider the eye search does not read says so, and changes the one picture
+    its help names (the EyeMap at or above the threshold), not the maps or the points."""
+    import re
+
+    def shown(at):  # caption (numbers blanked) -> image URL
+        return {re.sub(r"\d+(\.\d+)?%?", "#", c): u
+                for im in at.get("imgs") + at.get("image")
+                for c, u in zip(im.captions, im.value, strict=True)}
+
+    at = open_page("eyes")
+    def points(at):  # the tables of points (not the timings)
+        return [d.value.to_json() for d in at.dataframe if "point" in d.value.columns]
+
+    before, tables = shown(at), points(at)
+    assert tables
+    assert "EyeMap at or above the threshold" in at.slider(key="w.eyes.eyemap_threshold").help
+    at.slider(key="w.eyes.eyemap_threshold").set_value(0.73).run()
+    assert not at.exception, [e.value for e in at.exception]
+    after = shown(at)
+    assert len(before) >= 4 and set(after) == set(before)
+    changed = [k for k in before if after[k] != before[k]]
+    assert len(changed) == 1 and changed[0].startswith("EyeMap at or above"), changed
+    assert any(c.startswith("EyeMap at or above 0.73") for im in at.get("imgs") + at.get("image")
+               for c in im.captions)
+    assert points(at) == tables                                       # no point moved
+
+
 def test_mouth_sobel_kernel_changes_the_sobel_map():
     at = open_page("mouth")
     before = main_images(at)

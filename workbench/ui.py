@@ -198,7 +198,10 @@ def param(kind: str, label: str, stage: str, name: str, *args: Any, **kw: Any) -
     ("slider", "number_input", "checkbox", "select_slider", "radio", "selectbox").
 
     The widget's key is ``w.<stage>.<name>``; it is primed from the current Params when the
-    page draws it, and a change is written back to ``st.session_state["params"]``.
+    page draws it, and a change is written back to ``st.session_state["params"]``: by the
+    widget's callback, before the page's script runs again, so that a page which reads
+    ``state.params()`` before drawing its controls (its equations, its captions, the pictures
+    of a value no stage reads) shows the new value on the same run, and again here.
     """
     stage_params = getattr(state.params(), stage)
     if not hasattr(stage_params, name):  # a parameter this build does not have
@@ -210,15 +213,9 @@ def param(kind: str, label: str, stage: str, name: str, *args: Any, **kw: Any) -
     args, kw = _within_spec(kind, stage, name, args, kw)
     if kind == "slider" and len(args) >= 2 and not isinstance(cur, tuple):
         args = (min(args[0], type(args[0])(cur)), max(args[1], type(args[1])(cur)), *args[2:])
-    value = getattr(st, kind)(label, *args, key=key, **kw)
-    if isinstance(cur, tuple):
-        value = tuple(type(c)(v) for c, v in zip(cur, value, strict=True))
-    elif isinstance(cur, bool):
-        value = bool(value)
-    elif isinstance(cur, int):
-        value = int(value)
-    elif isinstance(cur, float):
-        value = float(value)
+    value = getattr(st, kind)(label, *args, key=key, on_change=_write_back,
+                              args=(stage, name, key), **kw)
+    value = _as_type(value, cur)
     if value != cur:
         from facegen.errors import InvalidParamsError
 
@@ -227,6 +224,31 @@ def param(kind: str, label: str, stage: str, name: str, *args: Any, **kw: Any) -
         except InvalidParamsError as exc:   # e.g. a minimum moved above its maximum
             st.warning(str(exc))
     return value
+
+
+def _as_type(value: Any, cur: Any) -> Any:
+    """A widget's value in the type of the parameter's current value."""
+    if isinstance(cur, tuple):
+        return tuple(type(c)(v) for c, v in zip(cur, value, strict=True))
+    if isinstance(cur, bool):
+        return bool(value)
+    if isinstance(cur, int):
+        return int(value)
+    if isinstance(cur, float):
+        return float(value)
+    return value
+
+
+def _write_back(stage: str, name: str, key: str) -> None:
+    """A parameter widget's ``on_change``: its new value into the session's Params (a value
+    Params refuses is left to :func:`param`, which says why on the page)."""
+    from facegen.errors import InvalidParamsError
+
+    cur = getattr(getattr(state.params(), stage), name)
+    try:
+        state.set_param(stage, name, _as_type(st.session_state[key], cur))
+    except (InvalidParamsError, KeyError, TypeError, ValueError):
+        pass
 
 
 def _within_spec(kind: str, stage: str, name: str, args: tuple, kw: dict) -> tuple[tuple, dict]:

@@ -22,11 +22,13 @@ t0 = ui.page(
     "its parameters, and the last pages deform it into a new expression. Pick a bundled face, "
     "upload your own, or use the camera; you can also load parameters or points saved from an "
     "earlier session.",
+    # on two rows: on one the chain is ~850 px wide, more than the page's column at 1280 px
     equations=[("The pipeline, one page per arrow:",
-                r"\text{photo}\xrightarrow{\text{Eq. 1-6}}\text{skin}\xrightarrow{\S2.2}"
-                r"\text{cleaned}\xrightarrow{\S2.3}\text{face}\xrightarrow{\text{Eq. 7-10}}"
-                r"\text{maps}\xrightarrow{\S3.1}\text{points}\xrightarrow{\text{Tab. 1-5}}"
-                r"\text{meshes}\xrightarrow{\text{Eq. 11-13}}\text{expression}")],
+                r"\begin{aligned}&\text{photo}\xrightarrow{\text{Eq. 1-6}}\text{skin}"
+                r"\xrightarrow{\S2.2}\text{cleaned}\xrightarrow{\S2.3}\text{face}"
+                r"\xrightarrow{\text{Eq. 7-10}}\text{maps}\\&\xrightarrow{\S3.1}\text{points}"
+                r"\xrightarrow{\text{Tab. 1-5}}\text{meshes}\xrightarrow{\text{Eq. 11-13}}"
+                r"\text{expression}\end{aligned}")],
 )
 
 
