@@ -33,7 +33,7 @@ PAGES = ["skin", "cleanup", "face", "eyes", "mouth", "points", "triangles", "exp
          "export"]
 
 #: Widget labels, buttons and checkboxes whose text is cut off (wider than their box) or whose
-#: words break across lines ("mouth_r_corne / r dx").
+#: words break across lines ("mouth_r_corne / r dx"), and equations wider than their box.
 _CLIPPED = """() => {
     const out = [];
     const sel = ['[data-testid="stWidgetLabel"] p', '[data-testid="stButton"] button p',
@@ -61,6 +61,14 @@ _CLIPPED = """() => {
                     .filter(q => q.width > 0).map(q => Math.round(q.top)));
                 if (tops.size > 1) out.push('broken word: ' + m[0] + ' in ' + text);
             }
+        }
+    }
+    // an equation wider than its box (KaTeX cuts it at the box's edge)
+    for (const el of document.querySelectorAll('.katex-display')) {
+        if (!el.clientWidth) continue;                       // not shown (a closed expander)
+        if (el.scrollWidth > el.clientWidth + 4) {
+            const tex = el.querySelector('annotation');
+            out.push('cut equation: ' + (tex ? tex.textContent.slice(0, 60) : ''));
         }
     }
     return out;

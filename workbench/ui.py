@@ -26,6 +26,9 @@ _CSS = """
   /* labels wrap between words, never inside one ("mouth_r_corne r dx") */
   div[data-testid="stWidgetLabel"] p, label p { word-break: normal; overflow-wrap: normal;
     hyphens: none; }
+  /* an equation in a half-width column at the size of the text (KaTeX's displays are 1.21
+     times it): the paper's wider ones fit a 1280 px window's column instead of being cut */
+  div[data-testid="stColumn"] .katex-display > .katex { font-size: 1em; }
   /* a segmented control wraps its options onto a second row rather than clipping one */
   div[data-testid="stButtonGroup"] > div { flex-wrap: wrap; }
   /* a button's label wraps instead of ending in "..." */

@@ -31,9 +31,9 @@ t0 = ui.page(
          r"P=A+t\,\overrightarrow{AB}+s\,\overrightarrow{AC}\;\Rightarrow\;"
          r"P'=A'+t\,\overrightarrow{A'B'}+s\,\overrightarrow{A'C'}"),
         ("**Eq. 12-13**, bicubic convolution over the 16 neighbours (a = -1):",
-         r"f(x,y)=\sum_{i=-1}^{2}\sum_{j=-1}^{2}f(x_i,y_j)\,h(x-x_i)\,h(y-y_j),\quad "
-         r"h(u)=\begin{cases}1-2|u|^2+|u|^3&|u|<1\\4-8|u|+5|u|^2-|u|^3&1\le|u|<2\\0&"
-         r"\text{otherwise}\end{cases}"),
+         r"\begin{gathered}f(x,y)=\sum_{i=-1}^{2}\sum_{j=-1}^{2}f(x_i,y_j)\,h(x-x_i)\,"
+         r"h(y-y_j)\\h(u)=\begin{cases}1-2|u|^2+|u|^3&|u|<1\\4-8|u|+5|u|^2-|u|^3&1\le|u|<2"
+         r"\\0&\text{otherwise}\end{cases}\end{gathered}"),
     ],
     expanded=False,
 )

@@ -20,8 +20,8 @@ page = ui.StagePage(
     "below says which rule placed or moved each point.",
     equations=[
         ("**Eq. 7**, EyeMap with the non-flat 7 x 7 structuring element g (values 0.75 to 3.0):",
-         r"\mathrm{EyeMap}=\frac{Y\oplus g}{Y\ominus g+1},\quad (Y\oplus g)(x)=\max_s\,"
-         r"Y(x+s)+g(s),\quad (Y\ominus g)(x)=\min_s\,Y(x+s)-g(s)"),
+         r"\begin{gathered}\mathrm{EyeMap}=\frac{Y\oplus g}{Y\ominus g+1}\\(Y\oplus g)(x)="
+         r"\max_s\,Y(x+s)+g(s),\quad (Y\ominus g)(x)=\min_s\,Y(x+s)-g(s)\end{gathered}"),
         ("Eye rules 1 and 3, on the eye's height h and width w:",
          rf"h\le {ep.max_height_to_width:.3g}\,w,\qquad w\le {ep.max_width_to_height:g}\,h"),
         ("Brow rule 4, the brow's top is not in the hair:",

@@ -26,8 +26,8 @@ t0 = ui.page(
     "and the ring of fixed anchors that lets the movement fade out. A displacement that turns "
     "a triangle inside out (**folds** it) is refused: it is marked red.",
     equations=[("A triangle folds when its signed area changes sign:",
-                r"S(ABC)=\tfrac12\left[(B-A)\times(C-A)\right],\qquad "
-                r"\operatorname{sign}S(ABC)\ne\operatorname{sign}S(A'B'C')"),
+                r"\begin{gathered}S(ABC)=\tfrac12\left[(B-A)\times(C-A)\right]\\"
+                r"\operatorname{sign}S(ABC)\ne\operatorname{sign}S(A'B'C')\end{gathered}"),
                ("**Eq. 11**, P lies in ABC when the three sub-triangles fill it exactly:",
                 r"S(PAB)+S(PBC)+S(PCA)=S(ABC)"),
                ("Section 2.4: (t, s) in the deformed triangle, the same (t, s) in the original:",
