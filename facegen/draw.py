@@ -10,7 +10,8 @@ Every function returns a new RGB uint8 ``(H, W, 3)`` array and leaves its input 
   :func:`draw_triangles` (bare triangle outlines), :func:`draw_arrows`, :func:`draw_moves`
   (where points were and where they went), :func:`draw_text`;
 - comparisons: :func:`mask_difference` (two masks), :func:`image_difference` (two photos),
-  :func:`before_after` (before, after and their difference side by side);
+  :func:`difference_edges` (where a deformation stops), :func:`before_after` (before, after
+  and their difference side by side);
 - layout: :func:`crop`, :func:`label`, :func:`strip` (panels side by side with titles;
   :func:`show` displays one in a notebook), :func:`grid` (a contact sheet).
 
@@ -39,6 +40,7 @@ __all__ = [
     "before_after",
     "changed_box",
     "crop",
+    "difference_edges",
     "draw_arrows",
     "draw_box",
     "draw_ellipse",
@@ -465,6 +467,29 @@ def image_difference(before: np.ndarray, after: np.ndarray, *, hi: float | None 
                        cv2.COLOR_BGR2RGB)[:, 0]
     lut[0] = 0
     out[y0:y1, x0:x1] = lut[d]
+    return out
+
+
+def difference_edges(before: np.ndarray, after: np.ndarray, *, gain: float = 8.0,
+                     color: Sequence[int] = (0, 200, 255),
+                     changed: Sequence[int] | None = None) -> np.ndarray:
+    """Where a deformation stops: ``min(255, gain * d)`` in grey, ``d`` the largest channel
+    difference of two pictures of one size, with the outline of where they differ (``d > 0``)
+    in ``color``. A warp that stops abruptly shows a bright rim along the outline; one that
+    fades out goes dark before it. ``changed``: as for :func:`image_difference` (nothing
+    outside it differs; an empty box gives a black picture)."""
+    b, a = as_picture(before), as_picture(after)
+    if a.shape != b.shape:
+        raise ValueError(f"pictures of different shapes: {b.shape} and {a.shape}")
+    out = np.zeros(a.shape[:2] + (3,), np.uint8)
+    box = changed_box(b, a) if changed is None else _clip_box(changed, a.shape)
+    if box is None:
+        return out
+    d = _max_channel(cv2.absdiff(np.ascontiguousarray(b), np.ascontiguousarray(a)))
+    out[...] = np.clip(d.astype(np.float32) * np.float32(gain), 0, 255).astype(np.uint8)[..., None]
+    contours, _ = cv2.findContours((d > 0).astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(out, contours, -1, tuple(int(v) for v in color), 1, cv2.LINE_AA)
     return out
 
 

@@ -143,6 +143,20 @@ def test_image_difference_is_the_heat_map_of_the_largest_channel_difference():
         assert np.array_equal(draw.image_difference(a, b), want)
 
 
+def test_difference_edges_amplifies_in_grey_and_outlines_the_changed_region():
+    a = grey(40, 40)
+    hard, soft = a.copy(), a.copy()
+    hard[10:30, 10:30] = 110                          # a step: the largest change at the edge
+    soft[10:30, 10:30] = 101                          # one level, 8x: grey 8
+    out = draw.difference_edges(a, hard, gain=8)
+    assert out[20, 20].tolist() == [80] * 3           # 8 x 10, grey
+    assert out[0, 0].tolist() == [0] * 3              # unchanged: black
+    assert near(out[10, 20], (0, 200, 255), 60)       # the outline, cyan
+    assert draw.difference_edges(a, soft)[20, 20].tolist() == [8] * 3
+    assert not draw.difference_edges(a, a.copy()).any()
+    assert not draw.difference_edges(a, hard, changed=(0, 0, 0, 0)).any()
+
+
 def test_draw_points_boxes_the_hand_placed_ones_and_marks_the_selected_one():
     img = np.zeros((100, 100, 3), np.uint8)
     pts = {"mouth_r_corner": (30.0, 50.0), "mouth_l_corner": (70.0, 50.0)}

@@ -855,27 +855,24 @@ def draw_changes(shown: np.ndarray, view: View, rows: list[dict[str, Any]],
 def seam_map(before: np.ndarray, after: np.ndarray, *, gain: float = 8.0,
              changed: tuple[int, int, int, int] | None = None) -> tuple[np.ndarray, dict]:
     """``min(255, gain * |after - before|)`` in grey with the outline of the changed region
-    (its support) in cyan: a hard edge, where the warp stops abruptly, shows as a bright rim
-    along the outline; a seamless warp fades to black before it.
+    (its support) in cyan (``facegen.draw.difference_edges``): a hard edge, where the warp
+    stops abruptly, shows as a bright rim along the outline; a seamless warp fades to black
+    before it.
 
     Returns the picture and ``{"rim": mean difference on the support's border pixels,
     "inside": mean difference inside, "rim_share": rim / inside}`` (grey levels, 0..255;
     zeros when nothing changed). A seamless warp has a rim far below its inside."""
-    out = np.zeros(np.shape(before)[:2] + (3,), np.uint8)
     stats = {"rim": 0.0, "inside": 0.0, "rim_share": 0.0}
+    out = draw.difference_edges(before, after, gain=gain, changed=changed)
     box = draw.changed_box(before, after) if changed is None else _clip_box(changed, out.shape)
     if box is None:
         return out, stats
     d = abs_diff(before, after)
-    amp = np.clip(d.astype(np.float32) * np.float32(gain), 0, 255).astype(np.uint8)
-    out[...] = amp[..., None]
     support = (d > 0).astype(np.uint8)
     # the support's outline: pixels of the support with a neighbour outside it
     inner = cv2.erode(support, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
                       borderValue=0)
     rim = (support > 0) & (inner == 0)
-    contours, _ = cv2.findContours(support, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    cv2.drawContours(out, contours, -1, (0, 200, 255), 1, cv2.LINE_AA)
     if rim.any():
         stats["rim"] = float(d[rim].mean())
     if (inner > 0).any():
