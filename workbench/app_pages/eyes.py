@@ -5,6 +5,7 @@ import state
 import streamlit as st
 import ui
 
+from facegen import draw
 from facegen.points import POINT_SPECS
 
 ep = state.params().eyes
@@ -19,8 +20,8 @@ page = ui.StagePage(
     "below says which rule placed or moved each point.",
     equations=[
         ("**Eq. 7**, EyeMap with the non-flat 7 x 7 structuring element g (values 0.75 to 3.0):",
-         r"\mathrm{EyeMap}=\frac{Y\oplus g}{Y\ominus g+1},\quad (Y\oplus g)(x)=\max_s\,"
-         r"Y(x+s)+g(s),\quad (Y\ominus g)(x)=\min_s\,Y(x+s)-g(s)"),
+         r"\begin{gathered}\mathrm{EyeMap}=\frac{Y\oplus g}{Y\ominus g+1}\\(Y\oplus g)(x)="
+         r"\max_s\,Y(x+s)+g(s),\quad (Y\ominus g)(x)=\min_s\,Y(x+s)-g(s)\end{gathered}"),
         ("Eye rules 1 and 3, on the eye's height h and width w:",
          rf"h\le {ep.max_height_to_width:.3g}\,w,\qquad w\le {ep.max_width_to_height:g}\,h"),
         ("Brow rule 4, the brow's top is not in the hair:",
@@ -76,7 +77,7 @@ with page.view:
     c1, c2 = st.columns(2)
     with c1:
         if "eyemap" in m:
-            ui.show(z(logic.colorize_map(m["eyemap"])), "EyeMap (Eq. 7): bright = eye-like")
+            ui.show(z(draw.heat_picture(m["eyemap"])), "EyeMap (Eq. 7): bright = eye-like")
     with c2:
         if "canny" in m:
             ui.show(z(m["canny"].astype(bool)),
@@ -102,7 +103,7 @@ with page.view:
         above = logic.threshold_share(m["eyemap"], ep.eyemap_threshold, box=searched)
         c5, _ = st.columns(2)
         with c5:
-            ui.show(z(logic.overlay_mask(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
+            ui.show(z(draw.overlay(img, above, (255, 220, 0), 0.6, dim_outside=0.5)),
                     f"EyeMap at or above {ep.eyemap_threshold:.2f} x its maximum where the "
                     f"eyes were searched (down to {ep.max_fraction:.0%} of the face): "
                     f"{ui.share(above)}")
