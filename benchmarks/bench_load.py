@@ -424,7 +424,8 @@ class Session:
         await self.goto(page)
         await self.slider_key(label, "ArrowRight")
         await self.goto("expression")
-        await self.slider_key("Intensity", "End")
+        # the page opens at intensity 1 (its end): one step down is a move that reruns the app
+        await self.slider_key("Intensity", "ArrowLeft")
         await self.goto("points")
         await self.place_point()
         await self.export()
