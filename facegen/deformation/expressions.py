@@ -630,9 +630,9 @@ LID_TIGHTEN_LOWER = 0.5
 LID_TIGHTEN_UPPER = 0.1
 
 #: AU15, lip corner depressor (depressor anguli oris): the corners down this share of the lip
-#: length (0.4 drew a cartoon's wavy mouth on the dev faces; 0.22 reads as sad at a glance and
-#: the meter gives it nearly the same rise)...
-CORNER_DEPRESS = 0.22
+#: length (0.4 drew a cartoon's wavy mouth on the dev faces; at 0.27 sad reads at a glance
+#: and an independent classifier sees nearly the same rise of P(sad))...
+CORNER_DEPRESS = 0.27
 #: ... and out this share (the depressor pulls down and a little sideways).
 CORNER_DEPRESS_OUT = 0.04
 
