@@ -31,9 +31,10 @@ workbench: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -m "not load"
 
-## make test-fast: everything but the slow tests (notebooks, browser, batch clusters)
+## make test-fast: everything but the slow tests (notebooks, browser, batch clusters), on
+## every core (pytest-xdist)
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow and not load"
+	$(BIN)/python -m pytest -m "not slow and not load" -n auto
 
 ## make test-load: several real browsers on one workbench server at once (the short load run,
 ## the reload and restart walk); see benchmarks/bench_load.py for the full figures
