@@ -300,11 +300,13 @@ class WorkParams(_Checked):
     # is at least min_roll degrees
     derotate: bool = _flag(False)
     min_roll: float = _num(5.0, 0, 90)
-    # ours (speed): a crop that is halved on its way to the working size gets sides that are
-    # multiples of 2^halvings (grown by less than that), so that each halving is OpenCV's
-    # exact 2x area average and not its general path (15x slower on a 12 MP photo's crop);
-    # False: the crop as computed (the paper mode, and every mode before issue 23)
-    even_crop: bool = _flag(True)
+    # ours (speed, optional): a crop that is halved on its way to the working size gets sides
+    # that are multiples of 2^halvings (grown by less than that), so that each halving is
+    # OpenCV's exact 2x area average and not its general path (15x slower on a 12 MP photo's
+    # crop: 12 MP analyses 0.12 -> 0.08 x dlib's time). Off by default: it moves points by a
+    # resampling's sub-pixel change, and on the easy synthetic set it lifts the classic mode's
+    # brows past the robust mode's (1.95 against 2.05 % NME)
+    even_crop: bool = _flag(False)
 
 
 @dataclass(frozen=True)

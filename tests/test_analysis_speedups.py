@@ -109,7 +109,7 @@ def _geometries(seed: int, n: int = 60):
     from facegen.params import WorkParams
 
     rng = np.random.default_rng(seed)
-    on, off = WorkParams(), WorkParams(even_crop=False)
+    on, off = WorkParams(even_crop=True), WorkParams(even_crop=False)
     for _ in range(n):
         h, w = int(rng.integers(801, 4200)), int(rng.integers(801, 4200))
         fw = float(rng.uniform(40, 0.8 * min(h, w)))
