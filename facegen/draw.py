@@ -433,6 +433,16 @@ def mask_difference(before: np.ndarray, after: np.ndarray) -> np.ndarray:
     out[b & ~a] = (230, 40, 40)
     return out
 
+def _compared(before, after, changed):
+    """The two pictures, a black picture of their size, and the box they may differ in
+    (None: nowhere) for :func:`image_difference` and :func:`difference_edges`."""
+    b, a = as_picture(before), as_picture(after)
+    if a.shape != b.shape:
+        raise ValueError(f"pictures of different shapes: {b.shape} and {a.shape}")
+    out = np.zeros(a.shape[:2] + (3,), np.uint8)
+    box = changed_box(b, a) if changed is None else _clip_box(changed, a.shape)
+    return b, a, out, box
+
 
 def image_difference(before: np.ndarray, after: np.ndarray, *, hi: float | None = None,
                      changed: Sequence[int] | None = None) -> np.ndarray:
@@ -445,11 +455,7 @@ def image_difference(before: np.ndarray, after: np.ndarray, *, hi: float | None 
     is compared and coloured (through a 256-entry table: the difference is 8-bit), so a
     picture of a small change on a large photo takes a few milliseconds.
     """
-    b, a = as_picture(before), as_picture(after)
-    if a.shape != b.shape:
-        raise ValueError(f"pictures of different shapes: {b.shape} and {a.shape}")
-    out = np.zeros(a.shape[:2] + (3,), np.uint8)
-    box = changed_box(b, a) if changed is None else _clip_box(changed, a.shape)
+    b, a, out, box = _compared(before, after, changed)
     if box is None:
         return out
     x0, y0, x1, y1 = box
@@ -478,11 +484,7 @@ def difference_edges(before: np.ndarray, after: np.ndarray, *, gain: float = 8.0
     in ``color``. A warp that stops abruptly shows a bright rim along the outline; one that
     fades out goes dark before it. ``changed``: as for :func:`image_difference` (nothing
     outside it differs; an empty box gives a black picture)."""
-    b, a = as_picture(before), as_picture(after)
-    if a.shape != b.shape:
-        raise ValueError(f"pictures of different shapes: {b.shape} and {a.shape}")
-    out = np.zeros(a.shape[:2] + (3,), np.uint8)
-    box = changed_box(b, a) if changed is None else _clip_box(changed, a.shape)
+    b, a, out, box = _compared(before, after, changed)
     if box is None:
         return out
     d = _max_channel(cv2.absdiff(np.ascontiguousarray(b), np.ascontiguousarray(a)))

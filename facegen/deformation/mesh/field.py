@@ -289,42 +289,34 @@ def _window_kernel(xy, cx, cy, hw0, hw1, hh, u0, u1, v0, v1, p, inner, span, wid
         out[i] = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
 
 
-_NUMBA = None
-_NUMBA_WINDOW = None
+_JITTED: dict = {}
+
+
+def _jit(kernel):
+    """``kernel`` compiled by numba on first use, once (None without numba: the numpy forms
+    give the same numbers up to rounding)."""
+    if kernel not in _JITTED:
+        try:
+            import numba
+        except ImportError:
+            _JITTED[kernel] = None
+            return None
+        try:
+            _JITTED[kernel] = numba.njit(cache=True, nogil=True)(kernel)
+        except RuntimeError:            # no writable cache folder
+            _JITTED[kernel] = numba.njit(cache=False, nogil=True)(kernel)
+    return _JITTED[kernel]
 
 
 def _compiled_window():
-    """:func:`_window_kernel` compiled by numba on first use (None without numba: the numpy
-    form gives the same numbers up to rounding)."""
-    global _NUMBA_WINDOW
-    if _NUMBA_WINDOW is None:
-        try:
-            import numba
-        except ImportError:
-            _NUMBA_WINDOW = False
-            return None
-        try:
-            _NUMBA_WINDOW = numba.njit(cache=True, nogil=True)(_window_kernel)
-        except RuntimeError:
-            _NUMBA_WINDOW = numba.njit(cache=False, nogil=True)(_window_kernel)
-    return _NUMBA_WINDOW or None
+    """:func:`_window_kernel` compiled (or None)."""
+    return _jit(_window_kernel)
 
 
 def _compiled():
-    """:func:`_eval_kernel` compiled by numba on first use (None without numba; the numpy
-    loop of :meth:`FadedField.evaluate` gives the same numbers up to rounding)."""
-    global _NUMBA
-    if _NUMBA is None:
-        try:
-            import numba
-        except ImportError:
-            _NUMBA = False
-            return None
-        try:
-            _NUMBA = numba.njit(cache=True, nogil=True)(_eval_kernel)
-        except RuntimeError:
-            _NUMBA = numba.njit(cache=False, nogil=True)(_eval_kernel)
-    return _NUMBA or None
+    """:func:`_eval_kernel` compiled (or None; the numpy loop of :meth:`FadedField.evaluate`
+    gives the same numbers up to rounding)."""
+    return _jit(_eval_kernel)
 
 
 def _fit_level(centres: np.ndarray, targets: np.ndarray, radius: float, ridge: float
