@@ -12,7 +12,8 @@ synthetic easy faces' true points when that folder is absent) and each preset of
             ``clamp=True`` (the safety limits FROWN_KEEP_GAP, LIP_KEEP, CHEEK_KEEP,
             CHIN_KEEP, LID_KEEP of :mod:`facegen.deformation.expressions`, then the fold clamp);
 ``folds``   the share applied with the limits off and only the fold clamp (what the mesh
-            itself allows: the most any limit could leave);
+            itself allows: the most any limit could leave), but for the lids and lips,
+            which still stop short of turning inside out (:data:`ORGAN_FOLDS`);
 ``ok``      whether ``limits >= min(0.9, folds)`` (the target: 0.9 wherever no fold forces
             less);
 ``seam``    the band measure of the generated image
@@ -43,9 +44,17 @@ DEV = REPO.parent / "shared" / "dev_faces"
 PRESETS = ("happy", "sad", "angry", "tired")
 
 
+#: the limits that stop an organ turning inside out (a lid past the line of its eye's
+#: corners, LID_KEEP; a lip past the mouth's centre, LIP_KEEP): real folds of the face, which
+#: the ``folds`` column keeps; the others (the brow gap, the contour, the chin) are margins
+ORGAN_FOLDS = ("mouth_center", "eye_{s}_inner,eye_{s}_outer")
+
+
 def without_limits(expr: Expression) -> Expression:
-    """The same expression with every safety limit of its moves turned off."""
-    moves = tuple(dataclasses.replace(m, keep_gap=None, keep_from=None, keep=0.0)
+    """The same expression with every safety limit of its moves turned off but those that
+    stop an organ turning inside out (:data:`ORGAN_FOLDS`)."""
+    moves = tuple(m if m.keep_from in ORGAN_FOLDS and m.keep_gap is None
+                  else dataclasses.replace(m, keep_gap=None, keep_from=None, keep=0.0)
                   for m in expr.moves)
     parts = tuple((without_limits(p), w) for p, w in expr.parts)
     return dataclasses.replace(expr, moves=moves, parts=parts)

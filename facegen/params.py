@@ -575,6 +575,10 @@ class WarpParams(_Checked):
     # contour_band - contour_fade) times the face contour to 0 at (contour_scale -
     # contour_band) times it: the jaw line, the silhouette and the background stay
     contour_fade: float = _num(0.16, 0.01, 1)
+    # the faded field holds the skin this many lip lengths straight out from each mouth
+    # corner still (facegen.deformation.generate.corner_holds): a corner's move bunches the
+    # cheek beside it rather than carrying the jaw line (0: off)
+    corner_hold: float = _num(0.45, 0, 5)
 
 
 _STAGES: dict[str, type] = {

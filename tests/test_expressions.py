@@ -202,7 +202,7 @@ def test_angry_is_au4_au7_au23_24(fp):
                                       * units[("lip_length", "")])
     # the lips thinner: the outer lip points come towards the lip line from both sides
     assert np.array(d["mouth_top"]) @ v > 0 > np.array(d["mouth_bottom"]) @ v
-    assert "eye_r_below_outer" not in d and "mouth_r_below" not in d
+    assert not {"eye_r_below_outer", "mouth_r_below", "cheek_r_center", "chin_center"} & set(d)
 
 
 def test_sad_is_au1_au4_au15_au17(fp):
@@ -221,14 +221,28 @@ def test_sad_is_au1_au4_au15_au17(fp):
         # AU15: the corners down (and a little out)
         c = np.array(d[f"mouth_{s}_corner"])
         assert c @ v > 0.2 * units[("lip_length", "")] and c @ inward < 0
-        # AU17: the chin up
-        assert np.array(d[f"mouth_{s}_below"]) @ v < 0
-    # AU17 pushes the lower lip up
-    assert np.array(d["mouth_bottom"]) @ v < 0
+    # AU17: the chin's boss up (a skin point a third of the way from the lower lip to the
+    # chin's edge, not Table 1's points below the mouth, which lie at the jaw); the lower lip's
+    # middle is not pushed up on its own (a bump in the middle of the arched mouth): it stays
+    # or follows the chin
+    from facegen.deformation.expressions import skin_points
+
+    assert "mouth_r_below" not in d and "mouth_l_below" not in d
+    chin = skin_points(fp)["chin_center"]
+    b, e = fp.xy("mouth_bottom"), fp.xy("face_bottom")
+    assert 0.2 < (chin - b) @ v / ((e - b) @ v) < 0.5
+    lip = units[("lip_length", "")]
+    assert np.array(d["chin_center"]) @ v == pytest.approx(-lip / 12)
+    assert "mouth_bottom" not in d
+    # AU15: the mouth arches down from its middle: its sides go down, less than the corners
+    for s in ("r", "l"):
+        for side in ("upper", "lower"):
+            down = np.array(d[f"mouth_{s}_{side}"]) @ v
+            assert 0.05 * lip < down < 0.5 * np.array(d[f"mouth_{s}_corner"]) @ v
 
 
 def test_happy_is_au6_au12(fp):
-    from facegen.deformation.expressions import CHEEK_LID_RAISE, CHEEK_RAISE
+    from facegen.deformation.expressions import CHEEK_LID_RAISE, CHEEK_RAISE, skin_points
 
     d = EXPRESSIONS["happy"].displacements(fp)
     units, u, v = _units(fp)
@@ -236,8 +250,15 @@ def test_happy_is_au6_au12(fp):
         # AU12: the corners up and back, towards the cheekbone
         c = np.array(d[f"mouth_{s}_corner"])
         assert c @ v < 0 and c @ out > 0 and -(c @ v) > c @ out
-        # AU6: the cheek under the outer eye corner up, and the lower lid with it
-        assert np.array(d[f"eye_{s}_below_outer"]) @ v == pytest.approx(
+        # AU6: the cheek's mound below the eye up (a skin point between the eye, the nose
+        # wing and the mouth corner: Table 1's point below the outer corner lies at the brow
+        # end's x, on the face's outline), and the lower lid with it
+        assert f"eye_{s}_below_outer" not in d
+        cheek = skin_points(fp)[f"cheek_{s}_center"]
+        eye = 0.5 * (fp.xy(f"eye_{s}_inner") + fp.xy(f"eye_{s}_outer"))
+        assert (fp.xy(f"eye_{s}_bottom") - cheek) @ v < 0 < (fp.xy(f"nose_{s}_wing") - cheek) @ v
+        assert (cheek - eye) @ out > 0 > (cheek - fp.xy(f"eye_{s}_outer")) @ out
+        assert np.array(d[f"cheek_{s}_center"]) @ v == pytest.approx(
             -CHEEK_RAISE * units[("eye_width", s)])
         assert np.array(d[f"eye_{s}_bottom"]) @ v == pytest.approx(
             -CHEEK_LID_RAISE * units[("lower_lid", s)])
@@ -311,17 +332,13 @@ def test_generate_applies_the_limits_of_its_mode(fp):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["triangles", "smooth"])
-@pytest.mark.xfail(strict=True, reason="every share is met, but the outline seam is 5 grey "
-                   "levels, one over the limit, on df_img25 (sad in the triangles mode; happy "
-                   "and angry in the smooth mode) and df_img16 (sad, smooth), along the outline "
-                   "window's outer edge in the beard (issue 21)")
 def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     """benchmarks/expression_share.py: the share of each preset's table applied on each
-    dev face; happy, sad, tired: at least 0.9 wherever the folds alone allow 0.9 (else
-    within 0.1 of what they allow); angry, whose brow starts stop at FROWN_KEEP_GAP of
-    their gap (squeezed further, the strip between them shows a seam long before it
-    folds): within 0.2 of what the folds allow and at least 0.55 (measured 0.60-0.76
-    against 0.72-0.95)."""
+    dev face is at least 0.9 wherever the folds alone allow 0.9 (else what they allow; a
+    hundredth of slack: df_img25 sad keeps 0.896 where 0.91 was possible), and the outline
+    seam is at most 4 grey levels. Before the contour from the 68 jaw points and the skin
+    points of AU6 and AU17 (issue 21), the window zeroed the cheek and chin moves on every
+    dev face (median shares 0.85-0.87) and the seam reached 5."""
     import importlib.util
     from pathlib import Path
 
@@ -334,7 +351,7 @@ def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
     bad = []
     seams = []
     for name, preset, lim, free, _cut, seam in rows:
-        need = min(0.9, free - 0.1)
+        need = min(0.9, free) - 0.01
         if lim < need:
             bad.append((name, preset, round(lim, 2), round(free, 2)))
         if seam > 4:

@@ -101,10 +101,6 @@ def test_no_seam_on_three_dev_faces():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="smooth mode (at least): 5 grey levels on df_img25 happy "
-                   "and angry and df_img16 sad, the target is 4 (issue 21): along the outline "
-                   "window's outer edge in the beard, where its fall-off is steep; the exact "
-                   "pixel map shows it where the old bilinear one smeared it")
 def test_no_seam_on_every_dev_face():
     assert not _seams(_dev())
 
@@ -126,7 +122,8 @@ def _check(case, expression, mode):
     assert np.array_equal(zero.image, img), case.name
     r = facegen.generate(img, case.points, expression, params=prm)
     assert r.image.shape == img.shape and r.image.dtype == np.uint8
-    assert 0.0 <= r.share <= 1.01      # the achieved move may overshoot the asked one a hair
+    assert 0.0 <= r.share <= 1.0       # a point carried past its target applied all of it,
+    #                                    one carried against it none
     return r
 
 
@@ -156,9 +153,6 @@ def test_hard_cases_generate_in_both_modes(k):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="every case generates, but a few tiny turned cases report "
-                   "a share outside [0, 1.01]: the faded field's achieved target of a point "
-                   "can lie behind it (issue 21)")
 @pytest.mark.parametrize("mode", ["smooth", "triangles"])
 def test_every_hard_case_every_expression(mode):
     failed = []
@@ -171,8 +165,6 @@ def test_every_hard_case_every_expression(mode):
     assert not failed, failed[:5]
 
 
-@pytest.mark.xfail(strict=True, reason="one 24 px face turned 15 degrees keeps 0.87 of happy: "
-                   "the faded field's fold test is conservative on tiny faces (issue 21)")
 def test_share_on_upright_faces():
     """Upright and lightly turned faces with open eyes get >= 0.9 of happy and tired (no
     fold forces less there; angry's brow heads and sad's lips may meet on the model face)."""
@@ -331,3 +323,91 @@ def test_symmetric_preset_is_shortened_on_both_sides():
     assert free["brow_l_top"] < free["brow_r_top"] == 1.0        # one side folds
     for s in ("top", "center", "inner", "inner_upper"):
         assert both[f"brow_l_{s}"] == both[f"brow_r_{s}"] < 1.0
+
+
+def test_jaw_contour_puts_the_jaw_on_the_outline():
+    """The contour fitted to the 17 jaw points has them at radius ~1 on both sides and the
+    chin at 1; a wider jaw gives a wider contour (the estimate from the brow ends does not
+    move), and a jaw that is not 17 points is refused."""
+    from helpers import face68
+
+    from facegen.deformation.mesh import face_contour, face_frame, jaw_contour
+    from facegen.deformation.mesh.frame import contour_radius
+    from facegen.points import FeaturePoints
+
+    p68 = face68()
+    fp = FeaturePoints.from_ibug68(p68).with_corrections()
+    u, v = face_frame(fp)
+    fitted = jaw_contour(fp, p68[:17])
+    r = contour_radius(p68[:17], fitted, u, v)
+    for side in (slice(0, 8), slice(9, 17)):
+        assert np.median(r[side]) == pytest.approx(1.0, abs=0.03)
+    assert r[8] == pytest.approx(1.0)                   # the chin: the half height
+    wide = p68[:17].copy()
+    wide[:, 0] = 200 + 1.2 * (wide[:, 0] - 200)
+    # the estimate cannot see the jaw; the fit widens with it
+    assert face_contour(fp)[1] == pytest.approx(face_contour(FeaturePoints.from_ibug68(
+        np.vstack([wide, p68[17:]])).with_corrections())[1], rel=1e-3)
+    assert all(w > 1.15 * f for w, f in zip(jaw_contour(fp, wide)[1], fitted[1], strict=True))
+    with pytest.raises(MeshError):
+        jaw_contour(fp, p68[:10])
+
+
+def test_window_follows_the_jaw_so_the_cheeks_move():
+    """With a 68-point set the faded field's window is fitted to its jaw: a jaw wider than
+    the brow ends lets AU6's cheek point (a skin point, not Table 1's point at the brow
+    end's x) move in full, and the points beyond the jaw stay where they are."""
+    from helpers import face68, face_image
+
+    from facegen.deformation.expressions import skin_points
+    from facegen.deformation.generate import outline_window
+
+    p68 = face68()
+    p68[:17, 0] = 200 + 1.25 * (p68[:17, 0] - 200)      # a broad face
+    img = face_image()
+    r = facegen.generate(img, p68, "cheek_raise")
+    assert r.applied["cheek_r_center"] > 0.95 and r.applied["cheek_l_center"] > 0.95
+    assert "eye_r_below_outer" not in r.table
+    wide = outline_window(r.points, jaw=p68[:17])
+    narrow = outline_window(r.points)
+    beside = skin_points(r.points)["cheek_r_center"] + [-30.0, 0.0]
+    assert wide.value(beside[None])[0] > narrow.value(beside[None])[0]
+    far = p68[:17] + (p68[:17] - p68[:17].mean(axis=0)) * 0.1
+    np.testing.assert_allclose(r.faded(far), 0.0, atol=1e-9)
+
+
+def test_paper_triangles_move_the_skin_points_stand_ins():
+    """Params.paper() has no vertex at a skin point: AU6 and AU17 move Table 1's points
+    instead (as before the skin points), and the share counts them."""
+    from helpers import face68, face_image
+
+    r = facegen.generate(face_image(), face68(), "sad", params=facegen.Params.paper())
+    assert "chin_center" not in r.table
+    assert r.table["mouth_r_below"][1] < 0 and r.table["mouth_l_below"][1] < 0
+    assert r.applied["mouth_r_below"] > 0.5
+
+
+def test_corner_holds_keep_the_cheek_beside_a_moving_corner():
+    """WarpParams.corner_hold: the skin corner_hold lip lengths straight out from each mouth
+    corner stays where it is while the corner is pulled up and back (AU12), so the cheek
+    between them bunches; without the holds the field carries that skin along with the
+    corner. The corner still gets its move."""
+    from helpers import face68, face_image
+
+    from facegen.deformation.generate import corner_holds
+
+    img, p68 = face_image(), face68()
+    p68[:17, 0] = 200 + 1.3 * (p68[:17, 0] - 200)      # a broad face: the holds inside it
+    on = facegen.generate(img, p68, "lip_corner_pull")
+    off = facegen.generate(img, p68, "lip_corner_pull",
+                           params=facegen.Params().replace(warp={"corner_hold": 0.0}))
+    holds = corner_holds(on.points, facegen.Params().warp.corner_hold)
+    lip = np.hypot(*(on.points.xy("mouth_l_corner") - on.points.xy("mouth_r_corner")))
+    r = on.points.xy("mouth_r_corner")
+    assert np.linalg.norm(holds["cheek_r_hold"] - r) == pytest.approx(0.45 * lip)
+    assert holds["cheek_r_hold"][0] < r[0]              # out across the face, image left
+    here = np.vstack([holds["cheek_r_hold"], holds["cheek_l_hold"]])
+    np.testing.assert_allclose(on.faded(here), 0.0, atol=1e-6)
+    assert np.hypot(*off.faded(here).T).min() > 1.0
+    assert on.applied["mouth_r_corner"] > 0.9 and on.applied["mouth_l_corner"] > 0.9
+    assert corner_holds(on.points, 0.0) == {}

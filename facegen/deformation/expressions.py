@@ -44,7 +44,7 @@ sad          1 + 4 + 15 + 17 (+ lids)      ``inner_brow_raise`` + SAD_BROW_LOWER
                                            ``brow_lower`` + SAD_LIDS x ``eye_close`` +
                                            ``lip_corner_depress`` + ``chin_raise``
 angry        4 + 7 + 23/24 (+ 15)          ``brow_lower`` + ``lid_tighten`` + ``lip_press``
-                                           + ANGRY_LIPS_DOWN x ``lip_corner_depress``
+                                           + ANGRY_LIPS_DOWN x AU15's corner move alone
                                            (Table 5's "lips move downward")
 tired        43 + 15                       ``eye_close`` (TIRED_LIDS) + SLIGHTLY x
                                            ``lip_corner_depress``
@@ -58,16 +58,16 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
 ``inner_brow_raise`` (AU1) ``brow_{s}_inner`` up INNER_BROW_RAISE brow_height; the centre 0.3
                            and ``brow_{s}_inner_upper`` 0.7 of its move; the upper point and
                            the end stay, so the brow slants up towards the nose.
-``cheek_raise`` (AU6)      ``eye_{s}_below_outer`` up CHEEK_RAISE eye_width, ``eye_{s}_bottom``
+``cheek_raise`` (AU6)      ``cheek_{s}_center`` up CHEEK_RAISE eye_width, ``eye_{s}_bottom``
                            up CHEEK_LID_RAISE lower_lid.
 ``lid_tighten`` (AU7)      ``eye_{s}_bottom`` up LID_TIGHTEN_LOWER lower_lid, ``eye_{s}_top``
                            down LID_TIGHTEN_UPPER upper_lid.
 ``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.26 and out 0.18 lip_length; the lips
                            stretched thin and the lower lip curved up with the corners.
 ``lip_corner_depress``     ``mouth_{s}_corner`` down CORNER_DEPRESS and out CORNER_DEPRESS_OUT
-(AU15)                     lip_length; the lips' sides arch down with them (the lower lip's
-                           more).
-``chin_raise`` (AU17)      ``mouth_{s}_below`` up 1/12 lip_length, ``mouth_bottom`` up 1/30.
+(AU15)                     lip_length; the lips' sides down 1/10: the mouth arches down.
+``chin_raise`` (AU17)      ``chin_center`` (a skin point, :data:`SKIN_POINTS`) up 1/12
+                           lip_length.
 ``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
                            ``mouth_bottom`` up 1/12 lip_length, corners in 1/10.
 ===========================================================================================
@@ -116,12 +116,19 @@ __all__ = [
     "LOWER_LID_RAISE",
     "SAD_BROW_LOWER",
     "SAD_LIDS",
+    "CHEEK_ACROSS",
+    "CHEEK_DOWN",
+    "CHIN_DOWN",
+    "SKIN_POINTS",
+    "SKIN_STAND_INS",
     "SLIGHTLY",
     "TIRED_LIDS",
     "Expression",
     "Move",
     "get_expression",
+    "on_stand_ins",
     "organ_units",
+    "skin_points",
 ]
 
 #: Table 5's "slightly" (no number in the paper): this fraction of the atomic action.
@@ -183,6 +190,70 @@ CHIN_KEEP = 0.8
 #: bulge. The move keeps its direction and is shortened (not in the paper; 0 disables the
 #: limit).
 CHEEK_KEEP = 0.09
+
+#: Points of the skin that no feature point marks but our action units move, placed in the
+#: face frame from the feature points they name (:func:`skin_points`): ``cheek_{s}_center``
+#: the cheek's mound that AU6 lifts, CHEEK_ACROSS of the way from the eye's centre to its
+#: outer corner across and CHEEK_DOWN of the way from the lower lid down to the nose wing
+#: (Table 1's ``eye_{s}_below_outer`` lies at the brow end's x, on or past the outline of
+#: real faces, where the face does not move); ``chin_center`` the chin's boss that AU17
+#: pushes up, CHIN_DOWN of the way from the lower lip's edge down to the chin's (Table 1's
+#: ``mouth_{s}_below`` lie at the jaw). The faded field moves them as points of its own;
+#: the paper's triangles (``WarpParams.fade = 0``) have no vertex there and move the Table
+#: 1 points of :data:`SKIN_STAND_INS` instead.
+SKIN_POINTS: dict[str, tuple[str, ...]] = {
+    "cheek_{s}_center": ("eye_{s}_inner", "eye_{s}_outer", "eye_{s}_bottom", "nose_{s}_wing"),
+    "chin_center": ("mouth_bottom", "face_bottom"),
+}
+CHEEK_ACROSS = 0.4
+CHEEK_DOWN = 0.5
+#: a third of the way: on the dev faces the window of the faded field already falls over
+#: the lower half of the chin (half way kept 0.25-0.42 of AU17 on the bearded ones)
+CHIN_DOWN = 0.35
+#: skin point -> the Table 1 points that carry its move in the paper's triangles.
+SKIN_STAND_INS: dict[str, tuple[str, ...]] = {
+    "cheek_{s}_center": ("eye_{s}_below_outer",),
+    "chin_center": ("mouth_r_below", "mouth_l_below"),
+}
+
+
+def skin_points(points: Mapping[str, Sequence[float]]) -> dict[str, np.ndarray]:
+    """Where the :data:`SKIN_POINTS` lie on this face (those whose feature points are all
+    there), ``{name: (x, y)}``."""
+    p = {n: np.asarray(xy, dtype=np.float64) for n, xy in points.items()}
+    out: dict[str, np.ndarray] = {}
+    try:
+        u, v = face_frame(p)
+    except MeshError:
+        return out
+    for s in ("r", "l"):
+        inner, outer, bottom, wing = (p.get(n.format(s=s)) for n in SKIN_POINTS["cheek_{s}_center"])
+        if all(q is not None for q in (inner, outer, bottom, wing)):
+            e = 0.5 * (inner + outer)
+            out[f"cheek_{s}_center"] = (e + CHEEK_ACROSS * float((outer - e) @ u) * u
+                                        + float((bottom + CHEEK_DOWN * (wing - bottom) - e)
+                                                @ v) * v)
+    lip, chin = (p.get(n) for n in SKIN_POINTS["chin_center"])
+    if lip is not None and chin is not None:
+        out["chin_center"] = lip + CHIN_DOWN * (chin - lip)
+    return out
+
+
+def on_stand_ins(disp: Mapping[str, Sequence[float]]) -> dict[str, tuple[float, float]]:
+    """``disp`` with each skin point's move (:data:`SKIN_POINTS`) given to its Table 1
+    stand-ins (:data:`SKIN_STAND_INS`) instead: the moves the paper's triangles can make."""
+    out = {n: (float(d[0]), float(d[1])) for n, d in disp.items()}
+    for name, stand in SKIN_STAND_INS.items():
+        for s in (("r", "l") if "{s}" in name else ("",)):
+            d = out.pop(name.format(s=s), None)
+            if d is None:
+                continue
+            for n in stand:
+                n = n.format(s=s)
+                old = out.get(n, (0.0, 0.0))
+                out[n] = (old[0] + d[0], old[1] + d[1])
+    return out
+
 
 UNITS = ("brow_length", "lip_length", "upper_lid", "lower_lid", "eye_width", "brow_height",
          "brow_gap", "px")
@@ -344,6 +415,7 @@ class Expression:
         if not (0.0 <= intensity <= 1.5) or not math.isfinite(intensity):
             raise InvalidParamsError(f"intensity must be between 0 and 1.5, got {intensity}")
         pts = {n: np.asarray(p, dtype=np.float64) for n, p in points.items()}
+        pts = {**skin_points(pts), **pts}
         u, v = face_frame(pts)
         units = organ_units(pts)
         if intensity == 0:
@@ -617,8 +689,8 @@ BROW_TOGETHER = 0.2
 #: AU1, inner brow raiser (frontalis, pars medialis): the brow heads up by this share of
 #: ``brow_height``.
 INNER_BROW_RAISE = 1.8
-#: AU6, cheek raiser (orbicularis oculi, pars orbitalis): the cheek below the outer eye
-#: corner (``eye_{s}_below_outer``) up by this share of the eye width...
+#: AU6, cheek raiser (orbicularis oculi, pars orbitalis): the cheek's mound below the eye
+#: (``cheek_{s}_center`` of :data:`SKIN_POINTS`) up by this share of the eye width...
 CHEEK_RAISE = 0.12
 #: ... and the lower lid pushed up this share of its opening (``lower_lid``).
 CHEEK_LID_RAISE = 0.35
@@ -669,10 +741,10 @@ INNER_BROW_RAISE_ACTION = Expression("inner_brow_raise", (
                "towards the nose")
 
 CHEEK_RAISE_ACTION = Expression("cheek_raise", (
-    Move("eye_{s}_below_outer", down=-CHEEK_RAISE, unit="eye_width"),
+    Move("cheek_{s}_center", down=-CHEEK_RAISE, unit="eye_width"),
     Move("eye_{s}_bottom", down=-CHEEK_LID_RAISE, unit="lower_lid",
          keep_from="eye_{s}_inner,eye_{s}_outer", keep=LID_KEEP),
-), description=f"AU6, cheek raiser (ours): the cheek below the outer eye corner up "
+), description=f"AU6, cheek raiser (ours): the cheek's mound below the eye's outer half up "
                f"{CHEEK_RAISE:g} eye width, the lower lid up {CHEEK_LID_RAISE:g} of its opening")
 
 LID_TIGHTEN_ACTION = Expression("lid_tighten", (
@@ -699,19 +771,29 @@ LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
 LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
     Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS, unit="lip_length",
          keep_from="contour", keep=CHEEK_KEEP),
-    Move("mouth_{s}_upper", down=1 / 18, unit="lip_length"),
-    Move("mouth_{s}_lower", down=1 / 8, unit="lip_length"),
+    Move("mouth_{s}_upper", down=1 / 10, unit="lip_length"),
+    Move("mouth_{s}_lower", down=1 / 10, unit="lip_length"),
 ), description=f"AU15, lip corner depressor (ours): corners down {CORNER_DEPRESS:g} and out "
                f"{CORNER_DEPRESS_OUT:g} lip "
-               "length; upper left/right down 1/18, lower left/right down 1/8 (the lips "
-               "arch down at their sides, the lower lip more, as the depressor pulls it)")
+               "length; upper and lower left/right down 1/10 (the whole mouth arches down "
+               "from its middle: with the sides left behind the corners hooked down and the "
+               "lips drew a wave)")
+
+#: angry's Table 5 "lips move downward": AU15's corner move alone, the pressed lips' sides
+#: left where they are (with the sides arched down too the pressed mouth drew a wave, and
+#: the classifier's P(angry) rose +0.14 on the dev faces against +0.28 with the corners
+#: alone).
+_CORNERS_DOWN_PRESSED = Expression("lip_corner_depress_pressed", (
+    Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS, unit="lip_length",
+         keep_from="contour", keep=CHEEK_KEEP),
+), description=f"AU15's corners alone (ours, for angry): corners down {CORNER_DEPRESS:g} and "
+               f"out {CORNER_DEPRESS_OUT:g} lip length, the lips' sides stay")
 
 CHIN_RAISE_ACTION = Expression("chin_raise", (
-    Move("mouth_bottom", down=-1 / 30, unit="lip_length", keep_from="mouth_center",
-         keep=LIP_KEEP),
-    Move("mouth_{s}_below", down=-1 / 12, unit="lip_length"),
-), description="AU17, chin raiser (ours, mentalis): the chin below the mouth corners up 1/12 "
-               "lip length and the lower lip's middle pushed up 1/30 with it")
+    Move("chin_center", down=-1 / 12, unit="lip_length"),
+), description="AU17, chin raiser (ours, mentalis): the chin's boss up 1/12 lip length; the "
+               "lower lip goes up with it through the field (pushing the lip's middle up as "
+               "well drew a bump in the middle of sad's arched mouth)")
 
 # --------------------------------------------------------------------------------------------
 # The presets
@@ -744,7 +826,7 @@ SAD = Expression("sad", parts=((INNER_BROW_RAISE_ACTION, 1.0), (BROW_LOWER_ACTIO
                              "little down, corners down, chin and lower lip pushed up")
 ANGRY = Expression("angry", parts=((BROW_LOWER_ACTION, 1.0), (LID_TIGHTEN_ACTION, 1.0),
                                    (LIP_PRESS_ACTION, 1.0),
-                                   (LIP_CORNER_DEPRESS_ACTION, ANGRY_LIPS_DOWN)),
+                                   (_CORNERS_DOWN_PRESSED, ANGRY_LIPS_DOWN)),
                    description="ours, FACS 4+7+23/24: brow heads down and together, lids "
                                "tightened, lips pressed thin")
 TIRED = Expression("tired", parts=((EYE_CLOSE_ACTION, TIRED_LIDS),

@@ -16,7 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from facegen.deformation.expressions import Expression, get_expression
+from facegen.deformation.expressions import (
+    Expression,
+    get_expression,
+    on_stand_ins,
+    skin_points,
+)
 from facegen.deformation.landmarks import moved_points
 from facegen.deformation.mesh.build import face_meshes
 from facegen.deformation.mesh.field import (
@@ -30,6 +35,7 @@ from facegen.deformation.mesh.frame import (
     CONTOUR_EXPONENT,
     face_contour,
     face_frame,
+    jaw_contour,
 )
 from facegen.deformation.mesh.smooth import SmoothTransform
 from facegen.deformation.mesh.transform import MeshTransform, OrganMesh, signed_areas
@@ -204,9 +210,12 @@ def applied_share(table: Mapping[str, Sequence[float]],
     Returns
     -------
     per_point : dict name -> float
-        ``applied . table / |table|^2`` for every point of ``table`` that moves.
+        ``applied . table / |table|^2`` clipped to [0, 1] for every point of ``table``
+        that moves: a point the field carries past its target (by a fraction of a pixel,
+        where its neighbours' moves add to its own) has applied all of its table, not more;
+        one carried against it (where every move near it was shortened to nothing), none.
     overall : float
-        ``sum(applied . table / |table|) / sum(|table|)``; 1 when the table moves nothing.
+        ``sum(|table| per_point) / sum(|table|)``; 1 when the table moves nothing.
     """
     per, num, den = {}, 0.0, 0.0
     for n, t in table.items():
@@ -215,7 +224,7 @@ def applied_share(table: Mapping[str, Sequence[float]],
         if length <= 1e-12:
             continue
         a = np.asarray(applied.get(n, (0.0, 0.0)), dtype=np.float64)
-        along = float(a @ t) / length
+        along = min(max(float(a @ t) / length, 0.0), length)
         per[n] = along / length
         num += along
         den += length
@@ -597,13 +606,16 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
 
 def outline_window(points: Mapping[str, Sequence[float]],
                    scale: float = WarpParams.contour_scale,
-                   band: float = WarpParams.contour_fade) -> OutlineWindow | None:
+                   band: float = WarpParams.contour_fade, *,
+                   jaw: np.ndarray | None = None) -> OutlineWindow | None:
     """The window that keeps the faded field inside the face (generate passes
     ``contour_scale - contour_band`` as ``scale`` and ``contour_fade`` as ``band``): 1
-    within ``scale - band`` times the face contour of
-    :func:`facegen.deformation.mesh.face_contour`, 0 beyond ``scale`` (the jaw line, the
-    silhouette and the background stay). None when ``scale``
-    is infinite or the contour's points are missing."""
+    within ``scale - band`` times the face contour, 0 beyond ``scale`` (the jaw line, the
+    silhouette and the background stay). The contour is fitted to ``jaw`` (the 17 jaw
+    points of a 68-point set, :func:`facegen.deformation.mesh.jaw_contour`) when it is
+    given and usable, else estimated from the feature points
+    (:func:`facegen.deformation.mesh.face_contour`). None when ``scale`` is infinite or
+    the contour's points are missing."""
     if not np.isfinite(scale):
         return None
     try:
@@ -611,8 +623,37 @@ def outline_window(points: Mapping[str, Sequence[float]],
         u, v = face_frame(points)
     except MeshError:
         return None
+    if jaw is not None:
+        try:
+            c, half_width, b = jaw_contour(points, jaw)
+        except MeshError:
+            pass                    # the estimate stands
     return OutlineWindow(c, (float(half_width[0]), float(half_width[1])), float(b), u, v,
                          CONTOUR_EXPONENT, float(scale - band), float(scale))
+
+
+def corner_holds(points: Mapping[str, Sequence[float]], hold: float = WarpParams.corner_hold
+                 ) -> dict[str, np.ndarray]:
+    """The skin beside each mouth corner that the faded field holds still (ours,
+    ``WarpParams.corner_hold``): ``cheek_{s}_hold``, ``hold`` lip lengths from the corner
+    straight out across the face (:func:`facegen.deformation.mesh.face_frame`). A corner
+    pulled up and back (AU12) or down (AU15) then bunches the cheek between itself and that
+    point, where the face's own folds are, instead of carrying the whole lower face and the
+    jaw line with it over the field's radius (the face looked wider, not happier: an
+    independent classifier's P(happy) rose +0.15 on the dev faces without the holds, +0.40
+    at 0.5 lip lengths, +0.21 at 0.7). Empty when ``hold`` is 0 or a corner or an eye
+    corner is missing."""
+    if not hold > 0:
+        return {}
+    try:
+        r, left = (np.asarray(points[f"mouth_{s}_corner"], float) for s in ("r", "l"))
+        u, _ = face_frame(points)
+    except (KeyError, MeshError):
+        return {}
+    lip = float(np.hypot(*(left - r)))
+    if lip <= 0:
+        return {}
+    return {"cheek_r_hold": r - hold * lip * u, "cheek_l_hold": left + hold * lip * u}
 
 
 def _achieved_targets(faded: FadedField, xy: np.ndarray, asked: np.ndarray) -> np.ndarray:
@@ -638,15 +679,22 @@ def _achieved_targets(faded: FadedField, xy: np.ndarray, asked: np.ndarray) -> n
     return t
 
 
-def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0
-                    ) -> GenerateResult:
+def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
+                    skin: Mapping[str, np.ndarray] | None = None) -> GenerateResult:
     """generate() with ``WarpParams.fade > 0``: the faded field of
-    :mod:`facegen.deformation.mesh.field`."""
+    :mod:`facegen.deformation.mesh.field`; ``skin``: the moved skin points
+    (:data:`facegen.deformation.expressions.SKIN_POINTS`), centres of the field beside the
+    feature points."""
     pts = {n: np.asarray(p, dtype=np.float64) for n, p in fp.items()}
     located = [n for n in pts if not (n in CORRECTION_POINTS
                                       and fp.meta[n].source == "correction")]
+    pts.update(skin or {})
+    for n, p in corner_holds(pts, wp.corner_hold).items():
+        pts[n] = p
+        located.append(n)
     names, xy, d, pinned = point_arrays(pts, disp, located)
-    window = outline_window(pts, wp.contour_scale - wp.contour_band, wp.contour_fade)
+    window = outline_window(pts, wp.contour_scale - wp.contour_band, wp.contour_fade,
+                            jaw=None if fp.points68 is None else fp.points68[:17])
     eye_dist = float(np.hypot(*(0.5 * (pts["eye_l_inner"] + pts["eye_l_outer"])
                                 - 0.5 * (pts["eye_r_inner"] + pts["eye_r_outer"]))))
     if eye_dist < 1:
@@ -795,9 +843,13 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     table = dict(expr.displacements(fp, intensity=intensity, limits=False, mode=limits_mode))
     if wp.fade > 0:
         disp = dict(field_limits(expr).displacements(fp, intensity=intensity))
-        _add_moves(disp, table, displacements, set(fp.keys()))
-        return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0)
-    disp = dict(expr.displacements(fp, intensity=intensity, mode=limits_mode))
+        skin = skin_points(fp)
+        _add_moves(disp, table, displacements, set(fp.keys()) | set(skin))
+        return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
+                               {n: p for n, p in skin.items() if n in disp})
+    # the paper's triangles have no vertex at a skin point: its Table 1 stand-ins move
+    table = on_stand_ins(table)
+    disp = on_stand_ins(expr.displacements(fp, intensity=intensity, mode=limits_mode))
     meshes = face_meshes(tuple(fp.items()), img.shape[:2], wp)
     names_in_mesh = {n for m in meshes.values() for n in m.names}
     _add_moves(disp, table, displacements, names_in_mesh)

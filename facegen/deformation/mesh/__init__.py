@@ -22,6 +22,7 @@ from facegen.deformation.mesh.frame import (
     contour_radius,
     face_contour,
     face_frame,
+    jaw_contour,
 )
 from facegen.deformation.mesh.smooth import (
     CT_ORDINATES,
@@ -73,6 +74,7 @@ __all__ = [
     "contour_radius",
     "crease",
     "face_contour",
+    "jaw_contour",
     "face_frame",
     "frame_corrections",
     "mouth_fixed_points",

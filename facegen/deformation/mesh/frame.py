@@ -111,6 +111,48 @@ def face_contour(points: Mapping[str, Sequence[float]]
     return centre, (cu - ur, ul - cu), (1 + CONTOUR_RAISE) * depth
 
 
+def jaw_contour(points: Mapping[str, Sequence[float]], jaw: np.ndarray
+                ) -> tuple[np.ndarray, tuple[float, float], float]:
+    """The face contour of :func:`face_contour` fitted to a jaw line that a detector or a
+    person gave (the 17 jaw points of a 68-point set, subject's right ear to left ear): the
+    same centre height and frame, the half height to the lowest jaw point, and each side's
+    half width the median of what puts that side's jaw points on the contour (points
+    within a twentieth of the half height of the chin's level say nothing about the width
+    and are left out). The estimate from the brow ends lies well inside real jaws (0.8-0.9
+    of the jaw's width at the mouth on the dev faces), which kept the moves of the mouth
+    corners and the cheeks from the face's real extent.
+
+    Raises
+    ------
+    MeshError
+        As :func:`face_contour`, or the jaw points are not 17 finite points below the
+        contour's centre on both sides.
+    """
+    centre = face_contour(points)[0]
+    u, v = face_frame(points)
+    q = np.asarray(jaw, dtype=np.float64)
+    if q.shape != (17, 2) or not np.isfinite(q).all():
+        raise MeshError("the jaw line needs 17 finite points (68-point set, 0-16)",
+                        point="face_bottom")
+    d = q - centre
+    du, dv = d @ u, d @ v
+    hh = float(dv.max())
+    if hh <= 0:
+        raise MeshError("the jaw points are not below the eyes; check the 68-point set",
+                        point="face_bottom")
+    y = np.clip(np.maximum(dv, 0.0) / hh, 0.0, 1.0)
+    usable = y < 0.95
+    need = np.abs(du) / np.maximum(1.0 - y ** CONTOUR_EXPONENT, 1e-9) ** (1 / CONTOUR_EXPONENT)
+    widths = []
+    for side in (du < 0, du > 0):
+        pick = usable & side
+        if not pick.any():
+            raise MeshError("the jaw points do not reach both sides of the face; check the "
+                            "68-point set", point="face_bottom")
+        widths.append(float(np.median(need[pick])))
+    return centre, (widths[0], widths[1]), hh
+
+
 def contour_half_width(a, du) -> np.ndarray:
     """The contour's half width on the side of signed distances ``du`` across (a float, or
     the (right, left) pair of :func:`face_contour`)."""
