@@ -17,10 +17,13 @@ is the median over its scenes of those bests, in wall time and in the thread's C
 steadier ratio on a loaded machine: dlib's detector and predictor run in the calling thread).
 facegen's call is the whole ``facegen.analyze(img)`` in the default (robust) mode:
 find_faces, the working copy, every stage. Each call does the whole work: no result is kept
-from one call to the next (the only caches in facegen are the loaded cascade files and the
-decoded astronaut, listed at the start; ``--cold`` also empties them before every call, which
-times loading the cascades too, as dlib's row would be if its models were loaded in each
-call).
+from one call to the next. Every functools cache of facegen (listed at the start: the organ
+meshes that the robust mode's consistency step builds, ``face_meshes``, which a repeated call
+on the same photo would otherwise find built, and the decoded astronaut) is emptied before
+every facegen call; only the cascade files stay loaded (once per thread, as dlib's models are
+loaded once). ``--cold`` also drops the loaded cascades before every call (timing their
+loading too, as dlib's row would be if its models were loaded in each call); ``--warm``
+keeps the caches (the figures this benchmark gave before it emptied them).
 
 The issue's targets: robust at most 0.5x dlib at 640x480 and 1000x1000, 0.05x at 12 MP.
 Without dlib the benchmark prints facegen's times alone and says so.
@@ -134,7 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="calls per scene (best of)")
     ap.add_argument("--scenes", type=int, default=3, help="dev photos used (besides the astronaut)")
     ap.add_argument("--cold", action="store_true",
-                    help="also empty facegen's caches (the loaded cascades) before every call")
+                    help="also drop the loaded cascades before every call")
+    ap.add_argument("--warm", action="store_true",
+                    help="keep facegen's result caches from call to call (not the issue's rule)")
     ap.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
     ap.add_argument("--dev-faces", default=str(DEV_FACES), help="folder of the dev photos")
     args = ap.parse_args(argv)
@@ -145,14 +150,18 @@ def main(argv: list[str] | None = None) -> int:
             bases[p.stem] = facegen.load_image(p)
     facegen.analyze(bases["astronaut"], partial=True)     # import and load everything once
     caches = facegen_caches()
-    print("facegen's caches (cleared before every call with --cold):",
-          ", ".join(f"{n} ({c.cache_info().currsize})" for n, c in caches) or "none")
+    print("facegen's caches (emptied before every call" + (", but not with --warm" if args.warm
+          else "") + "):", ", ".join(f"{n} ({c.cache_info().currsize})" for n, c in caches)
+          or "none")
 
     def clear() -> None:
         for _, c in caches:
             c.cache_clear()
+        if args.cold:
+            from facegen.analysis import candidates
+            candidates._THREAD_CASCADES.by_name = {}      # loaded again on first use
 
-    before = clear if args.cold else None
+    before = None if args.warm and not args.cold else clear
     dlib_fn = load_dlib()
     if dlib_fn is None:
         print("dlib / face-recognition-models are not installed: facegen's times alone "
@@ -184,7 +193,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nbest of {args.runs} calls per scene (facegen and dlib taking turns), median "
           f"over {len(bases)} scenes ({', '.join(bases)}), one OpenCV thread, ms of wall "
           "time (and of the thread's CPU time)"
-          + (", caches emptied before every call" if args.cold else ""))
+          + (", result caches kept (--warm)" if args.warm else
+             ", result caches emptied before every call")
+          + (", cascades loaded in every call (--cold)" if args.cold else ""))
     print(f"{'size':>10} {'facegen robust':>15} {'dlib HOG+68':>12} {'ratio':>7} "
           f"{'cpu ratio':>9} {'target':>7}  result")
     worst = True
