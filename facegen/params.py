@@ -326,6 +326,10 @@ class DetectParams(_Checked):
     # no upright frontal face: the frontal cascade on the copy turned by +-1 and +-2 times
     # this angle (degrees; a tilted head), before the profile cascade; 0: never
     roll_step: float = _num(0.0, 0, 45)
+    # ours (speed, optional): the step between the face cascades' window sizes (OpenCV's
+    # scaleFactor). 1.2 / 1.25 scan 15 / 40 % faster but lose faces: the hard synthetic set
+    # misses 10 / 5 % of its points (0 at 1.15), the dev faces' NME 6.92 -> 6.91 / 7.29 %
+    scale_factor: float = _num(1.15, 1.05, 2)
     # with a prior: skin outside the prior's box (+ margins) is not face
     bound_search: bool = _flag(True)
     # ... left and right, in prior box widths (the ears, the jaw)

@@ -76,3 +76,26 @@ def test_analysing_each_face_finds_the_faces_once(two_faces, monkeypatch):
             assert "face_prior" in a.info
     assert calls == []
 
+
+
+def test_scale_factor_reaches_the_face_cascades_only(monkeypatch):
+    """``detect.scale_factor`` (optional, OpenCV's 1.15 step by default; issue 23: 1.2 and
+    1.25 lose faces on the hard synthetic set) is the face cascades' scaleFactor; the eye
+    cascades keep theirs."""
+    from facegen.analysis import candidates
+
+    faces = {id(candidates._cascade(n)) for n in ("frontal", "profile")}
+    seen = []
+    real = candidates._detect
+
+    def spy(cascade, gray, min_size, neighbours=3, scale_factor=1.15):
+        seen.append((id(cascade) in faces, scale_factor))
+        return real(cascade, gray, min_size, neighbours, scale_factor)
+
+    monkeypatch.setattr(candidates, "_detect", spy)
+    assert Params().detect.scale_factor == 1.15
+    found = facegen.find_faces(facegen.default_face(),
+                               Params.robust().replace(detect={"scale_factor": 1.3}))
+    assert found and "haar" in found[0].source
+    assert any(face for face, _ in seen) and any(not face for face, _ in seen)
+    assert all(sf == (1.3 if face else 1.15) for face, sf in seen), seen

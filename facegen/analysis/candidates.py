@@ -129,7 +129,8 @@ def _detect(cascade: cv2.CascadeClassifier, gray: np.ndarray, min_size: int,
 
 def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
                profile: bool = DetectParams.profile, eyes: bool = DetectParams.eyes,
-               roll_step: float = DetectParams.roll_step) -> list[dict[str, Any]]:
+               roll_step: float = DetectParams.roll_step,
+               scale_factor: float = DetectParams.scale_factor) -> list[dict[str, Any]]:
     """Faces found by OpenCV's bundled Haar cascades on one (small) RGB image.
 
     Parameters
@@ -146,6 +147,8 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
     roll_step : float, optional
         When the upright frontal cascade finds no face: the frontal cascade on the image
         turned by +-1 and +-2 times this angle (degrees; 0: never), a tilted head.
+    scale_factor : float, optional
+        The step between the face cascades' window sizes (OpenCV's ``scaleFactor``).
 
     Returns
     -------
@@ -169,16 +172,19 @@ def haar_faces(rgb: np.ndarray, *, min_face: float = DetectParams.min_face,
     if min(h, w) < min_size:
         return []
     found = [{"box": b, "weight": wt, "cascade": "frontal", "turn": 0.0}
-             for b, wt in _detect(_cascade("frontal"), gray, min_size)]
+             for b, wt in _detect(_cascade("frontal"), gray, min_size,
+                                  scale_factor=scale_factor)]
     turned = _Turns(gray)        # each turned copy made once, for faces and for eyes
     if roll_step > 0 and not found:
         for k in (1, -1, 2, -2):
-            found += _turned_detections(turned, k * roll_step, min_size)
+            found += _turned_detections(turned, k * roll_step, min_size, scale_factor)
     if profile and not found:
         found += [{"box": b, "weight": wt - 1.0, "cascade": "profile"}
-                  for b, wt in _detect(_cascade("profile"), gray, min_size)]
+                  for b, wt in _detect(_cascade("profile"), gray, min_size,
+                                       scale_factor=scale_factor)]
         flipped = np.ascontiguousarray(gray[:, ::-1])
-        for (x0, y0, x1, y1), wt in _detect(_cascade("profile"), flipped, min_size):
+        for (x0, y0, x1, y1), wt in _detect(_cascade("profile"), flipped, min_size,
+                                            scale_factor=scale_factor):
             found.append({"box": (w - x1, y0, w - x0, y1), "weight": wt - 1.0,
                           "cascade": "profile"})
     found.sort(key=lambda f: -f["weight"])
@@ -255,12 +261,14 @@ class _Turns:
         return self._views[angle]
 
 
-def _turned_detections(turned: _Turns, angle: float, min_size: int) -> list[dict[str, Any]]:
+def _turned_detections(turned: _Turns, angle: float, min_size: int,
+                       scale_factor: float = DetectParams.scale_factor) -> list[dict[str, Any]]:
     """Frontal detections on the copy turned by ``angle``: each box centred where the face
     lies in the image, its size kept (the face's own box), ``turn`` = ``angle``."""
     back = cv2.invertAffineTransform(turned.forward(angle))
     out = []
-    for (x0, y0, x1, y1), wt in _detect(_cascade("frontal"), turned.view(angle), min_size):
+    for (x0, y0, x1, y1), wt in _detect(_cascade("frontal"), turned.view(angle), min_size,
+                                        scale_factor=scale_factor):
         cx, cy = back @ np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0, 1.0])
         hw, hh = (x1 - x0) / 2.0, (y1 - y0) / 2.0
         out.append({"box": (cx - hw, cy - hh, cx + hw, cy + hh), "weight": wt - 0.5,
@@ -399,7 +407,7 @@ def find_faces(image: Any, params: Params | None = None) -> list[FaceCandidate]:
         tiny = _resize(small, ps)
         k = small.shape[1] / tiny.shape[1]
         for f in haar_faces(tiny, min_face=d.min_face, profile=d.profile, eyes=d.eyes,
-                            roll_step=d.roll_step):
+                            roll_step=d.roll_step, scale_factor=d.scale_factor):
             box = tuple(v * k for v in f["box"])
             cover = _skin_cover(maps.get("skin"), box)
             conf = 1.0 - math.exp(-max(0.0, f["weight"]) / 2.0)
@@ -526,7 +534,7 @@ def cascade_face_in_box(rgb: np.ndarray, box: Sequence[float], params: Params | 
     # faces of at least a third of the box (a neighbour at the margin is not this face)
     share = 0.35 * (x1 - x0) * sx / max(1, min(small.shape[:2]))
     found = haar_faces(small, min_face=min(1.0, max(d.min_face, share)), profile=d.profile,
-                       eyes=d.eyes, roll_step=d.roll_step)
+                       eyes=d.eyes, roll_step=d.roll_step, scale_factor=d.scale_factor)
     best, best_w = None, 0.0
     bw, bh = x1 - x0, y1 - y0
     for f in found:
