@@ -358,3 +358,35 @@ def test_dev_faces_presets_apply_their_tables(dev_faces, mode):
             seams.append((name, preset, seam))
     assert not bad, bad
     assert not seams, seams             # the outline seam of issue 21: at most 4 grey levels
+
+
+def test_a_smile_is_not_smiled_again(fp):
+    """AU12 lifts the corners to CORNER_LIFT lip lengths above the mouth's centre: a mouth
+    whose corners sit at its centre's height gets the whole table, one that already smiles
+    (corners raised) the rest of the way only, in the same direction; the move is part of
+    the expression (its table), so the share does not count it as cut. The field survives a
+    JSON round trip."""
+    from facegen.deformation.expressions import CORNER_LIFT, Expression, organ_units
+
+    e = EXPRESSIONS["lip_corner_pull"]
+    pts = dict(fp)
+    y = pts["mouth_center"][1]
+    for s in ("r", "l"):
+        pts[f"mouth_{s}_corner"] = (pts[f"mouth_{s}_corner"][0], y)
+    lip = organ_units(pts)[("lip_length", "")]
+    flat = np.array(e.displacements(pts)["mouth_r_corner"])
+    assert -flat[1] == pytest.approx(0.26 * lip)
+    smiling = dict(pts)
+    for s in ("r", "l"):
+        smiling[f"mouth_{s}_corner"] = (pts[f"mouth_{s}_corner"][0], y - 0.15 * lip)
+    lip2 = organ_units(smiling)[("lip_length", "")]
+    d = np.array(e.displacements(smiling)["mouth_r_corner"])
+    assert -d[1] == pytest.approx((CORNER_LIFT - 0.15) * lip2, rel=1e-6)
+    assert d[0] / d[1] == pytest.approx(flat[0] / flat[1])        # the same direction
+    assert np.allclose(e.displacements(smiling, limits=False)["mouth_r_corner"], d)
+    high = dict(smiling)
+    high["mouth_r_corner"] = (smiling["mouth_r_corner"][0], y - 0.4 * lip)
+    assert "mouth_r_corner" not in e.displacements(high)
+    back = Expression.from_json(e.to_json())
+    assert back.moves[0].up_to == ("mouth_center", CORNER_LIFT)
+    assert np.allclose(back.displacements(smiling)["mouth_r_corner"], d)

@@ -308,8 +308,10 @@ def test_symmetric_preset_is_shortened_on_both_sides():
     from facegen.deformation.mesh.field import point_arrays, safe_field
 
     p68 = face68()
-    p68[23:26, 1] += 12         # the left brow (x > 200) low, its upper lid high: only it folds
+    p68[23:26, 1] += 16         # the left brow (x > 200) low, its upper lid high ...
     p68[43:45, 1] -= 4
+    p68[17:22, 0] -= 20         # ... and the right brow and eye further out: the sides differ
+    p68[36:42, 0] -= 20
     fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
     disp = get_expression("brow_lower").displacements(fp)
     pts = {n: np.asarray(p, float) for n, p in fp.items()}
@@ -320,7 +322,8 @@ def test_symmetric_preset_is_shortened_on_both_sides():
         _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=sym)
         keep[sym] = dict(zip(names, k, strict=True))
     free, both = keep[False], keep[True]
-    assert free["brow_l_top"] < free["brow_r_top"] == 1.0        # one side folds
+    tops = sorted((free["brow_l_top"], free["brow_r_top"]))
+    assert tops[0] < tops[1] == 1.0                              # one side is shortened
     for s in ("top", "center", "inner", "inner_upper"):
         assert both[f"brow_l_{s}"] == both[f"brow_r_{s}"] < 1.0
 
@@ -411,3 +414,27 @@ def test_corner_holds_keep_the_cheek_beside_a_moving_corner():
     assert np.hypot(*off.faded(here).T).min() > 1.0
     assert on.applied["mouth_r_corner"] > 0.9 and on.applied["mouth_l_corner"] > 0.9
     assert corner_holds(on.points, 0.0) == {}
+
+
+def test_a_brow_that_would_keep_under_half_is_shortened_whole():
+    """When less than half of the blamed points' moves is safe, every moved point of their
+    organ is shortened together: before, a low brow kept 0.40 of its head's move and 0.96
+    of its middle's, and the brow kinked (seen on the astronaut's angry; here both brow heads
+    are blamed, so both brows are shortened whole)."""
+    from helpers import face68
+
+    from facegen.deformation.expressions import get_expression
+    from facegen.deformation.mesh.field import point_arrays, safe_field
+
+    p68 = face68()
+    p68[23:26, 1] += 12
+    p68[43:45, 1] -= 4
+    fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
+    disp = get_expression("brow_lower").displacements(fp)
+    pts = {n: np.asarray(p, float) for n, p in fp.items()}
+    located = [n for n in pts if fp.meta[n].source != "correction"]
+    names, xy, d, pinned = point_arrays(pts, disp, located)
+    _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=False)
+    keep = dict(zip(names, k, strict=True))
+    brow = [keep[f"brow_l_{s}"] for s in ("inner", "top", "center", "inner_upper")]
+    assert max(brow) == min(brow) and 0 < brow[0] < 0.5

@@ -62,8 +62,9 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
                            up CHEEK_LID_RAISE lower_lid.
 ``lid_tighten`` (AU7)      ``eye_{s}_bottom`` up LID_TIGHTEN_LOWER lower_lid, ``eye_{s}_top``
                            down LID_TIGHTEN_UPPER upper_lid.
-``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.26 and out 0.18 lip_length; the lips
-                           stretched thin and the lower lip curved up with the corners.
+``lip_corner_pull`` (AU12) ``mouth_{s}_corner`` up 0.26 and out 0.18 lip_length, but to at
+                           most CORNER_LIFT above ``mouth_center`` (a smile is not smiled
+                           again); the lips stretched thin, the lower lip curved up.
 ``lip_corner_depress``     ``mouth_{s}_corner`` down CORNER_DEPRESS and out CORNER_DEPRESS_OUT
 (AU15)                     lip_length; the lips' sides down 1/10: the mouth arches down.
 ``chin_raise`` (AU17)      ``chin_center`` (a skin point, :data:`SKIN_POINTS`) up 1/12
@@ -102,6 +103,7 @@ __all__ = [
     "CHEEK_RAISE",
     "CHIN_KEEP",
     "CORNER_DEPRESS",
+    "CORNER_LIFT",
     "CORNER_DEPRESS_OUT",
     "EXPRESSIONS",
     "EYE_CLOSE",
@@ -289,10 +291,21 @@ class Move:
     keep_from: str | None = None    # "point", "point,point" (a line) or "contour": see
     #                                 LIP_KEEP and CHEEK_KEEP
     keep: float = 0.0               # the move stops this fraction of the way short of it
+    # (point, amount): part of the move itself, not a limit: the point ends at most
+    # ``amount`` (in ``unit``, times the intensity) above ``point`` (along the face frame), the
+    # move shortened (its direction kept) by the height it already has; see CORNER_LIFT
+    up_to: tuple[str, float] | None = None
 
     def __post_init__(self):
         if self.unit not in UNITS:
             raise InvalidParamsError(f"unknown unit {self.unit!r}; choose from {', '.join(UNITS)}")
+        if self.up_to is not None:
+            try:
+                ref, amount = self.up_to
+                object.__setattr__(self, "up_to", (str(ref), float(amount)))
+            except (TypeError, ValueError):
+                raise InvalidParamsError(f"up_to must be (point, amount), got {self.up_to!r}") \
+                    from None
         if isinstance(self.keep_gap, Mapping):    # per warp mode: kept hashable
             object.__setattr__(self, "keep_gap", tuple(sorted(
                 (str(k), float(g)) for k, g in self.keep_gap.items())))
@@ -315,6 +328,8 @@ class Move:
                              else dict(self.keep_gap))
         if self.keep_from is not None:
             d.update(keep_from=self.keep_from, keep=self.keep)
+        if self.up_to is not None:
+            d["up_to"] = list(self.up_to)
         return d
 
     @classmethod
@@ -328,7 +343,8 @@ class Move:
                        factor=float(d.get("factor", 1.0)),
                        keep_gap=_gap_from(d.get("keep_gap")),
                        keep_from=None if d.get("keep_from") is None else str(d["keep_from"]),
-                       keep=float(d.get("keep", 0.0)))
+                       keep=float(d.get("keep", 0.0)),
+                       up_to=None if d.get("up_to") is None else tuple(d["up_to"]))
         except (TypeError, ValueError) as exc:
             raise InvalidParamsError(f"bad move {dict(d)!r}: {exc}") from None
 
@@ -447,6 +463,9 @@ class Expression:
                     unit = 1.0 if mv.unit == "px" else _unit(units, mv.unit, side, name)
                     sign = -1.0 if side == "r" else 1.0
                     d = scale * unit * (mv.out * sign * u + mv.down * v)
+                    if mv.up_to is not None:
+                        d = _up_to(d, pts, name, mv.up_to[0].format(s=s),
+                                   scale * unit * mv.up_to[1], v)
                 if name not in pts:
                     raise MeshError(f"expression {self.name!r} moves point {name!r}, which is "
                                     "missing; add it (or the correction points)", point=name)
@@ -531,6 +550,21 @@ class Expression:
     def from_json(cls, text_or_path: str | Path) -> Expression:
         """From JSON text or a file path (written by :meth:`to_json`)."""
         return cls.from_dict(load_json(text_or_path, what="expression"))
+
+
+def _up_to(d: np.ndarray, pts, name: str, ref: str, most: float, v: np.ndarray
+           ) -> np.ndarray:
+    """Move ``d`` of point ``name``, shortened (its direction kept) so that the point ends at
+    most ``most`` pixels above ``ref`` along the face frame's up (-``v``): a point already
+    that high keeps still (:attr:`Move.up_to`)."""
+    if name not in pts or ref not in pts:
+        return d
+    up = -float(d @ v)
+    if up <= 0:
+        return d
+    height = float((pts[ref] - pts[name]) @ v)      # how far the point is above ref now
+    room = max(most - height, 0.0)
+    return d * min(1.0, room / up)
 
 
 def _gap_from(g: Any) -> float | dict[str, float] | None:
@@ -701,6 +735,13 @@ LID_TIGHTEN_LOWER = 0.5
 #: angry: an angry face keeps its upper lids up).
 LID_TIGHTEN_UPPER = 0.1
 
+#: AU12 on a face that already smiles: the corners end at most this share of the lip length
+#: above the mouth's centre, AU12's own lift measured from the lip line rather than from
+#: where the corners are (a neutral closed mouth has them 0.05 below to 0.09 above it on the
+#: dev faces, a smile 0.11-0.16 above, so a smile keeps about half of the move); the move is
+#: shortened, its direction kept; part of the move, not a limit (the share counts what is
+#: left). A full AU12 on a smile drew a grin from ear to ear.
+CORNER_LIFT = 0.26
 #: AU15, lip corner depressor (depressor anguli oris): the corners down this share of the lip
 #: length (0.4 drew a cartoon's wavy mouth on the dev faces; at 0.27 sad reads at a glance
 #: and an independent classifier sees nearly the same rise of P(sad))...
@@ -757,7 +798,7 @@ LID_TIGHTEN_ACTION = Expression("lid_tighten", (
 
 LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
     Move("mouth_{s}_corner", out=0.18, down=-0.26, unit="lip_length",
-         keep_from="contour", keep=CHEEK_KEEP),
+         keep_from="contour", keep=CHEEK_KEEP, up_to=("mouth_center", CORNER_LIFT)),
     Move("mouth_top", down=1 / 20, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
     Move("mouth_bottom", down=-1 / 16, unit="lip_length", keep_from="mouth_center",
          keep=LIP_KEEP),

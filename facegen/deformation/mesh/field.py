@@ -536,12 +536,14 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
         if not who:
             break
         who |= {twin[i] for i in who if i in twin}
-        # the blamed points first; when no share of their moves is safe (shortening only
-        # some points of an organ folds it between them and the others), every moved point
-        # of their organs together
+        # the blamed points first; when less than half of their moves is safe, every moved
+        # point of their organs together: holding a brow's head while its middle and its
+        # upper point go down kinks the brow (and when no share of the blamed moves is safe,
+        # shortening only some points of an organ folds it between them and the others)
         organs = set(garr[sorted(who)].tolist())
         whole = {int(i) for i in np.flatnonzero(moved & np.isin(garr, list(organs)))}
-        for cand in (who, whole):
+
+        def safe_share(cand):
             sel = np.zeros(len(xy), bool)
             sel[sorted(cand)] = True
             lo, hi = 0.0, 1.0
@@ -554,8 +556,13 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
                     hi = mid
                 else:
                     lo = mid
-            if lo > 0 or cand == whole:
-                break
+            return sel, lo
+
+        sel, lo = safe_share(who)
+        if lo < 0.5 and whole != who:
+            sel_w, lo_w = safe_share(whole)
+            if lo_w > 0 or lo == 0:
+                sel, lo = sel_w, lo_w
         k[sel] *= lo
         f, off, bad = trial(k)
         if not off.size and not len(bad):
