@@ -306,10 +306,11 @@ def test_without_limits_is_the_table(fp):
     assert set(lim) <= set(free)
 
 
-@pytest.mark.xfail(strict=True, reason="the faded field's fold test shortens the brow heads "
-                   "moving together more than the paper's triangles do (issue 21: the share "
-                   "applied is below 0.9 where no real fold forces it)")
 def test_generate_applies_the_limits_of_its_mode(fp):
+    """The paper's triangles keep FROWN_KEEP_GAP of the brow gap; the C1 mode and the faded
+    field only stop short of crossing (FROWN_KEEP_GAP_SMOOTH), so their brow heads come
+    closer. (With no gap kept at all the faded field's heads met, merged and moved a quarter
+    of the triangles' move.)"""
     from helpers import face_image
 
     import facegen

@@ -7,7 +7,6 @@ safety (MeshError, or clamp) -> the backward (t, s) warp with Eq. 12-13.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -391,19 +390,6 @@ def _smooth_safe(mesh: OrganMesh, dst: np.ndarray, min_area_fraction: float, cla
         if not bad.size:
             break
     return tr, st, k
-
-
-def field_limits(expr: Expression) -> Expression:
-    """The expression with the safety limit that guards the paper's triangles, not the face,
-    turned off: the brow heads' kept gap (``keep_gap``, FROWN_KEEP_GAP) exists because the
-    strip of triangles between the brow heads tears; the faded field
-    (``WarpParams.fade > 0``) does not need it (its own fold test keeps the brow heads
-    apart). The limits that keep lids and lips from crossing and the mouth corners inside
-    the face stay."""
-    moves = tuple(dataclasses.replace(m, keep_gap=None) if m.keep_gap is not None else m
-                  for m in expr.moves)
-    parts = tuple((field_limits(p), wgt) for p, wgt in expr.parts)
-    return dataclasses.replace(expr, moves=moves, parts=parts)
 
 
 def _add_moves(disp: dict, table: dict, displacements: Mapping | None, movable: set) -> None:
@@ -842,7 +828,10 @@ def generate(image: Any, points: Any, expression: str | Expression | Mapping | N
     limits_mode = mode if wp.fade == 0 else "smooth"
     table = dict(expr.displacements(fp, intensity=intensity, limits=False, mode=limits_mode))
     if wp.fade > 0:
-        disp = dict(field_limits(expr).displacements(fp, intensity=intensity))
+        # the limits of the smooth mode: the brow heads only stop short of crossing
+        # (FROWN_KEEP_GAP_SMOOTH); without any gap kept they met, their targets merged and
+        # the field could reach neither
+        disp = dict(expr.displacements(fp, intensity=intensity, mode="smooth"))
         skin = skin_points(fp)
         _add_moves(disp, table, displacements, set(fp.keys()) | set(skin))
         return _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
