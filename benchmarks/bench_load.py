@@ -67,37 +67,58 @@ TITLES = {"input": "Input", "skin": "Skin", "cleanup": "Noise filtering",
           "face": "Face region", "eyes": "Eyes and brows", "mouth": "Mouth and nose",
           "points": "Points", "expression": "Expression", "export": "Export"}
 CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordinates"]'
-#: Counts the app's runs (the attribute Streamlit sets on its root while a script runs)
+#: Counts the app's runs from the messages the server sends the page (a ForwardMsg per
+#: WebSocket frame): ``new_session`` (field 4) starts a run, ``script_finished`` (field 6) ends
+#: it unless its status is FINISHED_EARLY_FOR_RERUN (2: another run follows at once). Not from
+#: the ``data-test-script-state`` attribute Streamlit puts on its root: a browser busy with
+#: other sessions may take a quick run's messages in one task, React draws once, and the
+#: attribute goes from "notRunning" (or "rerunRequested") back to "notRunning" without ever
+#: being "running": the harness then waited 120 s for a run that had come and gone (the "lost"
+#: sidebar clicks of issue #25; tests/test_load_harness.py).
 RUNS_SCRIPT = """
 (() => {
-  window.__runs = 0; window.__dones = 0;
-  const hook = () => {
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (!app) { setTimeout(hook, 50); return; }
-    let last = app.getAttribute('data-test-script-state');
-    if (last === 'running') window.__runs += 1;
-    // every value the attribute took, from the records (a run may start and end between
-    // two calls of the observer)
-    new MutationObserver((records) => {
-      const seq = records.map(r => r.oldValue).concat(
-        [app.getAttribute('data-test-script-state')]).slice(1);
-      for (const now of seq) {
-        if (now === last) continue;
-        if (now === 'running') window.__runs += 1;
-        else if (last === 'running') window.__dones += 1;
-        last = now;
-      }
-    }).observe(app, {attributes: true, attributeOldValue: true,
-                     attributeFilter: ['data-test-script-state']});
+  window.__runs = 0; window.__running = false; window.__doneAt = 0;
+  const varint = (b, at) => {
+    let x = 0, s = 1, c;
+    do { c = b[at.i++]; x += (c & 0x7f) * s; s *= 128; } while ((c & 0x80) && at.i < b.length);
+    return x;
   };
-  if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', hook);
-  else hook();
+  const seen = (data) => {
+    if (!(data instanceof ArrayBuffer)) return;
+    const b = new Uint8Array(data), at = {i: 0};
+    while (at.i < b.length) {            // the message's top-level fields
+      const tag = varint(b, at), f = Math.floor(tag / 8), w = tag & 7;
+      let v = null;
+      if (w === 0) v = varint(b, at);
+      else if (w === 2) { const len = varint(b, at); at.i += len; }
+      else if (w === 1) at.i += 8;
+      else if (w === 5) at.i += 4;
+      else return;
+      if (f === 4) { window.__runs += 1; window.__running = true; }
+      else if (f === 6 && v !== 2) {
+        window.__running = false; window.__doneAt = performance.now();
+      }
+    }
+  };
+  const Native = window.WebSocket;
+  window.WebSocket = class extends Native {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener('message', (e) => seen(e.data));
+    }
+  };
 })();
 """
+#: The page is done: a run began after the action (``n`` runs before it) and ended, the
+#: frontend had 150 ms to take the last messages, its own state is neither "running" nor
+#: "rerunRequested" (a page link or a rerun asked for and not yet taken: Streamlit's status
+#: widget shows both as running), no placeholder is left and every image is loaded
 IDLE = """(n) => {
   const app = document.querySelector('[data-testid="stApp"]');
-  if (!app || window.__runs === undefined || window.__runs <= n) return false;
-  if (app.getAttribute('data-test-script-state') === 'running') return false;
+  if (!app || window.__runs === undefined || window.__runs <= n || window.__running) return false;
+  if (performance.now() - window.__doneAt < 150) return false;
+  const state = app.getAttribute('data-test-script-state');
+  if (state === 'running' || state === 'rerunRequested') return false;
   if (document.querySelector('[data-testid="stSkeleton"]')) return false;
   if (document.querySelector('[data-testid="stSpinner"]')) return false;
   return Array.from(document.images).every(i => i.complete);
@@ -289,6 +310,9 @@ class Result:
 
 
 class Session:
+    #: seconds an action may take to start a run of the app before it counts as an error
+    run_timeout = 120.0
+
     def __init__(self, browser, url: str, plan: Plan, res: Result):
         self.browser, self.url, self.plan, self.res = browser, url, plan, res
 
@@ -316,9 +340,11 @@ class Session:
         if rerun:
             try:
                 await self.page.wait_for_function("(n) => (window.__runs || 0) > n", arg=n,
-                                                  polling=20, timeout=120_000)
+                                                  polling=20, timeout=self.run_timeout * 1000)
             except Exception:   # no run came of it
-                self.res.errors.append(f"no run of the app within 120 s of {action}")
+                what = getattr(action, "__self__", None) or getattr(action, "__qualname__", action)
+                self.res.errors.append(
+                    f"no run of the app within {self.run_timeout:.0f} s of {what}")
                 n = -1
             await self.page.wait_for_function(IDLE, arg=min(n, await self.runs() - 1),
                                               polling=50, timeout=600_000)
