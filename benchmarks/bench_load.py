@@ -306,7 +306,20 @@ class Result:
     moves: list[float] = field(default_factory=list)       # seconds per slider move
     exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
     errors: list[str] = field(default_factory=list)
+    #: Streamlit's own frontend errors that workbench/browser.py lists as benign (a picture
+    #: swapped during a rerun): counted apart, not as errors
+    benign: list[str] = field(default_factory=list)
     rounds: int = 0
+
+
+def benign_page_error(exc) -> bool:
+    """Whether a page error is one of Streamlit's own that workbench/browser.py lists as
+    benign (``BENIGN_PAGE_ERRORS``)."""
+    if str(REPO / "workbench") not in sys.path:
+        sys.path.insert(0, str(REPO / "workbench"))
+    import browser
+
+    return browser.benign_page_error(exc)
 
 
 class Session:
@@ -322,7 +335,8 @@ class Session:
         await self.ctx.add_init_script(RUNS_SCRIPT)
         self.page = await self.ctx.new_page()
         self.page.set_default_timeout(300_000)
-        self.page.on("pageerror", lambda exc: self.res.errors.append(f"pageerror: {exc}"))
+        self.page.on("pageerror", lambda exc: (self.res.benign if benign_page_error(exc) else
+                                               self.res.errors).append(f"pageerror: {exc}"))
         return self
 
     async def __aexit__(self, *exc):
@@ -684,6 +698,10 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     print(f"errors in any page: {len(errors)}   (target 0)")
     for name, e in errors[:20]:
         print(f"  {name}: {e}")
+    benign = [e for r in results + solo for e in r.benign]
+    if benign:
+        print(f"  and {len(benign)} of Streamlit's own benign page errors, not counted "
+              f"(workbench/browser.py BENIGN_PAGE_ERRORS): {sorted(set(benign))}")
     print(f"exports bit-identical to the session alone"
           f"{' (--pairs: to the other session of the same photo)' if args.pairs else ''}: "
           f"{sum(same)}/{len(same)}   (target: all)")
@@ -701,21 +719,23 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     out = {"sessions": len(results), "seconds": args.seconds, "errors": len(errors),
            "identical": sum(same), "p50_alone": p50a, "p95_alone": p95a, "p50": p50,
            "p95": p95, "p95_ratio": p95 / p95a, "rss_idle_gb": rep["rss_idle"] / GB,
-           "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB}
+           "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB,
+           "benign_page_errors": len(benign)}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]
         serr = [(r.plan.photo.name, e) for r in ss for e in r.errors]
+        sbenign = sum(len(r.benign) for r in ss)
         drift = soak["end"] / soak["settled"] - 1
         left = sum(r.rounds == -1 for r in ss)
         print(f"soak {soak['t1'] - soak['t0']:.0f} s: {len(ss)} sessions arrived and left "
               f"({left} of them mid-analysis), "
-              f"{len(serr)} errors; RSS settled after the first minute "
+              f"{len(serr)} errors (and {sbenign} benign); RSS settled after the first minute "
               f"{soak['settled'] / GB:.2f} GB, at the end {soak['end'] / GB:.2f} GB "
               f"({drift:+.1%}, target within 10 %), peak {rep['peak_soak'] / GB:.2f} GB")
         for name, e in serr[:10]:
             print(f"  {name}: {e}")
-        out.update(soak_sessions=len(ss), soak_errors=len(serr),
+        out.update(soak_sessions=len(ss), soak_errors=len(serr), soak_benign=sbenign,
                    soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
                    soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
         errors += serr
