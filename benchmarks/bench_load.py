@@ -77,7 +77,7 @@ CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordin
 #: sidebar clicks of issue #25; tests/test_load_harness.py).
 RUNS_SCRIPT = """
 (() => {
-  window.__runs = 0; window.__running = false; window.__doneAt = 0;
+  window.__runs = 0; window.__running = false; window.__doneAt = 0; window.__startAt = [];
   const varint = (b, at) => {
     let x = 0, s = 1, c;
     do { c = b[at.i++]; x += (c & 0x7f) * s; s *= 128; } while ((c & 0x80) && at.i < b.length);
@@ -94,7 +94,10 @@ RUNS_SCRIPT = """
       else if (w === 1) at.i += 8;
       else if (w === 5) at.i += 4;
       else return;
-      if (f === 4) { window.__runs += 1; window.__running = true; }
+      if (f === 4) {
+        window.__runs += 1; window.__running = true;
+        window.__startAt.push(performance.now());
+      }
       else if (f === 6 && v !== 2) {
         window.__running = false; window.__doneAt = performance.now();
       }
@@ -273,19 +276,50 @@ def tree_rss(pid: int) -> int:
     return total
 
 
+def tree_cpu(pid: int) -> dict[int, float]:
+    """CPU seconds (user + system) of ``pid`` and each of its descendants, by pid."""
+    import psutil
+
+    try:
+        p = psutil.Process(pid)
+        procs = [p, *p.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return {}
+    out = {}
+    for q in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            t = q.cpu_times()
+            out[q.pid] = t.user + t.system
+    return out
+
+
 class Sampler(threading.Thread):
-    """The server's RSS every ``every`` seconds, with time stamps."""
+    """The server's RSS every ``every`` seconds, with time stamps; and the CPU seconds of the
+    server and of everything else this process started (Playwright's driver and chromium: the
+    browsers, which on this machine share the server's cores as they would not in a room)."""
 
     def __init__(self, pid: int, every: float = 1.0):
         super().__init__(daemon=True)
         self.pid, self.every = pid, every
         self.samples: list[tuple[float, int]] = []
+        self.cpu_server: dict[int, float] = {}
+        self.cpu_browsers: dict[int, float] = {}
         self._halt = threading.Event()
 
     def run(self):
         while not self._halt.is_set():
             self.samples.append((time.monotonic(), tree_rss(self.pid)))
+            server = tree_cpu(self.pid)
+            self.cpu_server.update(server)
+            for q, t in tree_cpu(os.getpid()).items():
+                if q not in server and q != os.getpid():
+                    self.cpu_browsers[q] = t
             self._halt.wait(self.every)
+
+    def cpu(self) -> tuple[float, float]:
+        """CPU seconds so far: (the server, the browsers) (a process that ended counts with
+        its last sample)."""
+        return sum(self.cpu_server.values()), sum(self.cpu_browsers.values())
 
     def stop(self):
         self._halt.set()
@@ -304,6 +338,9 @@ class Sampler(threading.Thread):
 class Result:
     plan: Plan
     moves: list[float] = field(default_factory=list)       # seconds per slider move
+    #: of each move, the seconds from its first run's start to its last run's end (the
+    #: server's messages, as the page got them): the server's part of the move
+    runs: list[float] = field(default_factory=list)
     exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
     errors: list[str] = field(default_factory=list)
     #: Streamlit's own frontend errors that workbench/browser.py lists as benign (a picture
@@ -399,8 +436,14 @@ class Session:
         thumb = self.page.locator('[data-testid="stSlider"]').filter(has_text=label) \
             .locator('input[type="range"]').first
         await thumb.focus()
+        n = await self.runs()
         dt = await self.act(lambda: self.page.keyboard.press(key))
         self.res.moves.append(dt)
+        server = await self.page.evaluate(
+            "(n) => window.__startAt[n] === undefined ? null"
+            " : (window.__doneAt - window.__startAt[n]) / 1000", n)
+        if server is not None:
+            self.res.runs.append(server)
         return dt
 
     async def place_point(self, name: str = "mouth_r_corner") -> None:
@@ -536,6 +579,7 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             t0 = time.monotonic()
             results = await asyncio.gather(*(run_session(b, url, p, seconds) for p in plans_))
             report["together_s"] = time.monotonic() - t0
+            report["cpu"] = sampler.cpu()
             report["results"] = results
             report["peak"] = sampler.peak()
             await asyncio.sleep(20)
@@ -610,7 +654,8 @@ def load_alone(path: Path, ps: list[Plan]) -> list[Result]:
     for p, d in zip(ps, saved, strict=True):
         if d["photo"] != p.photo.name:
             raise SystemExit(f"{path} is of other sessions ({d['photo']} vs {p.photo.name})")
-        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"]))
+        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"],
+                          runs=d.get("runs", [])))
     return out
 
 
@@ -658,7 +703,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
         if args.alone_to:
             args.alone_to.write_text(json.dumps(
-                [{"photo": r.plan.photo.name, "moves": r.moves, "exports": r.exports,
+                [{"photo": r.plan.photo.name, "moves": r.moves, "runs": r.runs,
+                  "exports": r.exports,
                   "errors": r.errors} for r in solo], indent=1))
             if args.alone_only:
                 return 0
@@ -714,13 +760,26 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
           f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 {p95:.2f} s "
           f"({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
+    solo_runs = [m for r in solo for m in r.runs]
+    runs = [m for r in results for m in r.runs]
+    if solo_runs and runs:
+        print(f"  of which the server's run (its start to its end, as the page got them): "
+              f"alone p50 {pct(solo_runs, 50):.2f} s p95 {pct(solo_runs, 95):.2f} s; "
+              f"{len(results)} at once p50 {pct(runs, 50):.2f} s p95 {pct(runs, 95):.2f} s; "
+              f"p95 ratio {pct(runs, 95) / pct(solo_runs, 95):.2f}x")
+    cpu_server, cpu_browsers = rep["cpu"]
+    print(f"CPU while the {len(results)} were at once ({rep['together_s']:.0f} s on "
+          f"{os.cpu_count()} cores): the server {cpu_server:.0f} s, the browsers (chromium and "
+          f"Playwright's driver, on the same cores here) {cpu_browsers:.0f} s")
     print(f"server RSS: idle {rep['rss_idle'] / GB:.2f} GB, peak {rep['peak'] / GB:.2f} GB "
           f"(target <= 4 GB), 20 s after the sessions left {rep['rss_after'] / GB:.2f} GB")
     out = {"sessions": len(results), "seconds": args.seconds, "errors": len(errors),
            "identical": sum(same), "p50_alone": p50a, "p95_alone": p95a, "p50": p50,
            "p95": p95, "p95_ratio": p95 / p95a, "rss_idle_gb": rep["rss_idle"] / GB,
            "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB,
-           "benign_page_errors": len(benign)}
+           "benign_page_errors": len(benign),
+           "run_p95_alone": pct(solo_runs, 95), "run_p95": pct(runs, 95),
+           "cpu_server_s": cpu_server, "cpu_browsers_s": cpu_browsers}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]
