@@ -16,7 +16,9 @@ Printed, in one run:
   session alone on a fresh server (target: all);
 * **slider moves**: p50/p95 of the time from the key press to the page done (its run over and
   every image loaded), N at once against each session alone (the same moves), and the ratio
-  (target p95 <= 4x);
+  (target p95 <= 4x); then the server's part of it (the run's start to its end, from the
+  server's messages) and the CPU seconds of the server and of the browsers while the N are at
+  once (here the browsers run on the server's cores, as in a room they would not);
 * **memory**: the server's peak RSS (the ``facegen workbench`` process and its Streamlit
   child), and its RSS after the sessions left (target peak <= 4 GB);
 * **soak** (``--soak``): sessions arriving and leaving (each with a new photo, a fresh content
