@@ -16,7 +16,9 @@ Printed, in one run:
   session alone on a fresh server (target: all);
 * **slider moves**: p50/p95 of the time from the key press to the page done (its run over and
   every image loaded), N at once against each session alone (the same moves), and the ratio
-  (target p95 <= 4x);
+  (target p95 <= 4x); then the server's part of it (the run's start to its end, from the
+  server's messages) and the CPU seconds of the server and of the browsers while the N are at
+  once (here the browsers run on the server's cores, as in a room they would not);
 * **memory**: the server's peak RSS (the ``facegen workbench`` process and its Streamlit
   child), and its RSS after the sessions left (target peak <= 4 GB);
 * **soak** (``--soak``): sessions arriving and leaving (each with a new photo, a fresh content
@@ -67,37 +69,61 @@ TITLES = {"input": "Input", "skin": "Skin", "cleanup": "Noise filtering",
           "face": "Face region", "eyes": "Eyes and brows", "mouth": "Mouth and nose",
           "points": "Points", "expression": "Expression", "export": "Export"}
 CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordinates"]'
-#: Counts the app's runs (the attribute Streamlit sets on its root while a script runs)
+#: Counts the app's runs from the messages the server sends the page (a ForwardMsg per
+#: WebSocket frame): ``new_session`` (field 4) starts a run, ``script_finished`` (field 6) ends
+#: it unless its status is FINISHED_EARLY_FOR_RERUN (2: another run follows at once). Not from
+#: the ``data-test-script-state`` attribute Streamlit puts on its root: a browser busy with
+#: other sessions may take a quick run's messages in one task, React draws once, and the
+#: attribute goes from "notRunning" (or "rerunRequested") back to "notRunning" without ever
+#: being "running": the harness then waited 120 s for a run that had come and gone (the "lost"
+#: sidebar clicks of issue #25; tests/test_load_harness.py).
 RUNS_SCRIPT = """
 (() => {
-  window.__runs = 0; window.__dones = 0;
-  const hook = () => {
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (!app) { setTimeout(hook, 50); return; }
-    let last = app.getAttribute('data-test-script-state');
-    if (last === 'running') window.__runs += 1;
-    // every value the attribute took, from the records (a run may start and end between
-    // two calls of the observer)
-    new MutationObserver((records) => {
-      const seq = records.map(r => r.oldValue).concat(
-        [app.getAttribute('data-test-script-state')]).slice(1);
-      for (const now of seq) {
-        if (now === last) continue;
-        if (now === 'running') window.__runs += 1;
-        else if (last === 'running') window.__dones += 1;
-        last = now;
-      }
-    }).observe(app, {attributes: true, attributeOldValue: true,
-                     attributeFilter: ['data-test-script-state']});
+  window.__runs = 0; window.__running = false; window.__doneAt = 0; window.__startAt = [];
+  const varint = (b, at) => {
+    let x = 0, s = 1, c;
+    do { c = b[at.i++]; x += (c & 0x7f) * s; s *= 128; } while ((c & 0x80) && at.i < b.length);
+    return x;
   };
-  if (document.readyState === 'loading') document.addEventListener('DOMContentLoaded', hook);
-  else hook();
+  const seen = (data) => {
+    if (!(data instanceof ArrayBuffer)) return;
+    const b = new Uint8Array(data), at = {i: 0};
+    while (at.i < b.length) {            // the message's top-level fields
+      const tag = varint(b, at), f = Math.floor(tag / 8), w = tag & 7;
+      let v = null;
+      if (w === 0) v = varint(b, at);
+      else if (w === 2) { const len = varint(b, at); at.i += len; }
+      else if (w === 1) at.i += 8;
+      else if (w === 5) at.i += 4;
+      else return;
+      if (f === 4) {
+        window.__runs += 1; window.__running = true;
+        window.__startAt.push(performance.now());
+      }
+      else if (f === 6 && v !== 2) {
+        window.__running = false; window.__doneAt = performance.now();
+      }
+    }
+  };
+  const Native = window.WebSocket;
+  window.WebSocket = class extends Native {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener('message', (e) => seen(e.data));
+    }
+  };
 })();
 """
+#: The page is done: a run began after the action (``n`` runs before it) and ended, the
+#: frontend had 150 ms to take the last messages, its own state is neither "running" nor
+#: "rerunRequested" (a page link or a rerun asked for and not yet taken: Streamlit's status
+#: widget shows both as running), no placeholder is left and every image is loaded
 IDLE = """(n) => {
   const app = document.querySelector('[data-testid="stApp"]');
-  if (!app || window.__runs === undefined || window.__runs <= n) return false;
-  if (app.getAttribute('data-test-script-state') === 'running') return false;
+  if (!app || window.__runs === undefined || window.__runs <= n || window.__running) return false;
+  if (performance.now() - window.__doneAt < 150) return false;
+  const state = app.getAttribute('data-test-script-state');
+  if (state === 'running' || state === 'rerunRequested') return false;
   if (document.querySelector('[data-testid="stSkeleton"]')) return false;
   if (document.querySelector('[data-testid="stSpinner"]')) return false;
   return Array.from(document.images).every(i => i.complete);
@@ -252,19 +278,50 @@ def tree_rss(pid: int) -> int:
     return total
 
 
+def tree_cpu(pid: int) -> dict[int, float]:
+    """CPU seconds (user + system) of ``pid`` and each of its descendants, by pid."""
+    import psutil
+
+    try:
+        p = psutil.Process(pid)
+        procs = [p, *p.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return {}
+    out = {}
+    for q in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            t = q.cpu_times()
+            out[q.pid] = t.user + t.system
+    return out
+
+
 class Sampler(threading.Thread):
-    """The server's RSS every ``every`` seconds, with time stamps."""
+    """The server's RSS every ``every`` seconds, with time stamps; and the CPU seconds of the
+    server and of everything else this process started (Playwright's driver and chromium: the
+    browsers, which on this machine share the server's cores as they would not in a room)."""
 
     def __init__(self, pid: int, every: float = 1.0):
         super().__init__(daemon=True)
         self.pid, self.every = pid, every
         self.samples: list[tuple[float, int]] = []
+        self.cpu_server: dict[int, float] = {}
+        self.cpu_browsers: dict[int, float] = {}
         self._halt = threading.Event()
 
     def run(self):
         while not self._halt.is_set():
             self.samples.append((time.monotonic(), tree_rss(self.pid)))
+            server = tree_cpu(self.pid)
+            self.cpu_server.update(server)
+            for q, t in tree_cpu(os.getpid()).items():
+                if q not in server and q != os.getpid():
+                    self.cpu_browsers[q] = t
             self._halt.wait(self.every)
+
+    def cpu(self) -> tuple[float, float]:
+        """CPU seconds so far: (the server, the browsers) (a process that ended counts with
+        its last sample)."""
+        return sum(self.cpu_server.values()), sum(self.cpu_browsers.values())
 
     def stop(self):
         self._halt.set()
@@ -283,12 +340,31 @@ class Sampler(threading.Thread):
 class Result:
     plan: Plan
     moves: list[float] = field(default_factory=list)       # seconds per slider move
+    #: of each move, the seconds from its first run's start to its last run's end (the
+    #: server's messages, as the page got them): the server's part of the move
+    runs: list[float] = field(default_factory=list)
     exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
     errors: list[str] = field(default_factory=list)
+    #: Streamlit's own frontend errors that workbench/browser.py lists as benign (a picture
+    #: swapped during a rerun): counted apart, not as errors
+    benign: list[str] = field(default_factory=list)
     rounds: int = 0
 
 
+def benign_page_error(exc) -> bool:
+    """Whether a page error is one of Streamlit's own that workbench/browser.py lists as
+    benign (``BENIGN_PAGE_ERRORS``)."""
+    if str(REPO / "workbench") not in sys.path:
+        sys.path.insert(0, str(REPO / "workbench"))
+    import browser
+
+    return browser.benign_page_error(exc)
+
+
 class Session:
+    #: seconds an action may take to start a run of the app before it counts as an error
+    run_timeout = 120.0
+
     def __init__(self, browser, url: str, plan: Plan, res: Result):
         self.browser, self.url, self.plan, self.res = browser, url, plan, res
 
@@ -298,7 +374,8 @@ class Session:
         await self.ctx.add_init_script(RUNS_SCRIPT)
         self.page = await self.ctx.new_page()
         self.page.set_default_timeout(300_000)
-        self.page.on("pageerror", lambda exc: self.res.errors.append(f"pageerror: {exc}"))
+        self.page.on("pageerror", lambda exc: (self.res.benign if benign_page_error(exc) else
+                                               self.res.errors).append(f"pageerror: {exc}"))
         return self
 
     async def __aexit__(self, *exc):
@@ -316,9 +393,11 @@ class Session:
         if rerun:
             try:
                 await self.page.wait_for_function("(n) => (window.__runs || 0) > n", arg=n,
-                                                  polling=20, timeout=120_000)
+                                                  polling=20, timeout=self.run_timeout * 1000)
             except Exception:   # no run came of it
-                self.res.errors.append(f"no run of the app within 120 s of {action}")
+                what = getattr(action, "__self__", None) or getattr(action, "__qualname__", action)
+                self.res.errors.append(
+                    f"no run of the app within {self.run_timeout:.0f} s of {what}")
                 n = -1
             await self.page.wait_for_function(IDLE, arg=min(n, await self.runs() - 1),
                                               polling=50, timeout=600_000)
@@ -359,8 +438,14 @@ class Session:
         thumb = self.page.locator('[data-testid="stSlider"]').filter(has_text=label) \
             .locator('input[type="range"]').first
         await thumb.focus()
+        n = await self.runs()
         dt = await self.act(lambda: self.page.keyboard.press(key))
         self.res.moves.append(dt)
+        server = await self.page.evaluate(
+            "(n) => window.__startAt[n] === undefined ? null"
+            " : (window.__doneAt - window.__startAt[n]) / 1000", n)
+        if server is not None:
+            self.res.runs.append(server)
         return dt
 
     async def place_point(self, name: str = "mouth_r_corner") -> None:
@@ -496,6 +581,7 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             t0 = time.monotonic()
             results = await asyncio.gather(*(run_session(b, url, p, seconds) for p in plans_))
             report["together_s"] = time.monotonic() - t0
+            report["cpu"] = sampler.cpu()
             report["results"] = results
             report["peak"] = sampler.peak()
             await asyncio.sleep(20)
@@ -570,7 +656,8 @@ def load_alone(path: Path, ps: list[Plan]) -> list[Result]:
     for p, d in zip(ps, saved, strict=True):
         if d["photo"] != p.photo.name:
             raise SystemExit(f"{path} is of other sessions ({d['photo']} vs {p.photo.name})")
-        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"]))
+        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"],
+                          runs=d.get("runs", [])))
     return out
 
 
@@ -618,7 +705,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
         if args.alone_to:
             args.alone_to.write_text(json.dumps(
-                [{"photo": r.plan.photo.name, "moves": r.moves, "exports": r.exports,
+                [{"photo": r.plan.photo.name, "moves": r.moves, "runs": r.runs,
+                  "exports": r.exports,
                   "errors": r.errors} for r in solo], indent=1))
             if args.alone_only:
                 return 0
@@ -658,6 +746,10 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     print(f"errors in any page: {len(errors)}   (target 0)")
     for name, e in errors[:20]:
         print(f"  {name}: {e}")
+    benign = [e for r in results + solo for e in r.benign]
+    if benign:
+        print(f"  and {len(benign)} of Streamlit's own benign page errors, not counted "
+              f"(workbench/browser.py BENIGN_PAGE_ERRORS): {sorted(set(benign))}")
     print(f"exports bit-identical to the session alone"
           f"{' (--pairs: to the other session of the same photo)' if args.pairs else ''}: "
           f"{sum(same)}/{len(same)}   (target: all)")
@@ -670,26 +762,41 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
           f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 {p95:.2f} s "
           f"({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
+    solo_runs = [m for r in solo for m in r.runs]
+    runs = [m for r in results for m in r.runs]
+    if solo_runs and runs:
+        print(f"  of which the server's run (its start to its end, as the page got them): "
+              f"alone p50 {pct(solo_runs, 50):.2f} s p95 {pct(solo_runs, 95):.2f} s; "
+              f"{len(results)} at once p50 {pct(runs, 50):.2f} s p95 {pct(runs, 95):.2f} s; "
+              f"p95 ratio {pct(runs, 95) / pct(solo_runs, 95):.2f}x")
+    cpu_server, cpu_browsers = rep["cpu"]
+    print(f"CPU while the {len(results)} were at once ({rep['together_s']:.0f} s on "
+          f"{os.cpu_count()} cores): the server {cpu_server:.0f} s, the browsers (chromium and "
+          f"Playwright's driver, on the same cores here) {cpu_browsers:.0f} s")
     print(f"server RSS: idle {rep['rss_idle'] / GB:.2f} GB, peak {rep['peak'] / GB:.2f} GB "
           f"(target <= 4 GB), 20 s after the sessions left {rep['rss_after'] / GB:.2f} GB")
     out = {"sessions": len(results), "seconds": args.seconds, "errors": len(errors),
            "identical": sum(same), "p50_alone": p50a, "p95_alone": p95a, "p50": p50,
            "p95": p95, "p95_ratio": p95 / p95a, "rss_idle_gb": rep["rss_idle"] / GB,
-           "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB}
+           "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB,
+           "benign_page_errors": len(benign),
+           "run_p95_alone": pct(solo_runs, 95), "run_p95": pct(runs, 95),
+           "cpu_server_s": cpu_server, "cpu_browsers_s": cpu_browsers}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]
         serr = [(r.plan.photo.name, e) for r in ss for e in r.errors]
+        sbenign = sum(len(r.benign) for r in ss)
         drift = soak["end"] / soak["settled"] - 1
         left = sum(r.rounds == -1 for r in ss)
         print(f"soak {soak['t1'] - soak['t0']:.0f} s: {len(ss)} sessions arrived and left "
               f"({left} of them mid-analysis), "
-              f"{len(serr)} errors; RSS settled after the first minute "
+              f"{len(serr)} errors (and {sbenign} benign); RSS settled after the first minute "
               f"{soak['settled'] / GB:.2f} GB, at the end {soak['end'] / GB:.2f} GB "
               f"({drift:+.1%}, target within 10 %), peak {rep['peak_soak'] / GB:.2f} GB")
         for name, e in serr[:10]:
             print(f"  {name}: {e}")
-        out.update(soak_sessions=len(ss), soak_errors=len(serr),
+        out.update(soak_sessions=len(ss), soak_errors=len(serr), soak_benign=sbenign,
                    soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
                    soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
         errors += serr
