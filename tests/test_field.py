@@ -298,25 +298,32 @@ def test_smooth_paper_mesh_shortens_instead_of_raising():
         facegen.generate(big, p * [sx, sy], "sad", params=prm, strict=True)
 
 
+def _brow_lower_arrays(p68):
+    """safe_field's arrays (names, xy, disp, pinned) of AU4 on a 68-point face."""
+    from facegen.deformation.expressions import get_expression
+    from facegen.deformation.mesh.field import point_arrays
+
+    fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
+    disp = get_expression("brow_lower").displacements(fp)
+    pts = {n: np.asarray(p, float) for n, p in fp.items()}
+    located = [n for n in pts if fp.meta[n].source != "correction"]
+    return point_arrays(pts, disp, located)
+
+
 def test_symmetric_preset_is_shortened_on_both_sides():
     """A fold near one brow shortens its mirror image too (``safe_field(symmetric=True)``,
     the default): one brow lowered and the other not reads as a sneer. Without it, only the
     folding side is shortened."""
     from helpers import face68
 
-    from facegen.deformation.expressions import get_expression
-    from facegen.deformation.mesh.field import point_arrays, safe_field
+    from facegen.deformation.mesh.field import safe_field
 
     p68 = face68()
     p68[23:26, 1] += 16         # the left brow (x > 200) low, its upper lid high ...
     p68[43:45, 1] -= 4
     p68[17:22, 0] -= 20         # ... and the right brow and eye further out: the sides differ
     p68[36:42, 0] -= 20
-    fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
-    disp = get_expression("brow_lower").displacements(fp)
-    pts = {n: np.asarray(p, float) for n, p in fp.items()}
-    located = [n for n in pts if fp.meta[n].source != "correction"]
-    names, xy, d, pinned = point_arrays(pts, disp, located)
+    names, xy, d, pinned = _brow_lower_arrays(p68)
     keep = {}
     for sym in (True, False):
         _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=sym)
@@ -423,17 +430,12 @@ def test_a_brow_that_would_keep_under_half_is_shortened_whole():
     are blamed, so both brows are shortened whole)."""
     from helpers import face68
 
-    from facegen.deformation.expressions import get_expression
-    from facegen.deformation.mesh.field import point_arrays, safe_field
+    from facegen.deformation.mesh.field import safe_field
 
     p68 = face68()
     p68[23:26, 1] += 12
     p68[43:45, 1] -= 4
-    fp = facegen.FeaturePoints.from_ibug68(p68).with_corrections()
-    disp = get_expression("brow_lower").displacements(fp)
-    pts = {n: np.asarray(p, float) for n, p in fp.items()}
-    located = [n for n in pts if fp.meta[n].source != "correction"]
-    names, xy, d, pinned = point_arrays(pts, disp, located)
+    names, xy, d, pinned = _brow_lower_arrays(p68)
     _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=False)
     keep = dict(zip(names, k, strict=True))
     brow = [keep[f"brow_l_{s}"] for s in ("inner", "top", "center", "inner_upper")]

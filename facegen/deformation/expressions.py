@@ -809,9 +809,12 @@ LIP_CORNER_PULL_ACTION = Expression("lip_corner_pull", (
                "(the lips stretched thin); upper left/right out 1/12 and up 1/30, lower "
                "left/right out 1/10 and up 1/14 (the lower lip curves up with the corners)")
 
+#: AU15's corner move (sad's and tired's with the lips' sides, angry's alone)
+_CORNERS_DOWN = Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS,
+                     unit="lip_length", keep_from="contour", keep=CHEEK_KEEP)
+
 LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
-    Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS, unit="lip_length",
-         keep_from="contour", keep=CHEEK_KEEP),
+    _CORNERS_DOWN,
     Move("mouth_{s}_upper", down=1 / 10, unit="lip_length"),
     Move("mouth_{s}_lower", down=1 / 10, unit="lip_length"),
 ), description=f"AU15, lip corner depressor (ours): corners down {CORNER_DEPRESS:g} and out "
@@ -824,11 +827,10 @@ LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
 #: left where they are (with the sides arched down too the pressed mouth drew a wave, and
 #: the classifier's P(angry) rose +0.14 on the dev faces against +0.28 with the corners
 #: alone).
-_CORNERS_DOWN_PRESSED = Expression("lip_corner_depress_pressed", (
-    Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEPRESS, unit="lip_length",
-         keep_from="contour", keep=CHEEK_KEEP),
-), description=f"AU15's corners alone (ours, for angry): corners down {CORNER_DEPRESS:g} and "
-               f"out {CORNER_DEPRESS_OUT:g} lip length, the lips' sides stay")
+_CORNERS_DOWN_PRESSED = Expression(
+    "lip_corner_depress_pressed", (_CORNERS_DOWN,),
+    description=f"AU15's corners alone (ours, for angry): corners down {CORNER_DEPRESS:g} "
+                f"and out {CORNER_DEPRESS_OUT:g} lip length, the lips' sides stay")
 
 CHIN_RAISE_ACTION = Expression("chin_raise", (
     Move("chin_center", down=-1 / 12, unit="lip_length"),
