@@ -378,6 +378,10 @@ def test_window_follows_the_jaw_so_the_cheeks_move():
     r = facegen.generate(img, p68, "cheek_raise")
     assert r.applied["cheek_r_center"] > 0.95 and r.applied["cheek_l_center"] > 0.95
     assert "eye_r_below_outer" not in r.table
+    # every moved name is placed: a feature point or a skin point
+    assert set(r.displacements) <= set(r.points) | set(r.skin_points)
+    np.testing.assert_allclose(r.skin_points["cheek_r_center"],
+                               skin_points(r.points)["cheek_r_center"])
     wide = outline_window(r.points, jaw=p68[:17])
     narrow = outline_window(r.points)
     beside = skin_points(r.points)["cheek_r_center"] + [-30.0, 0.0]

@@ -64,7 +64,9 @@ class GenerateResult:
     points : FeaturePoints
         The input points with the correction points.
     displacements : dict name -> (dx, dy)
-        What was applied, in pixels (after clamping).
+        What was applied, in pixels (after clamping): feature points, and the skin points
+        our action units move (``cheek_{s}_center``, ``chin_center``), which lie where
+        ``skin_points`` says.
     clamped : dict name -> float
         Points whose displacement ``clamp=True`` shortened, with the factor kept.
     timings : dict name -> seconds
@@ -91,6 +93,11 @@ class GenerateResult:
         :func:`facegen.deformation.landmarks.moved_points`); None otherwise.
     source : uint8 ndarray (H, W, 3) or None
         The input image (the "before" of the rich display; not a copy).
+    skin_points : dict name -> (x, y)
+        Where the moved skin points of :data:`facegen.deformation.expressions.SKIN_POINTS`
+        were (the faded field moves them as points of its own; empty with ``fade = 0``, whose
+        triangles move their Table 1 stand-ins): with ``points`` it places every key of
+        ``displacements``.
     """
 
     image: np.ndarray
@@ -108,6 +115,7 @@ class GenerateResult:
     faded: FadedField | None = None
     target_points68: np.ndarray | None = None
     source: np.ndarray | None = field(default=None, repr=False)
+    skin_points: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def picture(self) -> np.ndarray:
         """Before (``source``) and after side by side, cropped to the face (the meshes'
@@ -731,6 +739,7 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
         result = _FieldResult(out, None, None, None, None, fp, applied, clamped, timings,
                               table, per_point, {}, faded, mesh_args=mesh_args)
     result.source = img
+    result.skin_points = {n: (float(q[0]), float(q[1])) for n, q in (skin or {}).items()}
     if fp.points68 is not None:
         p68 = np.asarray(fp.points68, dtype=np.float64)
         # where the backward field takes each of the 68 points (Newton's method, as for the

@@ -87,9 +87,14 @@ pd.DataFrame(d, index=["dx", "dy"]).T
 
 
 # %%
+# our action units also move two points of the skin that no feature point marks (the cheek's
+# mound, the chin's boss): expressions.skin_points says where they are
+where = {**dict(pts), **expressions.skin_points(pts)}
+
+
 def arrows(image, disp, scale=1.0, color=(255, 40, 40)):
     """Each point's move (``scale`` times its length) as an arrow from the point (a blue dot)."""
-    moved = {n: pts[n] for n in disp}
+    moved = {n: where[n] for n in disp}
     start = np.array(list(moved.values()), float).reshape(-1, 2)
     end = start + scale * np.array(list(disp.values()), float).reshape(-1, 2)
     pic = draw.draw_arrows(image, start, end, color=color, thickness=2)
