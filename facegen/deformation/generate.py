@@ -619,7 +619,7 @@ def outline_window(points: Mapping[str, Sequence[float]],
         return None
     if jaw is not None:
         try:
-            c, half_width, b = jaw_contour(points, jaw)
+            c, half_width, b = jaw_contour(points, jaw, centre=c, frame=(u, v))
         except MeshError:
             pass                    # the estimate stands
     return OutlineWindow(c, (float(half_width[0]), float(half_width[1])), float(b), u, v,

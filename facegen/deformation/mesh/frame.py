@@ -111,7 +111,9 @@ def face_contour(points: Mapping[str, Sequence[float]]
     return centre, (cu - ur, ul - cu), (1 + CONTOUR_RAISE) * depth
 
 
-def jaw_contour(points: Mapping[str, Sequence[float]], jaw: np.ndarray
+def jaw_contour(points: Mapping[str, Sequence[float]], jaw: np.ndarray, *,
+                centre: np.ndarray | None = None,
+                frame: tuple[np.ndarray, np.ndarray] | None = None
                 ) -> tuple[np.ndarray, tuple[float, float], float]:
     """The face contour of :func:`face_contour` fitted to a jaw line that a detector or a
     person gave (the 17 jaw points of a 68-point set, subject's right ear to left ear): the
@@ -122,14 +124,17 @@ def jaw_contour(points: Mapping[str, Sequence[float]], jaw: np.ndarray
     of the jaw's width at the mouth on the dev faces), which kept the moves of the mouth
     corners and the cheeks from the face's real extent.
 
+    ``centre`` and ``frame``: :func:`face_contour`'s centre and :func:`face_frame`'s
+    ``(u, v)`` when the caller has them already (else computed here).
+
     Raises
     ------
     MeshError
         As :func:`face_contour`, or the jaw points are not 17 finite points below the
         contour's centre on both sides.
     """
-    centre = face_contour(points)[0]
-    u, v = face_frame(points)
+    centre = face_contour(points)[0] if centre is None else np.asarray(centre, np.float64)
+    u, v = face_frame(points) if frame is None else frame
     q = np.asarray(jaw, dtype=np.float64)
     if q.shape != (17, 2) or not np.isfinite(q).all():
         raise MeshError("the jaw line needs 17 finite points (68-point set, 0-16)",
