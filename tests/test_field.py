@@ -239,7 +239,7 @@ def test_grid_triangles_cover_the_grid_once_with_every_point():
     """The field's mesh: a conforming triangulation of the grid box (areas add up to the
     box, every inner edge shared by exactly two triangles, no edge on three), every point a
     vertex, nothing degenerate; the mesh generate warps the triangles mode by."""
-    from facegen.deformation.generate import grid_triangles
+    from facegen.deformation.mesh.grid import grid_triangles
     from facegen.deformation.mesh.transform import signed_areas
 
     rng = np.random.default_rng(3)
@@ -258,6 +258,105 @@ def test_grid_triangles_cover_the_grid_once_with_every_point():
     _, count = np.unique(edges, axis=0, return_counts=True)
     assert count.max() == 2
     assert set(range(len(pts))) <= set(tri.ravel().tolist())
+
+
+def _check_conforming(pts, xs, ys, dropped, tri):
+    """Areas add up to the grid box, no edge on three triangles, an inner edge on two, every
+    point a vertex, nothing degenerate."""
+    from facegen.deformation.mesh.transform import signed_areas
+
+    gx, gy = np.meshgrid(xs, ys)
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    xy = np.vstack([pts, grid[~dropped]])
+    area = np.abs(signed_areas(xy, tri))
+    assert area.min() > 1e-6
+    np.testing.assert_allclose(area.sum(), (xs[-1] - xs[0]) * (ys[-1] - ys[0]), rtol=1e-9)
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    uniq, count = np.unique(edges, axis=0, return_counts=True)
+    assert count.max() == 2
+    # an edge on one triangle only lies on the box's boundary
+    a, b = xy[uniq[count == 1, 0]], xy[uniq[count == 1, 1]]
+    on = lambda v, lo, hi: (np.abs(v - lo) < 1e-9) | (np.abs(v - hi) < 1e-9)  # noqa: E731
+    assert ((on(a[:, 0], xs[0], xs[-1]) & (a[:, 0] == b[:, 0]))
+            | (on(a[:, 1], ys[0], ys[-1]) & (a[:, 1] == b[:, 1]))).all()
+    assert set(range(len(pts))) <= set(tri.ravel().tolist())
+
+
+def test_grid_cells_fan_lone_points_and_triangulate_crowds_conformingly():
+    """Points alone in their cells are fanned (no Delaunay), crowded ones (sharing cells, on
+    the grid's edge, on grid lines, whole-pixel coordinates) fall back to the rectangles; the
+    mesh is conforming in every configuration, with field_grid's rule (the node nearest each
+    point dropped) and with the old one (nodes within a third of a step)."""
+    from facegen.deformation.mesh.grid import _nearest, _patches, grid_cells
+
+    fanned = fell_back = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        step = float(rng.integers(3, 9))
+        xs = np.unique(np.r_[np.arange(0.0, 120.0, step), 121.0])
+        ys = np.unique(np.r_[np.arange(0.0, 90.0, step), 92.0])
+        n = int(rng.integers(1, 30))
+        pts = rng.uniform([0.5, 0.5], [120.5, 91.5], (n, 2))
+        if seed % 2:
+            pts = np.round(pts)             # whole pixels: many on grid lines
+        pts = pts[(pts[:, 0] > 0) & (pts[:, 0] < 121) & (pts[:, 1] > 0) & (pts[:, 1] < 92)]
+        keep = [k for k in range(len(pts))
+                if not (np.hypot(*(pts[:k] - pts[k]).T) < 0.5).any()]
+        pts = pts[keep]
+        gx, gy = np.meshgrid(xs, ys)
+        grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        if seed % 4 < 2:
+            dropped = np.zeros(len(grid), bool)
+            dropped[_nearest(ys, pts[:, 1]) * len(xs) + _nearest(xs, pts[:, 0])] = True
+        else:
+            dropped = (np.hypot(*(grid[:, None] - pts[None]).transpose(2, 0, 1)).min(axis=1)
+                       < step / 3)
+        edge = ((grid[:, 0] == xs[0]) | (grid[:, 0] == xs[-1]) | (grid[:, 1] == ys[0])
+                | (grid[:, 1] == ys[-1]))
+        dropped &= ~edge
+        # a kept node on a point would be a degenerate vertex: such a case is not a mesh
+        d = np.hypot(*(grid[~dropped][:, None] - pts[None]).transpose(2, 0, 1))
+        if d.size and d.min() < 0.05:
+            continue
+        cells = grid_cells(pts, xs, ys, dropped)
+        _check_conforming(pts, xs, ys, dropped, cells.triangles())
+        ci = np.clip(np.searchsorted(xs, pts[:, 0], side="right") - 1, 0, len(xs) - 2)
+        cj = np.clip(np.searchsorted(ys, pts[:, 1], side="right") - 1, 0, len(ys) - 2)
+        fans = _patches(pts, xs, ys, dropped.reshape(len(ys), len(xs)), ci, cj)
+        fanned += len(fans)
+        fell_back += len(pts) - len(fans)
+    assert fanned > 100 and fell_back > 20, (fanned, fell_back)
+
+
+def test_triangles_mode_warps_the_grid_as_its_listed_mesh():
+    """The faded triangles mode warps by the grid (regular cells in closed form, the fans
+    and rectangles scan-converted): the image is the listed mesh's warp_mesh within one grey
+    level at a few pixels, the numpy path is the compiled one, and the mesh is made when
+    first read (every moved point a vertex at its target); the result pickles."""
+    import pickle
+
+    from facegen.deformation.warp import warp_grid, warp_mesh
+    from facegen.tools.synthetic import render_face
+
+    f0 = render_face(0)
+    prm = facegen.Params().replace(warp={"mode": "triangles"})
+    for e in ("happy", "sad", "angry"):
+        r = facegen.generate(f0.image, f0.points, e, params=prm)
+        assert "face" not in r.__dict__.get("_mesh_parts", {})
+        back = pickle.loads(pickle.dumps(r))
+        tr = r.transforms["face"]
+        listed = warp_mesh(f0.image, tr)
+        diff = np.abs(listed.astype(int) - r.image).max(axis=2)
+        assert diff.max() <= 1 and (diff > 0).mean() < 1e-3, (e, diff.max(), (diff > 0).sum())
+        moved_listed = (listed != f0.image).any(axis=2)
+        moved = (r.image != f0.image).any(axis=2)
+        assert moved.sum() > 1000 and (moved != moved_listed).sum() <= 0.002 * moved.sum()
+        assert np.array_equal(warp_grid(f0.image, back._mesh_args, backend="numpy"),
+                              r.image)
+        names = r.meshes["face"].names
+        for n in ("mouth_r_corner", "mouth_top"):
+            np.testing.assert_allclose(tr.dst[names.index(n)], r.target_points[n], atol=1e-6)
+        assert np.array_equal(back.target_mesh, r.target_mesh)
 
 
 def test_smooth_mode_makes_its_mesh_when_asked():

@@ -36,9 +36,10 @@ from facegen.deformation.mesh.frame import (
     face_frame,
     jaw_contour,
 )
+from facegen.deformation.mesh.grid import FieldGrid, field_grid
 from facegen.deformation.mesh.smooth import SmoothTransform
 from facegen.deformation.mesh.transform import MeshTransform, OrganMesh, signed_areas
-from facegen.deformation.warp import warp_field, warp_mesh, warp_smooth
+from facegen.deformation.warp import warp_field, warp_grid, warp_mesh, warp_smooth
 from facegen.errors import InvalidParamsError, MeshError
 from facegen.io import load_image
 from facegen.params import Params, WarpParams
@@ -175,8 +176,11 @@ class GenerateResult:
 def _lazy_mesh(name: str) -> property:
     def get(self):
         if self._mesh_parts.get(name) is None and self._mesh_args is not None:
-            mesh, tr = field_mesh(*self._mesh_args[:4], step=self._mesh_args[4],
-                                  min_area_fraction=self._mesh_args[5])
+            if isinstance(self._mesh_args, FieldGrid):
+                mesh, tr = self._mesh_args.mesh()
+            else:
+                mesh, tr = field_mesh(*self._mesh_args[:4], step=self._mesh_args[4],
+                                      min_area_fraction=self._mesh_args[5])
             self._mesh_parts.update(source_mesh=mesh.xy[mesh.triangles],
                                     target_mesh=tr.dst[tr.triangles], meshes={"face": mesh},
                                     transforms={"face": tr})
@@ -189,9 +193,11 @@ def _lazy_mesh(name: str) -> property:
 
 
 class _FieldResult(GenerateResult):
-    """A :class:`GenerateResult` of the faded field's smooth mode: the field's mesh (only
-    drawn, :func:`field_mesh`) is made when one of ``source_mesh``, ``target_mesh``,
-    ``meshes`` or ``transforms`` is first read, not by generate (the warp does not use it)."""
+    """A :class:`GenerateResult` of the faded field: the field's mesh as triangles
+    (:func:`field_mesh`; in the smooth mode only drawn, in the triangles mode the
+    :class:`~facegen.deformation.mesh.grid.FieldGrid` the warp used, its regular cells
+    listed) is made when one of ``source_mesh``, ``target_mesh``, ``meshes`` or
+    ``transforms`` is first read, not by generate (the warp does not need it)."""
 
     def __init__(self, *args: Any, mesh_args: tuple | None = None, **kwargs: Any) -> None:
         self._mesh_args = mesh_args
@@ -419,102 +425,17 @@ def _add_moves(disp: dict, table: dict, displacements: Mapping | None, movable: 
         table[n] = (old[0] + dx, old[1] + dy)
 
 
-def grid_triangles(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndarray
-                   ) -> np.ndarray:
-    """Triangles over ``pts`` and the nodes of the rectilinear grid ``xs`` x ``ys`` not
-    ``dropped``, vertices numbered ``pts`` first, then the kept nodes row by row.
-
-    Away from the points each grid cell is split along its diagonal from lower left to
-    upper right (a Delaunay triangulation of those nodes; the other diagonal gives one grey
-    level more band measure on df_img14 sad); the cells holding a point or touching a
-    dropped node, with one cell around them, are gathered into rectangles of cells
-    (merged until none overlap), each triangulated by Delaunay over its own nodes and
-    points. The rectangles' edges carry the same grid nodes as the cells beside them, so
-    the mesh is conforming; the one large Delaunay of the whole grid (slow: qhull on many
-    co-circular points) is avoided.
-
-    Parameters
-    ----------
-    pts : ndarray (P, 2)
-        Points strictly inside the grid's extent, none closer than a few hundredths of a
-        pixel to another or to a kept node.
-    xs, ys : ndarray
-        Increasing node coordinates (at least two each).
-    dropped : bool ndarray (len(ys) * len(xs),)
-        Nodes left out (row-major).
-
-    Returns
-    -------
-    int64 ndarray (T, 3)
-    """
-    from scipy.ndimage import binary_dilation, find_objects, label
-    from scipy.spatial import Delaunay
-
-    nx, ny = len(xs), len(ys)
-    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
-    dropped = np.asarray(dropped, dtype=bool).reshape(ny, nx)
-    special = np.zeros((ny - 1, nx - 1), bool)
-    ci = np.clip(np.searchsorted(xs, pts[:, 0], side="right") - 1, 0, nx - 2)
-    cj = np.clip(np.searchsorted(ys, pts[:, 1], side="right") - 1, 0, ny - 2)
-    special[cj, ci] = True
-    dj, di = np.nonzero(dropped)
-    for oj in (-1, 0):
-        for oi in (-1, 0):
-            jj, ii = dj + oj, di + oi
-            ok = (jj >= 0) & (jj < ny - 1) & (ii >= 0) & (ii < nx - 1)
-            special[jj[ok], ii[ok]] = True
-    special = binary_dilation(special, np.ones((3, 3), bool))
-    # rectangles of cells: the bounding boxes of the special regions, merged while any two
-    # overlap
-    boxes = [[sl[0].start, sl[0].stop, sl[1].start, sl[1].stop]
-             for sl in find_objects(label(special, np.ones((3, 3), int))[0]) if sl is not None]
-    merged = True
-    while merged:
-        merged = False
-        for a in range(len(boxes)):
-            for b in range(a + 1, len(boxes)):
-                p, q = boxes[a], boxes[b]
-                if p[0] < q[1] and q[0] < p[1] and p[2] < q[3] and q[2] < p[3]:
-                    boxes[a] = [min(p[0], q[0]), max(p[1], q[1]), min(p[2], q[2]),
-                                max(p[3], q[3])]
-                    del boxes[b]
-                    merged = True
-                    break
-            if merged:
-                break
-    free = np.ones((ny - 1, nx - 1), bool)
-    for j0, j1, i0, i1 in boxes:
-        free[j0:j1, i0:i1] = False
-    node = np.full(ny * nx, -1, np.int64)
-    kept = ~dropped.reshape(-1)
-    node[kept] = len(pts) + np.arange(int(kept.sum()))
-    node = node.reshape(ny, nx)
-    fj, fi = np.nonzero(free)
-    a, b = node[fj, fi], node[fj, fi + 1]
-    c, d = node[fj + 1, fi], node[fj + 1, fi + 1]
-    tris = [np.stack([a, b, c], axis=1), np.stack([b, d, c], axis=1)]
-    gx, gy = np.meshgrid(xs, ys)
-    for j0, j1, i0, i1 in boxes:
-        blk = node[j0:j1 + 1, i0:i1 + 1]
-        bx, by = gx[j0:j1 + 1, i0:i1 + 1], gy[j0:j1 + 1, i0:i1 + 1]
-        have = blk >= 0
-        inside = np.flatnonzero((ci >= i0) & (ci < i1) & (cj >= j0) & (cj < j1))
-        ids = np.concatenate([inside, blk[have]])
-        xy = np.vstack([pts[inside], np.stack([bx[have], by[have]], axis=1)])
-        tris.append(ids[Delaunay(xy).simplices])
-    return np.vstack(tris).astype(np.int64)
-
-
 def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
                shape: Sequence[int], *, step: int | None = None,
                min_area_fraction: float = WarpParams.min_area_fraction
                ) -> tuple[OrganMesh, MeshTransform]:
-    """The faded field sampled on a mesh: the points' targets and a grid ``step`` pixels
-    apart over the field's support (a sixth of the smallest radius by default; generate uses a
-    tenth in the triangles mode), triangulated in the target (:func:`grid_triangles`); each
-    vertex's source is its target plus the field there.
-    What ``WarpParams.mode = "triangles"`` warps by (one affine map per triangle), and what
-    is drawn in the other mode.
+    """The faded field sampled on a mesh (:func:`facegen.deformation.mesh.grid.field_grid`,
+    every triangle listed: :meth:`~facegen.deformation.mesh.grid.FieldGrid.mesh`): the
+    points' targets and a grid ``step`` pixels apart over the field's support (a sixth of
+    the smallest radius by default; generate uses a tenth in the triangles mode); each
+    vertex's source is its target plus the field there. What ``WarpParams.mode =
+    "triangles"`` warps by (one affine map per triangle; :func:`warp_grid` does it without
+    listing the regular cells), and what is drawn in the other mode.
 
     Returns
     -------
@@ -522,80 +443,8 @@ def field_mesh(field: FadedField, names: Sequence[str], targets: np.ndarray,
         ``"face"``: source positions; grid vertices are named ``field_NNNN``.
     transform : MeshTransform
     """
-    h, w = int(shape[0]), int(shape[1])
-    tg = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
-    names = list(names)
-    if field.empty:
-        step = step or 64
-        x0, y0, x1, y1 = 0, 0, w, h
-    else:
-        step = step or max(2, int(float(field.radii.min()) / 6))
-        x0, y0, x1, y1 = field.box((h, w))
-        pad = step
-        x0, y0 = max(x0 - pad, 0), max(y0 - pad, 0)
-        x1, y1 = min(x1 + pad, w), min(y1 + pad, h)
-    xs = np.unique(np.r_[np.arange(x0, x1, step), x1 - 1]).astype(np.float64)
-    ys = np.unique(np.r_[np.arange(y0, y1, step), y1 - 1]).astype(np.float64)
-    gx, gy = np.meshgrid(xs, ys)
-    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    inside = (tg[:, 0] >= x0) & (tg[:, 0] <= x1 - 1) & (tg[:, 1] >= y0) & (tg[:, 1] <= y1 - 1)
-    # the points (one of any that coincide), and the grid nodes not too close to them
-    cand = np.flatnonzero(inside)
-    pd = np.hypot(*(tg[cand][:, None] - tg[cand][None]).transpose(2, 0, 1))
-    first = [j for j in range(len(cand)) if not (pd[j, :j] < 0.5).any()]
-    pts_a = tg[cand[first]].reshape(-1, 2)
-    pnames = [names[int(cand[j])] for j in first]
-    if len(pts_a):
-        # grid nodes within a third of a step of a point give way to it
-        near = np.zeros(len(grid), bool)
-        gi = np.round((pts_a - [xs[0], ys[0]]) / step).astype(int)
-        for ix, iy in gi:
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    jx, jy = ix + dx, iy + dy
-                    if 0 <= jx < len(xs) and 0 <= jy < len(ys):
-                        near[jy * len(xs) + jx] = True
-        cl = np.flatnonzero(near)
-        dmin = np.hypot(*(grid[cl][:, None] - pts_a[None]).transpose(2, 0, 1)).min(axis=1)
-        drop = np.zeros(len(grid), bool)
-        drop[cl[dmin < step / 3]] = True
-        grid = grid[~drop]
-    else:
-        drop = np.zeros(len(grid), bool)
-    dropped = drop
-    dst = np.vstack([pts_a, grid])
-    vnames = pnames + [f"field_{k:04d}" for k in range(len(grid))]
-    tri = grid_triangles(pts_a, xs, ys, drop)
-    area = signed_areas(dst, tri)
-    tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
-    tri = tri[np.abs(area) > 1e-9]
-    src = dst + field(dst)
-    src[np.hypot(*(src - dst).T) < 1e-3] = dst[np.hypot(*(src - dst).T) < 1e-3]
-    # a sliver the field turns over (between points closer than the grid): drop its
-    # points' vertices there and triangulate again
-    for _ in range(3):
-        a_src = signed_areas(src, tri)
-        bad = np.flatnonzero(a_src < min_area_fraction * signed_areas(dst, tri))
-        if not bad.size:
-            break
-        drop = {int(i) for t in tri[bad] for i in t if int(i) < len(pts_a)}
-        if not drop:
-            break
-        keep = np.array([i for i in range(len(dst)) if i not in drop])
-        dst, src = dst[keep], src[keep]
-        vnames = [vnames[i] for i in keep]
-        pts_a = pts_a[[i for i in range(len(pts_a)) if i not in drop]]
-        tri = grid_triangles(pts_a, xs, ys, dropped)
-        area = signed_areas(dst, tri)
-        tri[area < 0] = tri[area < 0][:, [0, 2, 1]]
-        tri = tri[np.abs(area) > 1e-9]
-    a_src = signed_areas(src, tri)
-    tri[a_src < 0] = tri[a_src < 0][:, [0, 2, 1]]
-    tri = tri[np.abs(a_src) > 1e-9]
-    src.flags.writeable = False
-    tri.flags.writeable = False
-    mesh = OrganMesh("face", tuple(vnames), src, tri, ())
-    return mesh, MeshTransform(src, dst, tri, names=vnames, min_area_fraction=-np.inf)
+    return field_grid(field, names, targets, shape, step=step,
+                      min_area_fraction=min_area_fraction).mesh()
 
 
 def outline_window(points: Mapping[str, Sequence[float]],
@@ -712,10 +561,14 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
     # mode only draws it: half, made when first asked for (the warp does not need it)
     grid = None if faded.empty else max(2, int(float(faded.radii.min())
                                                / (10 if mode == "triangles" else 2)))
-    mesh_args = (faded, names, targets, img.shape[:2], grid, wp.min_area_fraction)
-    if mode == "triangles" or faded.empty:
+    mesh_args: tuple | FieldGrid = (faded, names, targets, img.shape[:2], grid,
+                                    wp.min_area_fraction)
+    if faded.empty:
         mesh, tr = field_mesh(faded, names, targets, img.shape[:2], step=grid,
                               min_area_fraction=wp.min_area_fraction)
+    elif mode == "triangles":
+        mesh_args = field_grid(faded, names, targets, img.shape[:2], step=grid,
+                               min_area_fraction=wp.min_area_fraction)
     t1 = time.perf_counter()
     # mesh: everything from the points to the warp; of it, the fold-checked field, the
     # points' targets and the field's mesh
@@ -728,10 +581,11 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
         if mode == "smooth":
             warp_field(img, faded, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
         else:
-            warp_mesh(img, tr, kernel=wp.kernel, a=wp.cubic_a, out=out, timings=timings)
+            warp_grid(img, mesh_args, kernel=wp.kernel, a=wp.cubic_a, out=out,
+                      timings=timings)
     timings["total"] = time.perf_counter() - t_start
     per_point, _ = applied_share(table, applied)
-    if mode == "triangles" or faded.empty:
+    if faded.empty:
         result = GenerateResult(out, mesh.xy[mesh.triangles], tr.dst[tr.triangles],
                                 {"face": mesh}, {"face": tr}, fp, applied, clamped, timings,
                                 table, per_point, {}, faded)

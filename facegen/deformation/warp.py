@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from facegen.deformation.mesh.field import FadedField, pixel_map
+from facegen.deformation.mesh.grid import FieldGrid
 from facegen.deformation.mesh.smooth import (
     SmoothTransform,
     barycentric_table,
@@ -24,7 +25,7 @@ from facegen.errors import InvalidParamsError
 from facegen.params import WarpParams
 
 __all__ = ["MODES", "bilinear_kernel", "cubic_kernel", "field_positions", "kernel_weights",
-           "sample", "triangle_ids", "warp_field", "warp_mesh", "warp_smooth"]
+           "sample", "triangle_ids", "warp_field", "warp_grid", "warp_mesh", "warp_smooth"]
 
 KERNELS = ("bicubic", "bilinear")
 #: WarpParams.mode: "triangles" (the paper's piecewise-affine map) or "smooth" (C1).
@@ -473,7 +474,92 @@ def _span_positions_smooth(sy, sxl, sxr, sk, bary, coef, w, x, y,
     return lo_x, hi_x, lo_y, hi_y, finite
 
 
-_NUMBA = None        # the compiled (_sample_kernel, _span_positions, _span_positions_smooth),
+def _grid_positions(xs, ys, nsrc, moved, free, w, x, y, flat):  # pragma: no cover (numba)
+    """Each pixel centre of the grid's free cells whose triangle is warped (a vertex moves
+    and its source is not degenerate, as
+    :meth:`facegen.deformation.mesh.grid.FieldGrid.live_cells` says): its source, the
+    barycentric combination of its triangle's three node sources (the triangle's affine map
+    in closed form: a cell's upper-left triangle holds ``u + v <= 1``), into ``x``, ``y``
+    (float32) and its flat index into ``flat``, cell by cell. A cell holds the pixels from
+    its left and top nodes up to, not including, the next ones (the last cell of a row or
+    column includes them).
+
+    Returns the number of pixels written."""
+    nx = xs.shape[0]
+    ny = ys.shape[0]
+    p = 0
+    for j in range(ny - 1):
+        r0 = int(ys[j])
+        r1 = int(ys[j + 1]) + (1 if j == ny - 2 else 0)
+        hy = ys[j + 1] - ys[j]
+        for i in range(nx - 1):
+            if not free[j, i]:
+                continue
+            m0 = moved[j, i] or moved[j, i + 1] or moved[j + 1, i]
+            m1 = moved[j, i + 1] or moved[j + 1, i + 1] or moved[j + 1, i]
+            if not (m0 or m1):
+                continue
+            ax, ay = nsrc[j, i, 0], nsrc[j, i, 1]
+            bx, by = nsrc[j, i + 1, 0], nsrc[j, i + 1, 1]
+            cx, cy = nsrc[j + 1, i, 0], nsrc[j + 1, i, 1]
+            dx, dy = nsrc[j + 1, i + 1, 0], nsrc[j + 1, i + 1, 1]
+            # a collapsed source triangle is left out, as the listed mesh leaves it
+            if m0 and abs(0.5 * ((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))) <= 1e-9:
+                m0 = False
+            if m1 and abs(0.5 * ((dx - bx) * (cy - by) - (dy - by) * (cx - bx))) <= 1e-9:
+                m1 = False
+            if not (m0 or m1):
+                continue
+            c0 = int(xs[i])
+            c1 = int(xs[i + 1]) + (1 if i == nx - 2 else 0)
+            hx = xs[i + 1] - xs[i]
+            for row in range(r0, r1):
+                v = (row - ys[j]) / hy
+                base = row * w
+                for col in range(c0, c1):
+                    u = (col - xs[i]) / hx
+                    if u + v <= 1.0:
+                        if not m0:
+                            continue
+                        vx = ax + u * (bx - ax) + v * (cx - ax)
+                        vy = ay + u * (by - ay) + v * (cy - ay)
+                    else:
+                        if not m1:
+                            continue
+                        vx = dx + (1.0 - u) * (cx - dx) + (1.0 - v) * (bx - dx)
+                        vy = dy + (1.0 - u) * (cy - dy) + (1.0 - v) * (by - dy)
+                    x[p] = np.float32(vx)
+                    y[p] = np.float32(vy)
+                    flat[p] = base + col
+                    p += 1
+    return p
+
+
+def _grid_positions_numpy(xs, ys, step, nsrc, live, free, w):
+    """:func:`_grid_positions` in numpy (without numba): (flat, x, y)."""
+    cols = np.arange(int(xs[0]), int(xs[-1]) + 1)
+    rows = np.arange(int(ys[0]), int(ys[-1]) + 1)
+    i = np.minimum((cols - xs[0]) // step, len(xs) - 2).astype(np.int64)
+    j = np.minimum((rows - ys[0]) // step, len(ys) - 2).astype(np.int64)
+    u = (cols - xs[i]) / (xs[i + 1] - xs[i])
+    v = (rows - ys[j]) / (ys[j + 1] - ys[j])
+    jj, ii = np.meshgrid(j, i, indexing="ij")
+    uu, vv = np.meshgrid(u, v)
+    upper = uu + vv <= 1.0
+    ok = free[jj, ii] & np.where(upper, live[jj, ii, 0], live[jj, ii, 1])
+    jj, ii, uu, vv, upper = jj[ok], ii[ok], uu[ok], vv[ok], upper[ok]
+    a, b = nsrc[jj, ii], nsrc[jj, ii + 1]
+    c, d = nsrc[jj + 1, ii], nsrc[jj + 1, ii + 1]
+    up = upper[:, None]
+    s = np.where(up, a + uu[:, None] * (b - a) + vv[:, None] * (c - a),
+                 d + (1.0 - uu)[:, None] * (c - d) + (1.0 - vv)[:, None] * (b - d))
+    rr, cc = np.meshgrid(rows, cols, indexing="ij")
+    flat = (rr * w + cc)[ok]
+    return flat.astype(np.int64), s[:, 0].astype(np.float32), s[:, 1].astype(np.float32)
+
+
+_NUMBA = None        # the compiled (_sample_kernel, _span_positions, _span_positions_smooth,
+#                      _grid_positions),
 #                      or False without numba
 
 
@@ -481,7 +567,7 @@ def _numba_sampler():
     """The numba-compiled exact sampler, built on first use (None without numba).
 
     Returns the compiled (:func:`_sample_kernel`, :func:`_span_positions`,
-    :func:`_span_positions_smooth`).
+    :func:`_span_positions_smooth`, :func:`_grid_positions`).
 
     Compiled with ``cache=True`` (kept on disk beside this module, or in numba's user cache
     directory), falling back to an in-memory compile when no cache directory is writable
@@ -494,7 +580,7 @@ def _numba_sampler():
         except ImportError:
             _NUMBA = False
             return None
-        fns = (_sample_kernel, _span_positions, _span_positions_smooth)
+        fns = (_sample_kernel, _span_positions, _span_positions_smooth, _grid_positions)
         try:
             _NUMBA = tuple(numba.njit(cache=True, nogil=True)(f) for f in fns)
         except RuntimeError:          # "cannot cache function ...: no locator available"
@@ -728,46 +814,139 @@ def warp_mesh(image: np.ndarray, transform: MeshTransform, *,
     moved = np.flatnonzero(transform.moved)
     sy, sxl, sxr, sk = _spans(img.shape[:2], transform.dst, transform.triangles, moved)
     t1 = time.perf_counter()
-    if sy.size and out.flags.c_contiguous and out.dtype == np.uint8 \
-            and out.shape == img.shape and img.dtype == np.uint8 \
-            and resolve_backend(backend, kernel, a) == "numba":
-        # compiled: the source positions and flat indices of the pixels (the same float32
-        # numbers as below), then the sampler writing each pixel in place
-        if kernel not in KERNELS:
-            raise InvalidParamsError(f"unknown kernel {kernel!r}; choose from "
-                                     f"{', '.join(KERNELS)}")
+    compiled = _compiled_write(img, out, kernel, a, backend)
+    flat, sx, sy_, box = _span_map(sy, sxl, sxr, transform.affines[sk], img.shape[1], compiled)
+    t2 = time.perf_counter()
+    _write(img, out, flat, sx, sy_, box, kernel=kernel, a=a, backend=backend,
+           compiled=compiled)
+    t3 = time.perf_counter()
+    if timings is not None:
+        for k, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
+            timings[k] = timings.get(k, 0.0) + v
+    return out
+
+
+def _compiled_write(img: np.ndarray, out: np.ndarray, kernel: str, a: float,
+                    backend: str) -> bool:
+    """Whether :func:`_write` samples with the compiled kernel straight into ``out``."""
+    if kernel not in KERNELS:
+        raise InvalidParamsError(f"unknown kernel {kernel!r}; choose from {', '.join(KERNELS)}")
+    return bool(out.flags.c_contiguous and out.dtype == np.uint8 and out.shape == img.shape
+                and img.dtype == np.uint8 and resolve_backend(backend, kernel, a) == "numba")
+
+
+def _span_map(sy, sxl, sxr, aff, w: int, compiled: bool):
+    """The pixels of row spans (:func:`_spans`) and their sources by each span's
+    target -> source affine ``aff`` (S, 2, 3), in float32 as ``a00 x + (a01 y + a02)``:
+    (flat indices, x, y, box), pixels in span order; ``box`` = (min x, max x, min y, max y,
+    all finite) when compiled, else None."""
+    if not sy.size:
+        e = np.zeros(0, np.float32)
+        return np.zeros(0, np.int64), e, e.copy(), None
+    if compiled:
+        # the source positions and flat indices of the pixels (the same float32 numbers as
+        # below)
         n = int((sxr - sxl + 1).sum())
         sx, sy_, flat = np.empty(n, np.float32), np.empty(n, np.float32), np.empty(n, np.int64)
-        aff = np.ascontiguousarray(transform.affines.astype(np.float32)[sk])
-        box = _numba_sampler()[1](sy, sxl, sxr, aff, img.shape[1], sx, sy_, flat)
-        t2 = time.perf_counter()
+        af = np.ascontiguousarray(aff.astype(np.float32))
+        box = _numba_sampler()[1](sy, sxl, sxr, af, w, sx, sy_, flat)
+        return flat, sx, sy_, box
+    # the backward affine of each pixel's triangle in float32, a00 x + (a01 y + a02), the
+    # row term once per span; pixels in span order
+    n = sxr - sxl + 1
+    start = np.cumsum(n) - n
+    flat = np.arange(int(n[-1] + start[-1])) + np.repeat(sy * w + sxl - start, n)
+    xf = (np.arange(flat.size) - np.repeat(start - sxl, n)).astype(np.float32)
+    af = aff.astype(np.float32)                                      # (S, 2, 3)
+    yf = sy.astype(np.float32)
+    sx = np.repeat(af[:, 0, 0], n) * xf
+    sx += np.repeat(af[:, 0, 1] * yf + af[:, 0, 2], n)
+    sy_ = np.repeat(af[:, 1, 0], n) * xf
+    sy_ += np.repeat(af[:, 1, 1] * yf + af[:, 1, 2], n)
+    return flat, sx, sy_, None
+
+
+def _write(img: np.ndarray, out: np.ndarray, flat: np.ndarray, sx: np.ndarray,
+           sy: np.ndarray, box, *, kernel: str, a: float, backend: str,
+           compiled: bool) -> None:
+    """Sample ``img`` at (sx, sy) (Eq. 12-13) into the pixels ``flat`` of ``out``."""
+    if not flat.size:
+        return
+    if compiled:
+        if box is None:
+            fin = bool(np.isfinite(sx).all() and np.isfinite(sy).all())
+            box = (sx.min(), sx.max(), sy.min(), sy.max(), fin) if fin else (0, 0, 0, 0, False)
         src = img if img.ndim == 3 else img[..., None]
-        _sample_numba_into(src, sx, sy_, box, out.reshape(img.shape[0] * img.shape[1], -1), flat,
+        _sample_numba_into(src, sx, sy, box, out.reshape(img.shape[0] * img.shape[1], -1), flat,
                            kernel=kernel, a=a)
-    elif sy.size:
-        # the backward affine of each pixel's triangle in float32, a00 x + (a01 y + a02), the
-        # row term once per span; pixels in span order
-        n = sxr - sxl + 1
-        start = np.cumsum(n) - n
-        flat = np.arange(int(n[-1] + start[-1])) + np.repeat(sy * img.shape[1] + sxl - start, n)
-        xf = (np.arange(flat.size) - np.repeat(start - sxl, n)).astype(np.float32)
-        aff = transform.affines.astype(np.float32)[sk]               # (S, 2, 3)
-        yf = sy.astype(np.float32)
-        sx = np.repeat(aff[:, 0, 0], n) * xf
-        sx += np.repeat(aff[:, 0, 1] * yf + aff[:, 0, 2], n)
-        sy_ = np.repeat(aff[:, 1, 0], n) * xf
-        sy_ += np.repeat(aff[:, 1, 1] * yf + aff[:, 1, 2], n)
-        t2 = time.perf_counter()
-        vals = sample(img, sx, sy_, kernel=kernel, a=a, backend=backend)
-        if out.flags.c_contiguous and out.dtype == np.uint8:
-            # one item per pixel: its channels as a single void of that many bytes
-            cn = out.shape[2] if out.ndim == 3 else 1
-            vals = np.ascontiguousarray(vals, dtype=np.uint8).reshape(-1)
-            out.reshape(-1).view(f"V{cn}")[flat] = vals.view(f"V{cn}")
-        else:
-            out[flat // img.shape[1], flat % img.shape[1]] = vals
+        return
+    vals = sample(img, sx, sy, kernel=kernel, a=a, backend=backend)
+    if out.flags.c_contiguous and out.dtype == np.uint8:
+        # one item per pixel: its channels as a single void of that many bytes
+        cn = out.shape[2] if out.ndim == 3 else 1
+        vals = np.ascontiguousarray(vals, dtype=np.uint8).reshape(-1)
+        out.reshape(-1).view(f"V{cn}")[flat] = vals.view(f"V{cn}")
     else:
-        t2 = t1
+        out[flat // img.shape[1], flat % img.shape[1]] = vals
+
+
+def warp_grid(image: np.ndarray, grid: FieldGrid, *,
+              kernel: str = WarpParams.kernel, a: float = WarpParams.cubic_a,
+              backend: str = "auto", out: np.ndarray | None = None,
+              timings: dict | None = None) -> np.ndarray:
+    """Warp an image by a faded field's grid mesh (``WarpParams.fade > 0``,
+    ``mode="triangles"``; not in the paper): the same backward warp as :func:`warp_mesh`
+    over :meth:`FieldGrid.mesh` (one affine map per triangle, moved triangles only), with
+    the regular cells' pixels mapped in closed form (:func:`_grid_positions`) and only the
+    rectangles around the points scan-converted.
+
+    Parameters
+    ----------
+    image : uint8 ndarray (H, W, C)
+    grid : facegen.deformation.mesh.grid.FieldGrid
+    kernel, a, backend, out, timings
+        As in :func:`warp_mesh`.
+
+    Returns
+    -------
+    uint8 ndarray (H, W, C)
+        Pixels of no moved triangle are the input's, bit for bit.
+    """
+    img = np.asarray(image)
+    if out is None:
+        out = img.copy()
+    t0 = time.perf_counter()
+    h, w = img.shape[:2]
+    compiled = _compiled_write(img, out, kernel, a, backend)
+    tri, aff = grid.box_transform()
+    moved = np.hypot(*(grid.src - grid.dst).T) > 0
+    which = np.flatnonzero(moved[tri].any(axis=1)) if len(tri) else np.zeros(0, np.int64)
+    sy, sxl, sxr, sk = _spans((h, w), grid.dst, tri, which)
+    t1 = time.perf_counter()
+    fb, xb, yb, _ = _span_map(sy, sxl, sxr, aff[sk], w, compiled)
+    # a rectangle's edge pixels on the side of a free cell are that cell's
+    xs, ys, step, free = grid.xs, grid.ys, grid.step, grid.cells.free
+    ci = np.minimum((fb % w - xs[0]) // step, len(xs) - 2).astype(np.int64)
+    cj = np.minimum((fb // w - ys[0]) // step, len(ys) - 2).astype(np.int64)
+    mine = ~free[cj, ci]
+    fb, xb, yb = fb[mine], xb[mine], yb[mine]
+    nsrc = np.ascontiguousarray(grid.node_sources())
+    if compiled:
+        node = grid.cells.node
+        moved_node = np.zeros(node.shape, bool)
+        moved_node[node >= 0] = moved[node[node >= 0]]
+        n = (int(xs[-1]) - int(xs[0]) + 1) * (int(ys[-1]) - int(ys[0]) + 1)
+        ff, xf, yf = np.empty(n, np.int64), np.empty(n, np.float32), np.empty(n, np.float32)
+        n = _numba_sampler()[3](xs, ys, nsrc, moved_node, np.ascontiguousarray(free), w,
+                                xf, yf, ff)
+        ff, xf, yf = ff[:n], xf[:n], yf[:n]
+    else:
+        ff, xf, yf = _grid_positions_numpy(xs, ys, step, nsrc, grid.live_cells(), free, w)
+    flat, sx, sy_ = np.concatenate([ff, fb]), np.concatenate([xf, xb]), \
+        np.concatenate([yf, yb])
+    t2 = time.perf_counter()
+    _write(img, out, flat, sx, sy_, None, kernel=kernel, a=a, backend=backend,
+           compiled=compiled)
     t3 = time.perf_counter()
     if timings is not None:
         for k, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):

@@ -146,8 +146,8 @@ class MeshTransform:
                 f"{self._tname(t)}; use a smaller displacement or intensity, or clamp=True",
                 point=self.names[culprit], triangle=self._tname(t))
         self.moved = (disp[tri] > 0).any(axis=1)
-        self.affines = _affines(dst, src, tri)
-        self.forward_affines = _affines(src, dst, tri)
+        self.affines = affine_maps(dst, src, tri)
+        self.forward_affines = affine_maps(src, dst, tri)
 
     def _tname(self, t) -> tuple[str, str, str]:
         return tuple(self.names[int(i)] for i in t)
@@ -182,7 +182,7 @@ class MeshTransform:
         return self._apply(xy, self.dst, self.affines)
 
 
-def _affines(a_xy: np.ndarray, b_xy: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def affine_maps(a_xy: np.ndarray, b_xy: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """The (T, 2, 3) affine maps taking each triangle of ``a_xy`` onto the same one of ``b_xy``."""
     a = a_xy[tri]                                               # (T, 3, 2)
     b = b_xy[tri]
