@@ -543,3 +543,32 @@ def test_a_brow_that_would_keep_under_half_is_shortened_whole():
     keep = dict(zip(names, k, strict=True))
     brow = [keep[f"brow_l_{s}"] for s in ("inner", "top", "center", "inner_upper")]
     assert max(brow) == min(brow) and 0 < brow[0] < 0.5
+
+
+def test_safe_field_stops_at_the_fold_not_short_of_it():
+    """Two brow heads moved towards each other fold the skin between them past about 0.8 of
+    their moves: safe_field shortens both alike to the largest share its fold test allows,
+    which leaves the map turned over nowhere on a grid ten times finer, and 4 % more of the
+    move does fold it (a search that stopped short, or a check grid that missed the fold,
+    fails one of the two)."""
+    from facegen.deformation.mesh.field import faded_field, organ_group, safe_field
+
+    xy = np.array([[130., 150.], [170., 150.], [100., 150.], [200., 150.], [150., 200.],
+                   [150., 100.]])
+    names = ["brow_r_inner", "brow_l_inner", "brow_r_outer", "brow_l_outer", "nose_tip",
+             "face_top"]
+    disp = np.zeros_like(xy)
+    disp[0], disp[1] = [18.0, 0.0], [-18.0, 0.0]
+    pinned = np.ones(len(xy), bool)
+    _, keep = safe_field(xy, disp, names, pinned, (300, 300), 60.0)
+    assert 0.5 < keep[0] < 1 and keep[0] == keep[1] and (keep[2:] == 1).all()
+
+    def min_det(k):
+        f = faded_field(xy, disp * k[:, None], [organ_group(n) for n in names], pinned, 60.0)
+        g = np.stack(np.meshgrid(np.arange(80, 220, 0.5), np.arange(100, 200, 0.5)),
+                     -1).reshape(-1, 2)
+        _, j = f.evaluate(g, jacobian=True)
+        return ((1 + j[:, 0, 0]) * (1 + j[:, 1, 1]) - j[:, 0, 1] * j[:, 1, 0]).min()
+
+    assert min_det(keep) > 0
+    assert min_det(np.minimum(keep * 1.04, 1.0)) < facegen.Params().warp.min_area_fraction

@@ -107,9 +107,12 @@ class FadedField:
         """``B`` at points ``(N, 2)``: the source of each target point is ``xy + B(xy)``."""
         return self.evaluate(xy)[0]
 
-    def evaluate(self, xy: np.ndarray, *, jacobian: bool = False
+    def evaluate(self, xy: np.ndarray, *, jacobian: bool = False,
+                 window_values: tuple[np.ndarray, np.ndarray] | None = None
                  ) -> tuple[np.ndarray, np.ndarray | None]:
-        """``B`` at ``(N, 2)`` points and, when asked, its Jacobian ``(N, 2, 2)``."""
+        """``B`` at ``(N, 2)`` points and, when asked, its Jacobian ``(N, 2, 2)``;
+        ``window_values``: the window's :meth:`OutlineWindow.evaluate` at ``xy`` when the
+        caller has it (the fold test asks many fields at the same points)."""
         xy = np.ascontiguousarray(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
         out = np.zeros_like(xy)
         jac = np.zeros((len(xy), 2, 2)) if jacobian else None
@@ -136,10 +139,11 @@ class FadedField:
                 jac[near] += ck[None, :, None] * g[:, None, :]
         if self.window is not None:
             if jac is not None:
-                m, gm = self.window.evaluate(xy)
+                m, gm = window_values if window_values is not None \
+                    else self.window.evaluate(xy)
                 jac = m[:, None, None] * jac + out[:, :, None] * gm[:, None, :]
             else:
-                m = self.window.value(xy)
+                m = window_values[0] if window_values is not None else self.window.value(xy)
             out = out * m[:, None]
         return out, jac
 
@@ -403,13 +407,16 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
         pd = np.hypot(*(tgt[idx][:, None] - tgt[idx][None]).transpose(2, 0, 1))
         keep_j: list[int] = []
         rows: list[list[int]] = []
-        for j in range(len(idx)):
-            hit = np.flatnonzero(pd[j, keep_j] < merge) if keep_j else ()
-            if len(hit):
-                rows[int(hit[0])].append(j)
-            else:
-                keep_j.append(j)
-                rows.append([j])
+        if not np.triu(pd < merge, 1).any():
+            keep_j, rows = list(range(len(idx))), [[j] for j in range(len(idx))]
+        else:
+            for j in range(len(idx)):
+                hit = np.flatnonzero(pd[j, keep_j] < merge) if keep_j else ()
+                if len(hit):
+                    rows[int(hit[0])].append(j)
+                else:
+                    keep_j.append(j)
+                    rows.append([j])
         keep = idx[keep_j]
         c = tgt[keep]
         r = res[[rr[0] for rr in rows]]
@@ -424,16 +431,15 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
     return field
 
 
-def _check_points(field: FadedField, shape: Sequence[int], eye_dist: float,
-                  extra: np.ndarray) -> np.ndarray:
-    """Where the fold test samples the field: a grid over its box (a few pixels apart) and
-    ``extra`` (the moved points' targets and the midpoints between close ones)."""
-    x0, y0, x1, y1 = field.box(shape)
+def _check_grid(box: tuple[int, int, int, int], eye_dist: float) -> np.ndarray:
+    """Where the fold test samples the field besides the points: a grid over ``box``
+    (x0, y0, x1, y1), a 12th of the eye distance apart."""
+    x0, y0, x1, y1 = box
     step = max(1, int(eye_dist / 12))
     xs = np.arange(x0, max(x1, x0 + 1), step, dtype=np.float64)
     ys = np.arange(y0, max(y1, y0 + 1), step, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
-    return np.vstack([np.stack([gx.ravel(), gy.ravel()], axis=1), extra])
+    return np.stack([gx.ravel(), gy.ravel()], axis=1)
 
 
 def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: np.ndarray,
@@ -446,9 +452,10 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
 
     The backward map ``p -> p + B(p)`` folds where the determinant of its Jacobian is at or
     below ``min_area_fraction`` (or above its inverse), sampled on a grid a 12th of the eye
-    distance apart and at the points. Each organ whose support holds such a place gets its
-    moves scaled by the largest safe factor (bisection), until none folds; a point moved
-    off the image is shortened the same way.
+    distance apart (over the box the full moves' supports can reach) and at the points.
+    Each organ whose support holds such a place gets its moves scaled by the largest safe
+    factor (bisection), until none folds; a point moved off the image is shortened the
+    same way.
 
     Parameters
     ----------
@@ -488,19 +495,37 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     close = np.hypot(*(tgt0[:, None] - tgt0[None]).transpose(2, 0, 1)) < eye_dist / 12
     ii, jj = np.nonzero(np.triu(close, 1))
     mids = 0.5 * (tgt0[ii] + tgt0[jj])
+    # one grid for every trial: the box any shortened field can reach (each radial
+    # function sits on a point's target, between its source and its full target, with at
+    # most its organ's full radius), and the window there computed once
+    length = np.hypot(*disp.T)
+    rmax = max([fade * float(length[moved & (np.asarray(groups) == g)].max())
+                for g in set(np.asarray(groups)[moved].tolist())] + [fade_min * eye_dist, 2.0])
+    reach = pinned | moved
+    hull = FadedField(np.vstack([xy[reach], tgt0[reach]]), np.full(2 * int(reach.sum()), rmax),
+                      np.ones((2 * int(reach.sum()), 2)), window)
+    grid = _check_grid(hull.box(shape), eye_dist) if moved.any() else np.zeros((0, 2))
+    grid_window = window.evaluate(grid) if window is not None and len(grid) else None
+    tried: dict[bytes, tuple] = {}
 
     def trial(k):
+        key = k.tobytes()
+        if key in tried:
+            return tried[key]
         d = disp * k[:, None]
         f = faded_field(xy, d, groups, pinned, eye_dist, fade=fade, fade_min=fade_min,
                         window=window)
         t = xy + d
         off = np.flatnonzero(moved & ((t[:, 0] < 0) | (t[:, 0] > w - 1) | (t[:, 1] < 0)
                                       | (t[:, 1] > h - 1)))
-        pts = _check_points(f, shape, eye_dist, np.vstack([t[moved], mids]))
-        _, jac = f.evaluate(pts, jacobian=True)
+        extra = np.vstack([t[moved], mids])
+        pts = np.vstack([grid, extra])
+        jac = np.concatenate([f.evaluate(grid, jacobian=True, window_values=grid_window)[1],
+                              f.evaluate(extra, jacobian=True)[1]])
         det = (1 + jac[:, 0, 0]) * (1 + jac[:, 1, 1]) - jac[:, 0, 1] * jac[:, 1, 0]
         bad = pts[(det <= lo_det) | (det >= hi_det)]
-        return f, off, bad
+        tried[key] = (f, off, bad)
+        return tried[key]
 
     def blame(off, bad, k):
         """The moved points to shorten: those off the image, and for each place that folds

@@ -73,6 +73,14 @@ def _ring(j0: int, j1: int, i0: int, i1: int) -> list[tuple[int, int]]:
     return top + right + bottom + left
 
 
+def _box_sums(table: np.ndarray, j0, j1, i0, i1) -> np.ndarray:
+    """Sums of ``table`` over the blocks [j0, j1) x [i0, i1) (arrays of block corners), from
+    its summed-area table."""
+    sat = np.zeros((table.shape[0] + 1, table.shape[1] + 1), np.int64)
+    sat[1:, 1:] = table.astype(np.int64).cumsum(axis=0).cumsum(axis=1)
+    return sat[j1, i1] - sat[j0, i1] - sat[j1, i0] + sat[j0, i0]
+
+
 def _patches(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndarray,
              ci: np.ndarray, cj: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
     """The points that can be fanned alone: point k -> the cells (j0, j1, i0, i1) it takes.
@@ -84,39 +92,37 @@ def _patches(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndarra
     its boundary or more than one inside, a point not strictly inside its patch, and
     patches that share a cell."""
     nx, ny = len(xs), len(ys)
-    out: dict[int, tuple[int, int, int, int]] = {}
-    owner = np.full((ny - 1, nx - 1), -1, np.int64)
-    clash: set[int] = set()
-    for k, (x, y) in enumerate(pts):
-        i, j = int(ci[k]), int(cj[k])
-        corners = [(j + a, i + b) for a in (0, 1) for b in (0, 1)]
-        gone = [(jj, ii) for jj, ii in corners if dropped[jj, ii]]
-        if len(gone) > 1:
-            continue
-        if gone:
-            jn, in_ = gone[0]
-            box = (jn - 1, jn + 1, in_ - 1, in_ + 1)
-        else:
-            on_x, on_y = x == xs[i], y == ys[j]
-            box = (j - 1 if on_y else j, j + 1, i - 1 if on_x else i, i + 1)
-        j0, j1, i0, i1 = box
-        if j0 < 0 or i0 < 0 or j1 > ny - 1 or i1 > nx - 1:
-            continue
-        if not (xs[i0] < x < xs[i1] and ys[j0] < y < ys[j1]):
-            continue
-        inner = dropped[j0 + 1:j1, i0 + 1:i1]
-        if any(dropped[jj, ii] for jj, ii in _ring(*box)) or int(inner.sum()) != len(gone):
-            continue
-        cells = owner[j0:j1, i0:i1]
-        taken = cells[cells >= 0]
-        if taken.size:
-            clash.update(int(t) for t in taken)
-            clash.add(k)
-        cells[cells < 0] = k
-        out[k] = box
-    for k in clash:
-        out.pop(k, None)
-    return out
+    if not len(pts):
+        return {}
+    x, y = pts[:, 0], pts[:, 1]
+    corner = np.stack([dropped[cj + a, ci + b] for a in (0, 1) for b in (0, 1)], axis=1)
+    gone = corner.sum(axis=1)
+    which = corner.argmax(axis=1)                   # the dropped corner (when one is)
+    jn, in_ = cj + which // 2, ci + which % 2
+    on_x, on_y = x == xs[ci], y == ys[cj]
+    j0 = np.where(gone == 1, jn - 1, np.where(on_y, cj - 1, cj))
+    j1 = np.where(gone == 1, jn + 1, cj + 1)
+    i0 = np.where(gone == 1, in_ - 1, np.where(on_x, ci - 1, ci))
+    i1 = np.where(gone == 1, in_ + 1, ci + 1)
+    ok = (gone <= 1) & (j0 >= 0) & (i0 >= 0) & (j1 <= ny - 1) & (i1 <= nx - 1)
+    j0, j1, i0, i1 = (np.clip(v, 0, n) for v, n in ((j0, ny - 1), (j1, ny - 1),
+                                                    (i0, nx - 1), (i1, nx - 1)))
+    ok &= (xs[i0] < x) & (x < xs[i1]) & (ys[j0] < y) & (y < ys[j1])
+    # the block's nodes: none dropped but the one the point replaces (inside the block)
+    ok &= _box_sums(dropped, j0, j1 + 1, i0, i1 + 1) == gone
+    ok &= _box_sums(dropped, j0 + 1, np.maximum(j1, j0 + 1), i0 + 1,
+                    np.maximum(i1, i0 + 1)) == gone
+    # no cell taken twice
+    cover = np.zeros((ny, nx), np.int64)
+    k = np.flatnonzero(ok)
+    np.add.at(cover, (j0[k], i0[k]), 1)
+    np.add.at(cover, (j0[k], i1[k]), -1)
+    np.add.at(cover, (j1[k], i0[k]), -1)
+    np.add.at(cover, (j1[k], i1[k]), 1)
+    cover = cover.cumsum(axis=0).cumsum(axis=1)[:ny - 1, :nx - 1]
+    ok[k] &= _box_sums(cover > 1, j0[k], j1[k], i0[k], i1[k]) == 0
+    return {int(q): (int(j0[q]), int(j1[q]), int(i0[q]), int(i1[q]))
+            for q in np.flatnonzero(ok)}
 
 
 def grid_cells(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndarray
@@ -171,6 +177,9 @@ def grid_cells(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndar
                 jj, ii = dj + oj, di + oi
                 ok = (jj >= 0) & (jj < ny - 1) & (ii >= 0) & (ii < nx - 1)
                 special[jj[ok], ii[ok]] = True
+        if not special.any():
+            boxes, inbox = [], np.zeros((ny - 1, nx - 1), bool)
+            break
         special = binary_dilation(special, np.ones((3, 3), bool))
         # rectangles of cells: the bounding boxes of the special regions, merged while any
         # two overlap (the first overlapping pair in index order each time, into the lower)
@@ -202,11 +211,17 @@ def grid_cells(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndar
     node[kept] = len(pts) + np.arange(int(kept.sum()))
     node = node.reshape(ny, nx)
     tris = [np.zeros((0, 3), np.int64)]
+    # the fans, one shape of patch at a time: (k, ring node m, ring node m + 1)
+    shapes: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
     for k, (j0, j1, i0, i1) in fans.items():
         free[j0:j1, i0:i1] = False
-        ring = [int(node[j, i]) for j, i in _ring(j0, j1, i0, i1)]
-        tris.append(np.array([[k, ring[m], ring[(m + 1) % len(ring)]]
-                              for m in range(len(ring))], dtype=np.int64))
+        shapes.setdefault((j1 - j0, i1 - i0), []).append((k, j0, i0))
+    for (dj, di), group in shapes.items():
+        ring = np.array(_ring(0, dj, 0, di), dtype=np.int64)          # (R, 2) offsets
+        g = np.array(group, dtype=np.int64)
+        ids = node[g[:, 1, None] + ring[None, :, 0], g[:, 2, None] + ring[None, :, 1]]
+        tris.append(np.stack([np.repeat(g[:, 0], len(ring)), ids.ravel(),
+                              np.roll(ids, -1, axis=1).ravel()], axis=1))
     for j0, j1, i0, i1 in boxes:
         blk = node[j0:j1 + 1, i0:i1 + 1]
         hj, hi = np.nonzero(blk >= 0)
