@@ -412,26 +412,26 @@ def _brow_lower_arrays(p68):
 def test_symmetric_preset_is_shortened_on_both_sides():
     """A fold near one brow shortens its mirror image too (``safe_field(symmetric=True)``,
     the default): one brow lowered and the other not reads as a sneer. Without it, only the
-    folding side is shortened."""
-    from helpers import face68
-
+    folding side is shortened. Both brow heads move down alike; an eye point sits close below
+    the right one only (the gap and the move vary: the fold test samples a grid)."""
     from facegen.deformation.mesh.field import safe_field
 
-    p68 = face68()
-    p68[23:26, 1] += 16         # the left brow (x > 200) low, its upper lid high ...
-    p68[43:45, 1] -= 4
-    p68[17:22, 0] -= 20         # ... and the right brow and eye further out: the sides differ
-    p68[36:42, 0] -= 20
-    names, xy, d, pinned = _brow_lower_arrays(p68)
-    keep = {}
-    for sym in (True, False):
-        _, k = safe_field(xy, d, names, pinned, (400, 400), 80.0, symmetric=sym)
-        keep[sym] = dict(zip(names, k, strict=True))
-    free, both = keep[False], keep[True]
-    tops = sorted((free["brow_l_top"], free["brow_r_top"]))
-    assert tops[0] < tops[1] == 1.0                              # one side is shortened
-    for s in ("top", "center", "inner", "inner_upper"):
-        assert both[f"brow_l_{s}"] == both[f"brow_r_{s}"] < 1.0
+    names = ["brow_r_inner", "brow_l_inner", "eye_r_top", "eye_l_top", "nose_tip", "face_top"]
+    one_sided = 0
+    for gap in (22.0, 25.0, 28.0, 32.0):
+        for move in (14.0, 18.0, 22.0):
+            xy = np.array([[100., 100.], [200., 100.], [100., 100. + gap], [200., 170.],
+                           [150., 250.], [150., 30.]])
+            d = np.zeros_like(xy)
+            d[0] = d[1] = [0.0, move]
+            pinned = np.ones(len(xy), bool)
+            both = safe_field(xy, d, names, pinned, (300, 300), 100.0)[1]
+            free = safe_field(xy, d, names, pinned, (300, 300), 100.0, symmetric=False)[1]
+            assert both[0] == both[1] == min(free[0], free[1])
+            assert (both[2:] == 1).all() and (free[2:] == 1).all()
+            if free[0] < 1 == free[1]:
+                one_sided += 1
+    assert one_sided >= 2
 
 
 def test_jaw_contour_puts_the_jaw_on_the_outline():

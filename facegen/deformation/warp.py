@@ -536,26 +536,34 @@ def _grid_positions(xs, ys, nsrc, moved, free, w, x, y, flat):  # pragma: no cov
 
 
 def _grid_positions_numpy(xs, ys, step, nsrc, live, free, w):
-    """:func:`_grid_positions` in numpy (without numba): (flat, x, y)."""
+    """:func:`_grid_positions` in numpy (without numba): (flat, x, y), one row of cells at a
+    time (the memory of one band, not of the whole box)."""
     cols = np.arange(int(xs[0]), int(xs[-1]) + 1)
-    rows = np.arange(int(ys[0]), int(ys[-1]) + 1)
     i = np.minimum((cols - xs[0]) // step, len(xs) - 2).astype(np.int64)
-    j = np.minimum((rows - ys[0]) // step, len(ys) - 2).astype(np.int64)
     u = (cols - xs[i]) / (xs[i + 1] - xs[i])
-    v = (rows - ys[j]) / (ys[j + 1] - ys[j])
-    jj, ii = np.meshgrid(j, i, indexing="ij")
-    uu, vv = np.meshgrid(u, v)
-    upper = uu + vv <= 1.0
-    ok = free[jj, ii] & np.where(upper, live[jj, ii, 0], live[jj, ii, 1])
-    jj, ii, uu, vv, upper = jj[ok], ii[ok], uu[ok], vv[ok], upper[ok]
-    a, b = nsrc[jj, ii], nsrc[jj, ii + 1]
-    c, d = nsrc[jj + 1, ii], nsrc[jj + 1, ii + 1]
-    up = upper[:, None]
-    s = np.where(up, a + uu[:, None] * (b - a) + vv[:, None] * (c - a),
-                 d + (1.0 - uu)[:, None] * (c - d) + (1.0 - vv)[:, None] * (b - d))
-    rr, cc = np.meshgrid(rows, cols, indexing="ij")
-    flat = (rr * w + cc)[ok]
-    return flat.astype(np.int64), s[:, 0].astype(np.float32), s[:, 1].astype(np.float32)
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    for j in range(len(ys) - 1):
+        if not (free[j] & live[j].any(axis=1)).any():
+            continue
+        rows = np.arange(int(ys[j]), int(ys[j + 1]) + (1 if j == len(ys) - 2 else 0))
+        v = (rows - ys[j]) / (ys[j + 1] - ys[j])
+        uu, vv = np.meshgrid(u, v)
+        ii = np.broadcast_to(i, uu.shape)
+        upper = uu + vv <= 1.0
+        ok = free[j, ii] & np.where(upper, live[j, ii, 0], live[j, ii, 1])
+        ii, uu, vv, upper = ii[ok], uu[ok], vv[ok], upper[ok]
+        a, b = nsrc[j, ii], nsrc[j, ii + 1]
+        c, d = nsrc[j + 1, ii], nsrc[j + 1, ii + 1]
+        up = upper[:, None]
+        src = np.where(up, a + uu[:, None] * (b - a) + vv[:, None] * (c - a),
+                       d + (1.0 - uu)[:, None] * (c - d) + (1.0 - vv)[:, None] * (b - d))
+        flat = (rows[:, None] * w + cols[None, :])[ok]
+        parts.append((flat.astype(np.int64), src[:, 0].astype(np.float32),
+                      src[:, 1].astype(np.float32)))
+    if not parts:
+        e = np.zeros(0, np.float32)
+        return np.zeros(0, np.int64), e, e.copy()
+    return tuple(np.concatenate(p) for p in zip(*parts, strict=True))
 
 
 _NUMBA = None        # the compiled (_sample_kernel, _span_positions, _span_positions_smooth,
@@ -820,10 +828,15 @@ def warp_mesh(image: np.ndarray, transform: MeshTransform, *,
     _write(img, out, flat, sx, sy_, box, kernel=kernel, a=a, backend=backend,
            compiled=compiled)
     t3 = time.perf_counter()
-    if timings is not None:
-        for k, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
-            timings[k] = timings.get(k, 0.0) + v
+    _add_times(timings, t1 - t0, t2 - t1, t3 - t2)
     return out
+
+
+def _add_times(timings: dict | None, raster: float, map_: float, sample_: float) -> None:
+    """Add a warp's seconds to ``timings`` (``raster``, ``map``, ``sample``) when given."""
+    if timings is not None:
+        for key, v in (("raster", raster), ("map", map_), ("sample", sample_)):
+            timings[key] = timings.get(key, 0.0) + v
 
 
 def _compiled_write(img: np.ndarray, out: np.ndarray, kernel: str, a: float,
@@ -935,7 +948,14 @@ def warp_grid(image: np.ndarray, grid: FieldGrid, *,
         node = grid.cells.node
         moved_node = np.zeros(node.shape, bool)
         moved_node[node >= 0] = moved[node[node >= 0]]
-        n = (int(xs[-1]) - int(xs[0]) + 1) * (int(ys[-1]) - int(ys[0]) + 1)
+        # room for the pixels of the free cells with a moving corner (not the whole box: at
+        # 40 MP that would be hundreds of MB)
+        go = free & (moved_node[:-1, :-1] | moved_node[:-1, 1:] | moved_node[1:, :-1]
+                     | moved_node[1:, 1:])
+        wx, hy = np.diff(xs).astype(np.int64), np.diff(ys).astype(np.int64)
+        wx[-1] += 1
+        hy[-1] += 1
+        n = int((hy[:, None] * wx[None, :])[go].sum())
         ff, xf, yf = np.empty(n, np.int64), np.empty(n, np.float32), np.empty(n, np.float32)
         n = _numba_sampler()[3](xs, ys, nsrc, moved_node, np.ascontiguousarray(free), w,
                                 xf, yf, ff)
@@ -948,9 +968,7 @@ def warp_grid(image: np.ndarray, grid: FieldGrid, *,
     _write(img, out, flat, sx, sy_, None, kernel=kernel, a=a, backend=backend,
            compiled=compiled)
     t3 = time.perf_counter()
-    if timings is not None:
-        for k, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
-            timings[k] = timings.get(k, 0.0) + v
+    _add_times(timings, t1 - t0, t2 - t1, t3 - t2)
     return out
 
 
@@ -1014,9 +1032,7 @@ def warp_smooth(image: np.ndarray, smooth: SmoothTransform, *,
     else:
         t2 = t1
     t3 = time.perf_counter()
-    if timings is not None:
-        for key, v in (("raster", t1 - t0), ("map", t2 - t1), ("sample", t3 - t2)):
-            timings[key] = timings.get(key, 0.0) + v
+    _add_times(timings, t1 - t0, t2 - t1, t3 - t2)
     return out
 
 
@@ -1080,7 +1096,5 @@ def warp_field(image: np.ndarray, field: FadedField, *,
         vals = sample(img, sx, sy, kernel=kernel, a=a, backend=backend)
         out[flat // w, flat % w] = vals
     t2 = time.perf_counter()
-    if timings is not None:
-        for key, v in (("raster", 0.0), ("map", t1 - t0), ("sample", t2 - t1)):
-            timings[key] = timings.get(key, 0.0) + v
+    _add_times(timings, 0.0, t1 - t0, t2 - t1)
     return out

@@ -395,9 +395,8 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
     cs, rs, cf = [], [], []
     field = FadedField(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), window)
     for radius, _, own in levels:
-        near = np.zeros(len(xy), bool)
-        for i in np.flatnonzero(own):
-            near |= np.hypot(*(tgt - tgt[i]).T) < radius
+        near = (np.hypot(*(tgt[:, None] - tgt[own][None]).transpose(2, 0, 1))
+                < radius).any(axis=1)
         use = own | (near & pinned)
         idx = np.flatnonzero(use)
         have = dataclasses.replace(field, window=None)(tgt[idx])
