@@ -220,7 +220,7 @@ def test_sad_is_au1_au4_au15_au17(fp):
         assert np.array(d[f"brow_{s}_top"]) @ v >= 0
         # AU15: the corners down (and a little out)
         c = np.array(d[f"mouth_{s}_corner"])
-        assert c @ v > 0.2 * units[("lip_length", "")] and c @ inward < 0
+        assert c @ v > 0.15 * units[("lip_length", "")] and c @ inward < 0
     # AU17: the chin's boss up (a skin point a third of the way from the lower lip to the
     # chin's edge, not Table 1's points below the mouth, which lie at the jaw); the lower lip's
     # middle is not pushed up on its own (a bump in the middle of the arched mouth): it stays
@@ -234,11 +234,12 @@ def test_sad_is_au1_au4_au15_au17(fp):
     lip = units[("lip_length", "")]
     assert np.array(d["chin_center"]) @ v == pytest.approx(-lip / 12)
     assert "mouth_bottom" not in d
-    # AU15: the mouth arches down from its middle: its sides go down, less than the corners
+    # AU15: the mouth arches down from a level middle: its sides, a third of the way out, go
+    # down a little, under a quarter of the corners' drop (at 0.37 of it the lip line waved)
     for s in ("r", "l"):
         for side in ("upper", "lower"):
             down = np.array(d[f"mouth_{s}_{side}"]) @ v
-            assert 0.05 * lip < down < 0.5 * np.array(d[f"mouth_{s}_corner"]) @ v
+            assert 0.02 * lip < down < 0.25 * np.array(d[f"mouth_{s}_corner"]) @ v
 
 
 def test_happy_is_au6_au12(fp):

@@ -572,3 +572,31 @@ def test_safe_field_stops_at_the_fold_not_short_of_it():
 
     assert min_det(keep) > 0
     assert min_det(np.minimum(keep * 1.04, 1.0)) < facegen.Params().warp.min_area_fraction
+
+
+@pytest.mark.slow
+def test_sad_mouth_is_one_arch_not_a_wave():
+    """Sad's lip line (mouth_center to each corner) goes down steadily towards the corner on
+    every dev face, in both modes: nowhere does it dip below a point further out by more than
+    0.04 lip lengths. With the lips' sides down 1/10 (0.37 of the corners' drop) it dipped
+    0.06-0.08 inside the corners on three faces: a cartoon's wavy mouth."""
+    from facegen.deformation.mesh.field import achieved
+    from facegen.deformation.mesh.frame import face_frame
+
+    worst = []
+    for name, img, p in _dev():
+        for mode in ("smooth", "triangles"):
+            r = facegen.generate(img, p, "sad",
+                                 params=facegen.Params().replace(warp={"mode": mode}))
+            pts = r.points
+            _, v = face_frame(pts)
+            c = np.asarray(pts["mouth_center"], float)
+            lip = float(np.hypot(*(np.subtract(pts["mouth_l_corner"], pts["mouth_r_corner"]))))
+            for s in ("r", "l"):
+                k = np.asarray(pts[f"mouth_{s}_corner"], float)
+                xy = c + np.linspace(0, 1, 41)[:, None] * (k - c)
+                down = (achieved(r.faded, xy, xy - r.faded(xy)) - xy) @ v
+                assert down[-1] > 0.05 * lip, (name, mode, s)       # the corner goes down
+                dip = max(down[:i + 1].max() - down[i] for i in range(len(down)))
+                worst.append((dip / lip, name, mode, s))
+    assert max(worst)[0] < 0.04, max(worst)

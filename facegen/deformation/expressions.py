@@ -66,7 +66,8 @@ The action units (each an expression of its own, in :data:`EXPRESSIONS`):
                            most CORNER_LIFT above ``mouth_center`` (a smile is not smiled
                            again); the lips stretched thin, the lower lip curved up.
 ``lip_corner_depress``     ``mouth_{s}_corner`` down CORNER_DEPRESS and out CORNER_DEPRESS_OUT
-(AU15)                     lip_length; the lips' sides down 1/10: the mouth arches down.
+(AU15)                     lip_length; the lips' sides down LIP_SIDES_DEPRESS: the mouth
+                           arches down from a level middle.
 ``chin_raise`` (AU17)      ``chin_center`` (a skin point, :data:`SKIN_POINTS`) up 1/12
                            lip_length.
 ``lip_press`` (AU23/24)    the red of the lips thinner: ``mouth_top`` down and
@@ -118,6 +119,7 @@ __all__ = [
     "LID_TIGHTEN_UPPER",
     "LIGHTLY",
     "LIP_KEEP",
+    "LIP_SIDES_DEPRESS",
     "LOWER_LID_RAISE",
     "SAD_BROW_LOWER",
     "SAD_LIDS",
@@ -141,8 +143,9 @@ LIGHTLY = 0.5
 #: action (its EYE_CLOSE of the way down).
 TIRED_LIDS = 1.0
 #: angry (ours): Table 5's "lips move downward" as AU15 (the corners down) at this weight,
-#: beside the lips pressed (AU23/24).
-ANGRY_LIPS_DOWN = 0.7
+#: beside the lips pressed (AU23/24): 0.19 lip lengths (0.7 of AU15's 0.27 before AU15 took
+#: 0.22; the classifier's P(angry) rose +0.21 instead of +0.30 at 0.7 of 0.22).
+ANGRY_LIPS_DOWN = 0.86
 #: sad (ours): AU4 at this weight beside AU1: the brow heads come together and the brow's
 #: upper point goes a little down, so the brow slants.
 SAD_BROW_LOWER = 0.7
@@ -743,11 +746,20 @@ LID_TIGHTEN_UPPER = 0.1
 #: left). A full AU12 on a smile drew a grin from ear to ear.
 CORNER_LIFT = 0.26
 #: AU15, lip corner depressor (depressor anguli oris): the corners down this share of the lip
-#: length (0.4 drew a cartoon's wavy mouth on the dev faces; at 0.27 sad reads at a glance
-#: and an independent classifier sees nearly the same rise of P(sad))...
-CORNER_DEPRESS = 0.27
+#: length (with the sides of LIP_SIDES_DEPRESS: an independent classifier's P(sad) rose
+#: +0.50 on the dev faces where the photo did not show it, +0.54 at 0.27, +0.46 at 0.18; at
+#: 0.27 the arch was a caricature on a face that smiles with its teeth)...
+CORNER_DEPRESS = 0.22
 #: ... and out this share (the depressor pulls down and a little sideways).
 CORNER_DEPRESS_OUT = 0.04
+#: AU15: the lips' sides (``mouth_{s}_upper`` / ``_lower``, about a third of the way from the
+#: middle to a corner) down this share of the lip length with the corners: about a sixth of
+#: the corners' drop, near a parabola's (a third of the way out, a ninth of the drop), so
+#: the mouth bends as one arch from a level middle. At 1/10 (0.37 of the corners' drop) the
+#: sides fell faster than the arch near the middle and the field rounded the corners' peak
+#: inside them: the lip line dipped below the corners on both sides of a hump, a cartoon's
+#: wavy mouth, and a smile's teeth bent with it.
+LIP_SIDES_DEPRESS = 0.035
 
 LIP_PRESS_ACTION = Expression("lip_press", (
     Move("mouth_top", down=1 / 12, unit="lip_length", keep_from="mouth_center", keep=LIP_KEEP),
@@ -815,13 +827,13 @@ _CORNERS_DOWN = Move("mouth_{s}_corner", out=CORNER_DEPRESS_OUT, down=CORNER_DEP
 
 LIP_CORNER_DEPRESS_ACTION = Expression("lip_corner_depress", (
     _CORNERS_DOWN,
-    Move("mouth_{s}_upper", down=1 / 10, unit="lip_length"),
-    Move("mouth_{s}_lower", down=1 / 10, unit="lip_length"),
+    Move("mouth_{s}_upper", down=LIP_SIDES_DEPRESS, unit="lip_length"),
+    Move("mouth_{s}_lower", down=LIP_SIDES_DEPRESS, unit="lip_length"),
 ), description=f"AU15, lip corner depressor (ours): corners down {CORNER_DEPRESS:g} and out "
-               f"{CORNER_DEPRESS_OUT:g} lip "
-               "length; upper and lower left/right down 1/10 (the whole mouth arches down "
-               "from its middle: with the sides left behind the corners hooked down and the "
-               "lips drew a wave)")
+               f"{CORNER_DEPRESS_OUT:g} lip length; upper and lower left/right down "
+               f"{LIP_SIDES_DEPRESS:g} (a sixth of the corners' drop: the mouth bends as one "
+               "arch from a level middle; with the sides at 0.37 of the drop the lip line "
+               "waved)")
 
 #: angry's Table 5 "lips move downward": AU15's corner move alone, the pressed lips' sides
 #: left where they are (with the sides arched down too the pressed mouth drew a wave, and
