@@ -431,12 +431,13 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
 
 
 def _check_grid(box: tuple[int, int, int, int], eye_dist: float) -> np.ndarray:
-    """Where the fold test samples the field besides the points: a grid over ``box``
-    (x0, y0, x1, y1), a 12th of the eye distance apart."""
+    """Where the fold test samples the field besides the points: the nodes of the image's
+    lattice a 12th of the eye distance apart (multiples of that step, whatever the box) in
+    ``box`` (x0, y0, x1, y1)."""
     x0, y0, x1, y1 = box
     step = max(1, int(eye_dist / 12))
-    xs = np.arange(x0, max(x1, x0 + 1), step, dtype=np.float64)
-    ys = np.arange(y0, max(y1, y0 + 1), step, dtype=np.float64)
+    xs = np.arange(-(-x0 // step) * step, max(x1, x0 + 1), step, dtype=np.float64)
+    ys = np.arange(-(-y0 // step) * step, max(y1, y0 + 1), step, dtype=np.float64)
     gx, gy = np.meshgrid(xs, ys)
     return np.stack([gx.ravel(), gy.ravel()], axis=1)
 
@@ -500,7 +501,14 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     length = np.hypot(*disp.T)
     rmax = max([fade * float(length[moved & (np.asarray(groups) == g)].max())
                 for g in set(np.asarray(groups)[moved].tolist())] + [fade_min * eye_dist, 2.0])
-    reach = pinned | moved
+    # (a pinned point gets a function only within a radius of a moved point's target, which
+    # lies on the segment from its source to its full target)
+    a, b = xy[moved], tgt0[moved]
+    ab = b - a
+    t = np.clip(np.einsum("nmk,mk->nm", xy[:, None] - a[None], ab)
+                / np.maximum((ab * ab).sum(axis=1), 1e-12)[None], 0.0, 1.0)
+    seg = np.hypot(*(xy[:, None] - (a[None] + t[..., None] * ab[None])).transpose(2, 0, 1))
+    reach = moved | (pinned & (seg < rmax).any(axis=1)) if moved.any() else moved
     hull = FadedField(np.vstack([xy[reach], tgt0[reach]]), np.full(2 * int(reach.sum()), rmax),
                       np.ones((2 * int(reach.sum()), 2)), window)
     grid = _check_grid(hull.box(shape), eye_dist) if moved.any() else np.zeros((0, 2))
