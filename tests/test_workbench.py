@@ -185,6 +185,57 @@ def test_skin_white_radius_changes_the_masks():
     assert _white_share(at) < share
 
 
+def _rg_figure(at: AppTest) -> dict:
+    figs = [json.loads(c.proto.spec) for c in at.get("plotly_chart")]
+    figs = [f for f in figs
+            if f["layout"].get("xaxis", {}).get("title", {}).get("text") == "r = R / (R+G+B)"]
+    assert len(figs) == 1, "no r-g figure on the Skin page"
+    return figs[0]
+
+
+def test_skin_r_g_dots_are_one_picture_sent_again_only_when_the_sample_changes():
+    """The r-g plane's 5000 dots are a PNG behind the curves (logic.rg_cloud), not a
+    WebGL trace the browser redraws on every rerun; the picture is drawn from the face's own
+    pixels (their colours, where their r-g is), and a move of a curve alone (the white
+    circle) leaves it as it was, byte for byte."""
+    import base64
+
+    import cv2
+
+    at = open_page("skin")
+    fig = _rg_figure(at)
+    assert not [t for t in fig["data"] if t.get("type") == "scattergl"]
+    (img,) = fig["layout"]["images"]
+    assert img["source"].startswith("data:image/png;base64,")
+    assert img["xref"] == "x" and img["yref"] == "y" and img["layer"] == "below"
+    png = base64.b64decode(img["source"].split(",", 1)[1])
+    rgba = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert rgba.shape[2] == 4
+    drawn = rgba[..., 3] == 255
+    assert drawn.sum() > 5000 and (rgba[..., 3] == 0).sum() > drawn.sum() // 4
+    # skin colours: red above green above blue for most dots (BGRA here)
+    b, g, r = (rgba[..., i][drawn].astype(int) for i in range(3))
+    assert np.mean((r > g) & (g > b)) > 0.8
+    # the picture spans the dots' r-g: its placement is inside the plane
+    assert 0 <= img["x"] < img["x"] + img["sizex"] <= 1.01
+    assert 0 <= img["y"] - img["sizey"] < img["y"] <= 1.01
+    # a rerun with nothing changed sends the same picture
+    at.run()
+    assert _rg_figure(at)["layout"]["images"][0]["source"] == img["source"]
+    # the picture is drawn once per sample, whoever asks: the same sample (other arrays of
+    # the same values) is the same picture, another sample another
+    import state
+
+    rng = np.random.default_rng(1)
+    r, g = rng.uniform(0.3, 0.5, 50), rng.uniform(0.25, 0.35, 50)
+    c = rng.integers(0, 256, (50, 3)).astype(np.uint8)
+    first = state.rg_cloud(r, g, c)
+    assert state.rg_cloud(r.copy(), g.copy(), c.copy()) is first
+    g2 = g.copy()
+    g2[7] += 0.01
+    assert state.rg_cloud(r, g2, c).png != first.png
+
+
 @pytest.mark.parametrize("mode", ["paper", "robust"])
 def test_skin_cb_range_changes_the_cbcr_mask_and_the_papers_combined_mask(mode):
     at = open_page("skin")

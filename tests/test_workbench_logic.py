@@ -350,18 +350,78 @@ def test_merge_manual_marks_the_points_and_moves_their_correction_points():
     assert rows[0]["rule"] == "by hand" and rows[0]["before"] == f"{x:.1f}, {y:.1f}"
 
 
-def test_palette_stands_for_the_colours_and_maps_them_to_stops():
-    rng = np.random.default_rng(3)
-    base = rng.integers(0, 256, (6, 3))
-    colors = np.clip(base[rng.integers(0, 6, 500)] + rng.integers(-3, 4, (500, 3)), 0, 255)
-    index, cols = logic.palette(colors.astype(np.uint8), k=6)
-    assert len(cols) == 6 and index.shape == (500,) and index.max() == 5
-    rgb = np.array([[int(v) for v in c[4:-1].split(",")] for c in cols])
-    assert np.abs(rgb[index] - colors).max() <= 6          # every dot near its own colour
-    scale = logic.palette_colorscale(cols)
-    assert scale[0] == [0.0, cols[0]] and scale[-1] == [1.0, cols[-1]]
-    again, cols2 = logic.palette(colors.astype(np.uint8), k=6)
-    assert cols2 == cols and np.array_equal(again, index)    # the same picture every rerun
+def _decode_rgba(png: bytes) -> np.ndarray:
+    bgra = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert bgra.ndim == 3 and bgra.shape[2] == 4, "the cloud must be an RGBA PNG"
+    return cv2.cvtColor(bgra, cv2.COLOR_BGRA2RGBA)
+
+
+def test_rg_cloud_draws_each_dot_in_its_colour_where_its_r_g_is():
+    r = np.array([0.30, 0.50, 0.40])
+    g = np.array([0.20, 0.30, 0.35])
+    colors = np.array([[200, 10, 20], [10, 200, 30], [40, 50, 220]], np.uint8)
+    cl = logic.rg_cloud(r, g, colors, px_per_unit=1000, dot=6)
+    img = _decode_rgba(cl.png)
+    assert img.shape[:2] == cl.shape and cl.count == 3
+    # the picture covers the dots (and no more than a dot's radius around them)
+    assert cl.x_range[0] <= 0.30 - 0.003 + 1e-9 and cl.x_range[1] >= 0.50 + 0.003 - 1e-9
+    assert cl.y_range[0] <= 0.20 - 0.003 + 1e-9 and cl.y_range[1] >= 0.35 + 0.003 - 1e-9
+    assert cl.x_range[1] - cl.x_range[0] < 0.2 + 0.008
+    for (rv, gv), c in zip(zip(r, g, strict=True), colors, strict=True):
+        col = int((rv - cl.x_range[0]) * 1000)
+        row = int((cl.y_range[1] - gv) * 1000)     # row 0 is the top: g grows upwards
+        assert tuple(img[row, col]) == (*c, 255)
+        # a disc 6 px across: 2 px away is inside, 4 px away is not
+        assert tuple(img[row, col + 2]) == (*c, 255)
+        for dr, dc in ((0, 4), (0, -4), (4, 0), (-4, 0)):
+            if 0 <= row + dr < img.shape[0] and 0 <= col + dc < img.shape[1]:
+                assert img[row + dr, col + dc, 3] == 0
+    # 3 discs of ~28 px each, nothing else drawn
+    assert 60 <= int(np.count_nonzero(img[..., 3])) <= 3 * 40
+    assert set(np.unique(img[..., 3])) == {0, 255}
+
+
+def test_rg_cloud_draws_a_later_dot_over_an_earlier_one():
+    r, g = np.array([0.4, 0.4]), np.array([0.3, 0.3])
+    red_then_blue = np.array([[255, 0, 0], [0, 0, 255]], np.uint8)
+    img = _decode_rgba(logic.rg_cloud(r, g, red_then_blue, px_per_unit=500, dot=5).png)
+    drawn = img[img[..., 3] == 255, :3]
+    assert len(drawn) and (drawn == (0, 0, 255)).all()
+    img = _decode_rgba(logic.rg_cloud(r, g, red_then_blue[::-1], px_per_unit=500, dot=5).png)
+    assert (img[img[..., 3] == 255, :3] == (255, 0, 0)).all()
+
+
+def test_rg_cloud_of_a_whole_plane_stays_within_its_pixel_budget():
+    rng = np.random.default_rng(0)
+    r, g = rng.uniform(0, 1, 5000), rng.uniform(0, 1, 5000)
+    colors = rng.integers(0, 256, (5000, 3)).astype(np.uint8)
+    cl = logic.rg_cloud(r, g, colors, px_per_unit=2800, dot=8, max_pixels=400_000)
+    assert cl.shape[0] * cl.shape[1] <= 400_000 * 1.01
+    assert cl.x_range[0] <= r.min() and cl.x_range[1] >= r.max()
+    img = _decode_rgba(cl.png)
+    # the dots are as large in the plane: a coarser picture draws them fewer pixels across,
+    # but every one is still drawn (at least a pixel each, up to overlaps)
+    assert int(np.count_nonzero(img[..., 3])) > 5000
+
+
+def test_rg_cloud_of_no_dots_is_an_empty_picture_of_the_range():
+    cl = logic.rg_cloud(np.zeros(0), np.zeros(0), np.zeros((0, 3), np.uint8),
+                        px_per_unit=100, dot=4)
+    assert cl.count == 0 and cl.x_range[0] == 0.2 and cl.y_range[1] == 0.45
+    assert not _decode_rgba(cl.png)[..., 3].any()
+
+
+@pytest.mark.parametrize("kw", [
+    {"r": np.zeros(3), "g": np.zeros(2), "colors": np.zeros((3, 3), np.uint8)},
+    {"colors": np.zeros((3, 4), np.uint8)},
+    {"x_range": (0.5, 0.5)}, {"y_range": (0.2, 1.5)}, {"px_per_unit": 0},
+    {"dot": float("nan")}, {"max_pixels": 0},
+])
+def test_rg_cloud_refuses_bad_input_with_a_typed_error(kw):
+    args = {"r": np.full(3, 0.4), "g": np.full(3, 0.3), "colors": np.zeros((3, 3), np.uint8)}
+    args.update(kw)
+    with pytest.raises(InvalidParamsError):
+        logic.rg_cloud(args.pop("r"), args.pop("g"), args.pop("colors"), **args)
 
 
 # --- issue 26: what a newcomer is told ---------------------------------------------------------

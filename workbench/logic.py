@@ -37,6 +37,7 @@ __all__ = [
     "click_to_image",
     "check_upload",
     "crop_box",
+    "Cloud",
     "diff_stats",
     "displacement_range",
     "drag_to_box",
@@ -52,11 +53,10 @@ __all__ = [
     "maps_zip",
     "merge_manual",
     "nonzero_displacements",
-    "palette",
-    "palette_colorscale",
     "point_edits",
     "parse_json_upload",
     "polyline_quadratic",
+    "rg_cloud",
     "rg_sample",
     "white_circle",
     "zoom_view",
@@ -306,33 +306,6 @@ def rg_sample(rgb: np.ndarray, region: np.ndarray | None = None, *, n: int = 400
     return px[:, 0] / tot, px[:, 1] / tot, px
 
 
-def palette(colors: np.ndarray, k: int = 32, *, seed: int = 0) -> tuple[np.ndarray, list]:
-    """``k`` colours that stand for ``colors`` (uint8 (n, 3)), and each colour's index.
-
-    For the r-g scatter: plotly checks a list of colour strings one by one (about a second for
-    5000 dots), but takes numbers at once; the dots get their palette index as a number and
-    the palette as a colour scale with one stop per colour (``palette_colorscale``).
-    k-means in RGB (OpenCV, fixed seed: the same picture on every rerun).
-    """
-    c = np.asarray(colors, np.float32).reshape(-1, 3)
-    if len(c) == 0:
-        return np.zeros(0, np.int32), []
-    k = int(min(k, len(np.unique(c, axis=0))))
-    cv2.setRNGSeed(seed)
-    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 1.0)
-    _, labels, centres = cv2.kmeans(c, k, None, crit, 1, cv2.KMEANS_PP_CENTERS)
-    cols = [f"rgb({int(r + 0.5)},{int(g + 0.5)},{int(b + 0.5)})" for r, g, b in centres]
-    return labels.reshape(-1).astype(np.int32), cols
-
-
-def palette_colorscale(cols: list) -> list:
-    """A plotly colour scale with colour ``i`` at stop ``i / (k - 1)`` (use cmin=0,
-    cmax=k-1 and the palette index as the marker colour)."""
-    if len(cols) == 1:
-        return [[0.0, cols[0]], [1.0, cols[0]]]
-    return [[i / (len(cols) - 1), c] for i, c in enumerate(cols)]
-
-
 def polyline_quadratic(coeffs: tuple[float, float, float], r: np.ndarray) -> np.ndarray:
     """``g = a r^2 + b r + c`` for drawing a locus bound (Eq. 2 and Eq. 8)."""
     a, b, c = coeffs
@@ -344,6 +317,113 @@ def white_circle(center: tuple[float, float], radius: float,
     """Points of the circle of Eq. 3 in the r-g plane."""
     t = np.linspace(0, 2 * np.pi, n)
     return center[0] + radius * np.cos(t), center[1] + radius * np.sin(t)
+
+
+@dataclasses.dataclass(frozen=True)
+class Cloud:
+    """The r-g scatter's dots drawn as one picture (:func:`rg_cloud`): ``png`` covers
+    ``x_range`` x ``y_range`` of the r-g plane (row 0 at ``y_range[1]``), transparent where
+    no dot is."""
+
+    png: bytes
+    x_range: tuple[float, float]
+    y_range: tuple[float, float]
+    shape: tuple[int, int]            # (height, width) in pixels
+    count: int                        # dots drawn
+
+    def data_uri(self) -> str:
+        import base64
+
+        return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
+
+
+def rg_cloud(r: np.ndarray, g: np.ndarray, colors: np.ndarray, *,
+             x_range: tuple[float, float] = (0.2, 0.75),
+             y_range: tuple[float, float] = (0.15, 0.45),
+             px_per_unit: float = 2800.0, dot: float = 10.0,
+             max_pixels: int = 1_000_000) -> Cloud:
+    """The dots of the r-g scatter (``rg_sample``'s ``r, g, colors``) as one RGBA PNG, for a
+    plotly figure's background image (``layout.images`` in data coordinates) instead of a
+    5000-point WebGL trace: the browser decodes one picture once instead of drawing 5000
+    markers on every rerun (with no GPU, as on a lab machine's software WebGL, that was
+    about 0.8 s of a browser's CPU per slider move on the Skin page).
+
+    Each dot is a disc of ``dot`` pixels across (at ``px_per_unit`` pixels per unit of r and
+    g) in the pixel's own colour, drawn in the sample's order (a later dot over an earlier
+    one, as plotly draws them). The picture covers the dots' extent (``x_range`` x
+    ``y_range`` when there are none), within [0, 1]; a picture that would pass
+    ``max_pixels`` (the whole plane of a photo with black and white in it) is drawn at a
+    coarser scale, the dots as large in the plane. The default scale is about twice what the
+    Skin page's 520 px high figure draws: sharp on a high-density screen, smoothed by the
+    browser on others.
+
+    Raises
+    ------
+    InvalidParamsError
+        ``r``, ``g`` and ``colors`` of different lengths, an empty or reversed range, or a
+        scale or dot size that is not a positive number.
+    """
+    r = np.asarray(r, np.float64).reshape(-1)
+    g = np.asarray(g, np.float64).reshape(-1)
+    c = np.asarray(colors)
+    if c.ndim != 2 or c.shape[1] != 3 or not (len(r) == len(g) == len(c)):
+        raise InvalidParamsError(f"rg_cloud: r, g and colors must have one entry per dot "
+                                 f"(got {len(r)}, {len(g)} and an array of {c.shape})")
+    for name, (lo, hi) in (("x_range", x_range), ("y_range", y_range)):
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi <= 1.0):
+            raise InvalidParamsError(f"rg_cloud: {name} must be (low, high) with "
+                                     f"0 <= low < high <= 1 (got {(lo, hi)})")
+    if not (np.isfinite(px_per_unit) and px_per_unit > 0 and np.isfinite(dot) and dot > 0
+            and max_pixels >= 1):
+        raise InvalidParamsError(f"rg_cloud: px_per_unit, dot and max_pixels must be positive "
+                                 f"(got {px_per_unit}, {dot}, {max_pixels})")
+    ok = np.isfinite(r) & np.isfinite(g)
+    r, g, c = r[ok], g[ok], c[ok].astype(np.uint8)
+    x0, x1 = float(x_range[0]), float(x_range[1])
+    y0, y1 = float(y_range[0]), float(y_range[1])
+    if len(r):
+        pad = dot / 2 / px_per_unit
+        x0, x1 = max(0.0, r.min() - pad), min(1.0, r.max() + pad)
+        y0, y1 = max(0.0, g.min() - pad), min(1.0, g.max() + pad)
+        area = (x1 - x0) * (y1 - y0) * px_per_unit ** 2
+        if area > max_pixels:                  # coarser, the dots as large in the plane
+            f = float(np.sqrt(max_pixels / area))
+            px_per_unit, dot = px_per_unit * f, max(1.0, dot * f)
+    w = max(1, int(np.ceil((x1 - x0) * px_per_unit)))
+    h = max(1, int(np.ceil((y1 - y0) * px_per_unit)))
+    # the range the picture covers exactly (whole pixels)
+    x1, y0 = x0 + w / px_per_unit, y1 - h / px_per_unit
+    out = np.zeros((h, w, 4), np.uint8)
+    if len(r):
+        cx = (r - x0) * px_per_unit            # dot centres in pixels (x right, y down)
+        cy = (y1 - g) * px_per_unit
+        rad = dot / 2
+        k = int(np.ceil(rad))
+        # every pixel of the disc's box, offset by offset; within the disc (pixel centres)
+        # the pixel takes the dot's colour; the dots in order, so that a later one wins
+        ix, iy = np.floor(cx).astype(np.int64), np.floor(cy).astype(np.int64)
+        offs = [(dx, dy) for dy in range(-k, k + 1) for dx in range(-k, k + 1)]
+        rows, cols, who = [], [], []
+        for dx, dy in offs:
+            px, py = ix + dx, iy + dy
+            inside = ((px + 0.5 - cx) ** 2 + (py + 0.5 - cy) ** 2 <= rad * rad) & \
+                (px >= 0) & (px < w) & (py >= 0) & (py < h)
+            sel = np.flatnonzero(inside)
+            rows.append(py[sel])
+            cols.append(px[sel])
+            who.append(sel)
+        rows_a, cols_a, who_a = np.concatenate(rows), np.concatenate(cols), np.concatenate(who)
+        # the last dot on each pixel: sort by dot index, keep the last write per pixel
+        order = np.argsort(who_a, kind="stable")
+        flat = (rows_a * w + cols_a)[order]
+        last = order[len(order) - 1 - np.unique(flat[::-1], return_index=True)[1]]
+        out[rows_a[last], cols_a[last], :3] = c[who_a[last]]
+        out[rows_a[last], cols_a[last], 3] = 255
+    ok_, enc = cv2.imencode(".png", cv2.cvtColor(out, cv2.COLOR_RGBA2BGRA),
+                            [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok_:  # pragma: no cover - cv2 encodes any uint8 image
+        raise InvalidImageError("could not encode a PNG")
+    return Cloud(enc.tobytes(), (x0, x1), (y0, y1), (h, w), int(len(r)))
 
 
 # --- choosing a face -------------------------------------------------------------------------

@@ -146,6 +146,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import hashlib
 import os
 import re
 import secrets
@@ -760,6 +761,19 @@ def screen_copy(side: int = 900) -> tuple[np.ndarray, logic.View]:
 def _view_encoded(image_key: str, box: tuple, scale: float, side: int) -> tuple[bytes, str]:
     return logic.encode_for_screen(
         logic.render_view(_stored_image(image_key), logic.View(box, scale)), side=side)
+
+
+def rg_cloud(r: np.ndarray, g: np.ndarray, colors: np.ndarray) -> logic.Cloud:
+    """The Skin page's r-g dots as one picture (``logic.rg_cloud``), drawn and encoded once
+    per sample (keyed by the sample's own bytes: the same photo, face region and sample give
+    the same picture, whoever asks), in the pictures' byte budget."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (r, g, colors):
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype.str, a.shape)).encode())
+        h.update(a.tobytes())
+    return pictures().get_or_compute(("rg_cloud", h.hexdigest()),
+                                     lambda: logic.rg_cloud(r, g, colors))
 
 
 def view_encoded(view: logic.View, side: int = logic.DISPLAY_SIDE) -> tuple[bytes, str]:

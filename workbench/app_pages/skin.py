@@ -139,12 +139,17 @@ sp = state.params().skin
 mp = state.params().mouth
 rr = np.linspace(0.2, 0.75, 200)
 fig = go.Figure()
-index, cols = logic.palette(colors)  # numbers, not 5000 colour strings: plotly is quick
-fig.add_trace(go.Scattergl(
-    x=r, y=g, mode="markers", name=f"pixels {where}",
-    marker={"size": 4, "color": index, "colorscale": logic.palette_colorscale(cols),
-            "cmin": 0, "cmax": max(1, len(cols) - 1), "showscale": False},
-    hovertemplate="r=%{x:.3f}<br>g=%{y:.3f}<extra></extra>"))
+# the dots are one picture behind the curves (drawn once per sample, state.rg_cloud): a
+# 5000-marker WebGL trace was redrawn by the browser on every slider move
+cloud = state.rg_cloud(r, g, colors)
+fig.add_layout_image(source=cloud.data_uri(), xref="x", yref="y", x=cloud.x_range[0],
+                     y=cloud.y_range[1], sizex=cloud.x_range[1] - cloud.x_range[0],
+                     sizey=cloud.y_range[1] - cloud.y_range[0], sizing="stretch",
+                     xanchor="left", yanchor="top", layer="below")
+mid = np.median(colors, axis=0).astype(int) if len(colors) else (200, 150, 130)
+fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=f"pixels {where}",
+                         marker={"size": 8, "color": "rgb({},{},{})".format(*mid)},
+                         hoverinfo="skip"))
 fig.add_trace(go.Scatter(x=rr, y=logic.polyline_quadratic(sp.locus_upper, rr), name="locus upper",
                          line={"color": "#1f77b4", "width": 2}))
 fig.add_trace(go.Scatter(x=rr, y=logic.polyline_quadratic(sp.locus_lower, rr), name="locus lower",
