@@ -55,6 +55,10 @@ import cv2
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+if str(REPO / "workbench") not in sys.path:
+    sys.path.insert(0, str(REPO / "workbench"))
+import browser as _browser  # noqa: E402  (workbench/browser.py: no Streamlit import)
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
                  "--disable-background-networking", "--disable-component-update",
@@ -69,65 +73,11 @@ TITLES = {"input": "Input", "skin": "Skin", "cleanup": "Noise filtering",
           "face": "Face region", "eyes": "Eyes and brows", "mouth": "Mouth and nose",
           "points": "Points", "expression": "Expression", "export": "Export"}
 CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordinates"]'
-#: Counts the app's runs from the messages the server sends the page (a ForwardMsg per
-#: WebSocket frame): ``new_session`` (field 4) starts a run, ``script_finished`` (field 6) ends
-#: it unless its status is FINISHED_EARLY_FOR_RERUN (2: another run follows at once). Not from
-#: the ``data-test-script-state`` attribute Streamlit puts on its root: a browser busy with
-#: other sessions may take a quick run's messages in one task, React draws once, and the
-#: attribute goes from "notRunning" (or "rerunRequested") back to "notRunning" without ever
-#: being "running": the harness then waited 120 s for a run that had come and gone (the "lost"
-#: sidebar clicks of issue #25; tests/test_load_harness.py).
-RUNS_SCRIPT = """
-(() => {
-  window.__runs = 0; window.__running = false; window.__doneAt = 0; window.__startAt = [];
-  const varint = (b, at) => {
-    let x = 0, s = 1, c;
-    do { c = b[at.i++]; x += (c & 0x7f) * s; s *= 128; } while ((c & 0x80) && at.i < b.length);
-    return x;
-  };
-  const seen = (data) => {
-    if (!(data instanceof ArrayBuffer)) return;
-    const b = new Uint8Array(data), at = {i: 0};
-    while (at.i < b.length) {            // the message's top-level fields
-      const tag = varint(b, at), f = Math.floor(tag / 8), w = tag & 7;
-      let v = null;
-      if (w === 0) v = varint(b, at);
-      else if (w === 2) { const len = varint(b, at); at.i += len; }
-      else if (w === 1) at.i += 8;
-      else if (w === 5) at.i += 4;
-      else return;
-      if (f === 4) {
-        window.__runs += 1; window.__running = true;
-        window.__startAt.push(performance.now());
-      }
-      else if (f === 6 && v !== 2) {
-        window.__running = false; window.__doneAt = performance.now();
-      }
-    }
-  };
-  const Native = window.WebSocket;
-  window.WebSocket = class extends Native {
-    constructor(...args) {
-      super(...args);
-      this.addEventListener('message', (e) => seen(e.data));
-    }
-  };
-})();
-"""
-#: The page is done: a run began after the action (``n`` runs before it) and ended, the
-#: frontend had 150 ms to take the last messages, its own state is neither "running" nor
-#: "rerunRequested" (a page link or a rerun asked for and not yet taken: Streamlit's status
-#: widget shows both as running), no placeholder is left and every image is loaded
-IDLE = """(n) => {
-  const app = document.querySelector('[data-testid="stApp"]');
-  if (!app || window.__runs === undefined || window.__runs <= n || window.__running) return false;
-  if (performance.now() - window.__doneAt < 150) return false;
-  const state = app.getAttribute('data-test-script-state');
-  if (state === 'running' || state === 'rerunRequested') return false;
-  if (document.querySelector('[data-testid="stSkeleton"]')) return false;
-  if (document.querySelector('[data-testid="stSpinner"]')) return false;
-  return Array.from(document.images).every(i => i.complete);
-}"""
+#: The page's run counter and "page done" test: workbench/browser.py's (one copy for the
+#: harness and the browser tests; see there why runs are counted from the server's messages)
+RUNS_SCRIPT, IDLE = _browser.RUNS_SCRIPT, _browser.IDLE
+#: Bytes the page received so far: the server's messages and the pictures fetched over HTTP
+RECEIVED = "(window.__wsBytes || 0) + (window.__mediaBytes || 0)"
 ERRORS = """() => {
   const out = [];
   for (const e of document.querySelectorAll('[data-testid="stException"]'))
@@ -295,6 +245,25 @@ def tree_cpu(pid: int) -> dict[int, float]:
     return out
 
 
+def process_kind(pid: int) -> str:
+    """What a process this harness started is: chromium's ``--type=`` (renderer,
+    gpu-process, utility, zygote), "browser" for chromium's main process, "driver" for
+    Playwright's node, else "other"."""
+    import psutil
+
+    try:
+        cmd = psutil.Process(pid).cmdline()
+    except psutil.Error:
+        return "other"
+    if not cmd:
+        return "other"
+    if "chrom" in Path(cmd[0]).name:
+        return next((a.split("=", 1)[1] for a in cmd if a.startswith("--type=")), "browser")
+    if "node" in Path(cmd[0]).name or any("playwright" in a for a in cmd):
+        return "driver"
+    return "other"
+
+
 class Sampler(threading.Thread):
     """The server's RSS every ``every`` seconds, with time stamps; and the CPU seconds of the
     server and of everything else this process started (Playwright's driver and chromium: the
@@ -306,6 +275,7 @@ class Sampler(threading.Thread):
         self.samples: list[tuple[float, int]] = []
         self.cpu_server: dict[int, float] = {}
         self.cpu_browsers: dict[int, float] = {}
+        self.kind: dict[int, str] = {}    # pid -> "renderer", "gpu-process", "browser", ...
         self._halt = threading.Event()
 
     def run(self):
@@ -316,12 +286,24 @@ class Sampler(threading.Thread):
             for q, t in tree_cpu(os.getpid()).items():
                 if q not in server and q != os.getpid():
                     self.cpu_browsers[q] = t
+                    if q not in self.kind:
+                        self.kind[q] = process_kind(q)
             self._halt.wait(self.every)
 
     def cpu(self) -> tuple[float, float]:
         """CPU seconds so far: (the server, the browsers) (a process that ended counts with
         its last sample)."""
         return sum(self.cpu_server.values()), sum(self.cpu_browsers.values())
+
+    def cpu_by_kind(self) -> dict[str, float]:
+        """The browsers' CPU seconds so far by kind of process (chromium's ``--type``:
+        renderer, gpu-process, utility...; "browser" its main process; "driver" Playwright's
+        node)."""
+        out: dict[str, float] = {}
+        for q, t in self.cpu_browsers.items():
+            k = self.kind.get(q, "other")
+            out[k] = out.get(k, 0.0) + t
+        return out
 
     def stop(self):
         self._halt.set()
@@ -343,6 +325,10 @@ class Result:
     #: of each move, the seconds from its first run's start to its last run's end (the
     #: server's messages, as the page got them): the server's part of the move
     runs: list[float] = field(default_factory=list)
+    #: of each move, the slider's label and the bytes the page received for it (the run's
+    #: messages and the pictures fetched)
+    labels: list[str] = field(default_factory=list)
+    received: list[int] = field(default_factory=list)
     exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
     errors: list[str] = field(default_factory=list)
     #: Streamlit's own frontend errors that workbench/browser.py lists as benign (a picture
@@ -439,8 +425,11 @@ class Session:
             .locator('input[type="range"]').first
         await thumb.focus()
         n = await self.runs()
+        b0 = await self.page.evaluate(RECEIVED)
         dt = await self.act(lambda: self.page.keyboard.press(key))
         self.res.moves.append(dt)
+        self.res.labels.append(label)
+        self.res.received.append(await self.page.evaluate(RECEIVED) - b0)
         server = await self.page.evaluate(
             "(n) => window.__startAt[n] === undefined ? null"
             " : (window.__doneAt - window.__startAt[n]) / 1000", n)
@@ -568,7 +557,8 @@ async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path
 
 
 async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: int | None,
-                   sizes: list[str], folder: Path, log: Path, settle: float = 130) -> dict:
+                   sizes: list[str], folder: Path, log: Path, settle: float = 130,
+                   after: float = 20) -> dict:
     from playwright.async_api import async_playwright
 
     report: dict = {}
@@ -582,28 +572,32 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             results = await asyncio.gather(*(run_session(b, url, p, seconds) for p in plans_))
             report["together_s"] = time.monotonic() - t0
             report["cpu"] = sampler.cpu()
+            report["cpu_kind"] = sampler.cpu_by_kind()
             report["results"] = results
             report["peak"] = sampler.peak()
-            await asyncio.sleep(20)
+            await asyncio.sleep(after)
             report["rss_after"] = tree_rss(pid)
             n_err = sum(len(r.errors) for r in results)
             print(f"together: {report['together_s']:.0f} s, {n_err} errors, peak RSS "
-                  f"{report['peak'] / 2**30:.2f} GB, 20 s later {report['rss_after'] / 2**30:.2f}"
-                  f" GB; exports {[r.exports for r in results]}", flush=True)
+                  f"{report['peak'] / 2**30:.2f} GB, {after:.0f} s later "
+                  f"{report['rss_after'] / 2**30:.2f} GB; exports {[r.exports for r in results]}",
+                  flush=True)
             if soak > 0:
                 report["soak"] = await soak_run(b, url, len(plans_), soak, sizes, folder,
                                                 sampler, start=len(plans_))
                 report["peak_soak"] = sampler.peak()
             # Streamlit keeps a closed session's state for 2 minutes (for a reconnect) and
             # drops it when its storage is next touched: wait, then one session comes and goes
-            await asyncio.sleep(settle)
-            with contextlib.suppress(Exception):
-                ctx = await b.new_context()
-                page = await ctx.new_page()
-                await page.goto(url, timeout=120_000)
-                await page.wait_for_timeout(3000)
-                await ctx.close()
-            await asyncio.sleep(5)
+            # (--settle 0: neither, the short run)
+            if settle > 0:
+                await asyncio.sleep(settle)
+                with contextlib.suppress(Exception):
+                    ctx = await b.new_context()
+                    page = await ctx.new_page()
+                    await page.goto(url, timeout=120_000)
+                    await page.wait_for_timeout(3000)
+                    await ctx.close()
+                await asyncio.sleep(5)
             report["rss_left"] = tree_rss(pid)
             await b.close()
         sampler.stop()
@@ -656,8 +650,9 @@ def load_alone(path: Path, ps: list[Plan]) -> list[Result]:
     for p, d in zip(ps, saved, strict=True):
         if d["photo"] != p.photo.name:
             raise SystemExit(f"{path} is of other sessions ({d['photo']} vs {p.photo.name})")
-        out.append(Result(p, d["moves"], [tuple(e) for e in d["exports"]], d["errors"],
-                          runs=d.get("runs", [])))
+        out.append(Result(p, moves=d["moves"], runs=d.get("runs", []),
+                          labels=d.get("labels", []), received=d.get("received", []),
+                          exports=[tuple(e) for e in d["exports"]], errors=d["errors"]))
     return out
 
 
@@ -672,7 +667,10 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"photo sizes the sessions take in turn, of {', '.join(SIZES)}")
     ap.add_argument("--cache-mb", type=int, default=None)
     ap.add_argument("--settle", type=float, default=130,
-                    help="seconds to wait after the last session left before the last RSS")
+                    help="seconds to wait after the last session left before the last RSS "
+                         "(then one more session comes and goes); 0: neither")
+    ap.add_argument("--after", type=float, default=20,
+                    help="seconds after the N sessions end before their 'after' RSS")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     ap.add_argument("--alone-to", type=Path, default=None,
                     help="save the alone runs (exports, slider times) to this file")
@@ -706,12 +704,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.alone_to:
             args.alone_to.write_text(json.dumps(
                 [{"photo": r.plan.photo.name, "moves": r.moves, "runs": r.runs,
+                  "labels": r.labels, "received": r.received,
                   "exports": r.exports,
                   "errors": r.errors} for r in solo], indent=1))
             if args.alone_only:
                 return 0
         rep = asyncio.run(together(ps, args.seconds, args.soak, args.cache_mb, sizes, folder,
-                                   folder / "together.log", args.settle))
+                                   folder / "together.log", args.settle, args.after))
         log_tail = (folder / "together.log").read_text(errors="replace")[-3000:]
     return report(args, solo, rep, log_tail)
 
@@ -769,19 +768,41 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
               f"alone p50 {pct(solo_runs, 50):.2f} s p95 {pct(solo_runs, 95):.2f} s; "
               f"{len(results)} at once p50 {pct(runs, 50):.2f} s p95 {pct(runs, 95):.2f} s; "
               f"p95 ratio {pct(runs, 95) / pct(solo_runs, 95):.2f}x")
+    # which slider's moves make the tail: p95 by slider, alone and at once
+    by_label: dict[str, tuple[list, list]] = {}
+    for rs, i in ((solo, 0), (results, 1)):
+        for r in rs:
+            for lab, m in zip(r.labels, r.moves, strict=False):
+                by_label.setdefault(lab, ([], []))[i].append(m)
+    if by_label:
+        print("  p95 by slider (alone / at once, moves): " + "; ".join(
+            f"{lab} {pct(a, 95):.2f} / {pct(b, 95):.2f} s ({len(a)}/{len(b)})"
+            for lab, (a, b) in sorted(by_label.items())))
+    got = [k for r in results for k in r.received]
+    if got:
+        print(f"  received per slider move (the run's messages and its pictures): mean "
+              f"{statistics.fmean(got) / 1e3:.0f} kB, p95 {pct(got, 95) / 1e3:.0f} kB")
     cpu_server, cpu_browsers = rep["cpu"]
+    kinds = rep.get("cpu_kind", {})
     print(f"CPU while the {len(results)} were at once ({rep['together_s']:.0f} s on "
           f"{os.cpu_count()} cores): the server {cpu_server:.0f} s, the browsers (chromium and "
-          f"Playwright's driver, on the same cores here) {cpu_browsers:.0f} s")
+          f"Playwright's driver, on the same cores here) {cpu_browsers:.0f} s ("
+          + ", ".join(f"{k} {v:.0f} s" for k, v in sorted(kinds.items(), key=lambda kv: -kv[1]))
+          + f"); per slider move and session {cpu_browsers / max(1, len(moves)):.2f} s "
+            "(all their CPU, the other actions too, over the moves)")
     print(f"server RSS: idle {rep['rss_idle'] / GB:.2f} GB, peak {rep['peak'] / GB:.2f} GB "
-          f"(target <= 4 GB), 20 s after the sessions left {rep['rss_after'] / GB:.2f} GB")
+          f"(target <= 4 GB), {args.after:.0f} s after the sessions left "
+          f"{rep['rss_after'] / GB:.2f} GB")
     out = {"sessions": len(results), "seconds": args.seconds, "errors": len(errors),
            "identical": sum(same), "p50_alone": p50a, "p95_alone": p95a, "p50": p50,
            "p95": p95, "p95_ratio": p95 / p95a, "rss_idle_gb": rep["rss_idle"] / GB,
            "peak_gb": rep["peak"] / GB, "rss_after_gb": rep["rss_after"] / GB,
            "benign_page_errors": len(benign),
            "run_p95_alone": pct(solo_runs, 95), "run_p95": pct(runs, 95),
-           "cpu_server_s": cpu_server, "cpu_browsers_s": cpu_browsers}
+           "cpu_server_s": cpu_server, "cpu_browsers_s": cpu_browsers,
+           "cpu_browsers_by_kind_s": kinds,
+           "received_per_move_kb": statistics.fmean(got) / 1e3 if got else None,
+           "p95_by_slider": {lab: [pct(a, 95), pct(b, 95)] for lab, (a, b) in by_label.items()}}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]
@@ -800,8 +821,9 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
                    soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
                    soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
         errors += serr
-    print(f"server RSS {args.settle:.0f} s after the last session left (and one more came and "
-          f"went): {rep['rss_left'] / GB:.2f} GB")
+    if args.settle > 0:
+        print(f"server RSS {args.settle:.0f} s after the last session left (and one more came "
+              f"and went): {rep['rss_left'] / GB:.2f} GB")
     out["rss_left_gb"] = rep["rss_left"] / GB
     if "Traceback" in log_tail:
         print("the server's log ends with a traceback:\n" + log_tail)

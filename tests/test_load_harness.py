@@ -116,3 +116,38 @@ def test_a_run_whose_messages_come_at_once_is_counted(tmp_path):
     # the case itself: the attribute missed these runs (else this test no longer shows what
     # the harness must handle: another Streamlit, say so rather than pass for nothing)
     assert sum(by_attribute) < len(by_attribute), by_attribute
+
+
+def test_time_slider_key_counts_a_run_whose_messages_come_at_once():
+    """workbench/browser.py's ``time_slider_key`` (benchmarks/bench_workbench.py --browser)
+    counts the run a key press starts by the server's messages too: with the run's messages
+    handed to the page's own listener 3 s late and at once, the attribute never turns
+    "running" (its count, what ``time_slider_key`` waited for before, stays put: it would
+    wait out its timeout), and ``time_slider_key`` returns with the run counted, no sooner
+    than the run's end reached the page. (When the page's own listener then takes them is
+    not seen: in a real browser both listeners get each message in the same dispatch.)"""
+    require_browser()
+    if str(REPO / "workbench") not in sys.path:
+        sys.path.insert(0, str(REPO / "workbench"))
+    import browser as wb
+
+    with wb.serve(timeout=120) as url, wb.browser(1440, 1000) as page:
+        page.add_init_script(HOLD)
+        wb.open_page(page, url, "skin")
+        page.evaluate(ATTRIBUTE_RUNS)
+        missed = 0
+        for key in ("ArrowRight", "ArrowLeft"):
+            page.evaluate("window.__hold(3000)")
+            runs, attr = page.evaluate("[window.__runs, window.__attrRuns]")
+            _first, whole = wb.time_slider_key(page, "White radius", key, timeout=30_000)
+            runs2, attr2, run = page.evaluate(
+                "(n) => [window.__runs, window.__attrRuns, window.__doneAt - window.__startAt[n]]",
+                runs)
+            assert runs2 > runs, "the key press's run was not counted"
+            assert 0 < run / 1000 <= whole, (whole, run)    # no sooner than the run's end
+            assert whole < 30
+            missed += attr2 == attr
+            page.wait_for_timeout(3500)        # the held messages handed over
+            wb.wait_idle(page)
+        # the case itself (as above): the attribute missed at least one of the two runs
+        assert missed >= 1, "the attribute saw every run: this no longer shows the case"

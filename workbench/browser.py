@@ -28,6 +28,92 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"
                  "--disable-sync"]
 
 
+#: Counts the app's runs from the messages the server sends the page (a ForwardMsg per
+#: WebSocket frame): ``new_session`` (field 4) starts a run, ``script_finished`` (field 6) ends
+#: it unless its status is FINISHED_EARLY_FOR_RERUN (2: another run follows at once). Not from
+#: the ``data-test-script-state`` attribute Streamlit puts on its root: a browser busy with
+#: other sessions may take a quick run's messages in one task, React draws once, and the
+#: attribute goes from "notRunning" (or "rerunRequested") back to "notRunning" without ever
+#: being "running": the harness then waited 120 s for a run that had come and gone (the "lost"
+#: sidebar clicks of issue #25; tests/test_load_harness.py). ``window.__wsBytes`` adds up the
+#: bytes of the messages (what a run sends the page), ``window.__mediaBytes`` those of the
+#: pictures it fetched over HTTP (Streamlit's ``/media/`` files),
+#: ``window.__imgAt`` is when a picture last finished loading, ``window.__drawnAt`` when the
+#: frontend last drew the end of a run (its state back to "notRunning").
+#: :func:`browser` installs it in every page it opens.
+RUNS_SCRIPT = """
+(() => {
+  window.__runs = 0; window.__running = false; window.__doneAt = 0; window.__startAt = [];
+  window.__wsBytes = 0; window.__mediaBytes = 0; window.__imgAt = 0; window.__drawnAt = 0;
+  // the bytes of the pictures (Streamlit's /media/ files) fetched over HTTP
+  new PerformanceObserver((list) => {
+    for (const e of list.getEntries())
+      if (e.name.includes('/media/')) window.__mediaBytes += e.transferSize || 0;
+  }).observe({type: 'resource'});
+  performance.addEventListener('resourcetimingbufferfull',
+                               () => performance.clearResourceTimings());
+  // when a picture last finished loading (load events do not bubble: caught on the way down)
+  document.addEventListener('load', (e) => {
+    if (e.target && e.target.tagName === 'IMG') window.__imgAt = performance.now();
+  }, true);
+  // when the frontend last turned its own state to "notRunning": it has drawn a run's end
+  new MutationObserver((records) => {
+    for (const r of records)
+      if (r.target.getAttribute('data-test-script-state') === 'notRunning')
+        window.__drawnAt = performance.now();
+  }).observe(document, {subtree: true, attributes: true,
+                        attributeFilter: ['data-test-script-state']});
+  const varint = (b, at) => {
+    let x = 0, s = 1, c;
+    do { c = b[at.i++]; x += (c & 0x7f) * s; s *= 128; } while ((c & 0x80) && at.i < b.length);
+    return x;
+  };
+  const seen = (data) => {
+    if (!(data instanceof ArrayBuffer)) return;
+    window.__wsBytes += data.byteLength;
+    const b = new Uint8Array(data), at = {i: 0};
+    while (at.i < b.length) {            // the message's top-level fields
+      const tag = varint(b, at), f = Math.floor(tag / 8), w = tag & 7;
+      let v = null;
+      if (w === 0) v = varint(b, at);
+      else if (w === 2) { const len = varint(b, at); at.i += len; }
+      else if (w === 1) at.i += 8;
+      else if (w === 5) at.i += 4;
+      else return;
+      if (f === 4) {
+        window.__runs += 1; window.__running = true;
+        window.__startAt.push(performance.now());
+      }
+      else if (f === 6 && v !== 2) {
+        window.__running = false; window.__doneAt = performance.now();
+      }
+    }
+  };
+  const Native = window.WebSocket;
+  window.WebSocket = class extends Native {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener('message', (e) => seen(e.data));
+    }
+  };
+})();
+"""
+#: The page is done: a run began after the action (``n`` runs before it) and ended, the
+#: frontend had 150 ms to take the last messages, its own state is neither "running" nor
+#: "rerunRequested" (a page link or a rerun asked for and not yet taken: Streamlit's status
+#: widget shows both as running), no placeholder is left and every image is loaded
+IDLE = """(n) => {
+  const app = document.querySelector('[data-testid="stApp"]');
+  if (!app || window.__runs === undefined || window.__runs <= n || window.__running) return false;
+  if (performance.now() - window.__doneAt < 150) return false;
+  const state = app.getAttribute('data-test-script-state');
+  if (state === 'running' || state === 'rerunRequested') return false;
+  if (document.querySelector('[data-testid="stSkeleton"]')) return false;
+  if (document.querySelector('[data-testid="stSpinner"]')) return false;
+  return Array.from(document.images).every(i => i.complete);
+}"""
+
+
 #: Page errors thrown by Streamlit's own frontend while it swaps a picture during a rerun (the
 #: element is gone before its image loads); the page goes on and the next run draws it. Seen
 #: in about one run in two of the long browser walks, never from the app's own code.
@@ -106,13 +192,15 @@ def serve(env: dict[str, str] | None = None, timeout: float = 60.0) -> Iterator[
 
 @contextlib.contextmanager
 def browser(width: int = 1500, height: int = 1000):
-    """A Playwright page in headless chromium (sync API)."""
+    """A Playwright page in headless chromium (sync API), with :data:`RUNS_SCRIPT` installed
+    (the app's runs counted from the server's messages, for :func:`time_slider_key`)."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         try:
             page = b.new_page(viewport={"width": width, "height": height})
+            page.add_init_script(RUNS_SCRIPT)
             yield page
         finally:
             b.close()
@@ -180,57 +268,46 @@ def set_slider(page, label: str, key: str = "End") -> None:
     wait_idle(page)
 
 
-_WATCH = """() => {
-    // count the reruns from now on: the app's script state turns "running" for each
-    window.__facegenRuns = 0;
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (window.__facegenObserver) window.__facegenObserver.disconnect();
-    window.__facegenObserver = new MutationObserver(() => {
-        if (app.getAttribute('data-test-script-state') === 'running') window.__facegenRuns++;
-    });
-    window.__facegenObserver.observe(app, {attributes: true,
-                                           attributeFilter: ['data-test-script-state']});
-}"""
-
-_PICTURE = """(before) => {
-    // a picture of the page (not the sidebar's) that changed, loaded; or the rerun is over
+_PICTURE = """([before, n]) => {
+    // a picture of the page (not the sidebar's) that changed, loaded; or the run is over
     const imgs = Array.from(document.images).filter(i => !i.closest('[data-testid="stSidebar"]'));
     if (imgs.some(i => !before.includes(i.src) && i.complete && i.naturalWidth > 0))
         return "picture";
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (window.__facegenRuns && app.getAttribute('data-test-script-state') !== 'running'
-        && imgs.every(i => i.complete)) return "done";
+    if (window.__runs > n && !window.__running && imgs.every(i => i.complete)) return "done";
     return false;
 }"""
 
 _SRCS = """() => Array.from(document.images)
     .filter(i => !i.closest('[data-testid="stSidebar"]')).map(i => i.src)"""
 
-_SHOWN = """() => {
-    const app = document.querySelector('[data-testid="stApp"]');
-    if (!window.__facegenRuns || app.getAttribute('data-test-script-state') === 'running')
-        return false;
-    if (document.querySelector('[data-testid="stSkeleton"]')) return false;
-    return Array.from(document.images).every(i => i.complete);
-}"""
-
 
 def time_slider_key(page, label: str, key: str = "ArrowRight",
                     timeout: float = 120_000) -> tuple[float | None, float]:
     """Seconds from a key press on the slider labelled ``label`` to (1) the first new picture
-    of the page loaded (None when no picture changed) and (2) the page shown again: the rerun
-    it started finished and every picture loaded (figures drawn by the browser included)."""
+    of the page loaded (None when no picture changed) and (2) the page shown again: the run
+    it started finished and every picture loaded (figures drawn by the browser included).
+
+    The run is counted from the server's messages (:data:`RUNS_SCRIPT`, which :func:`browser`
+    installs), not from Streamlit's ``data-test-script-state``, which a busy browser can skip
+    for a quick run. Raises ``RuntimeError`` on a page opened without :data:`RUNS_SCRIPT`."""
+    if page.evaluate("window.__runs === undefined"):
+        raise RuntimeError("time_slider_key needs the page's run counter: open the page with "
+                           "browser() (or add_init_script(RUNS_SCRIPT) before it loads)")
     thumb = page.locator('[data-testid="stSlider"]').filter(
         has_text=label).locator('input[type="range"], [role="slider"]').first
     thumb.focus()
-    page.evaluate(_WATCH)
+    n = page.evaluate("window.__runs")
     before = page.evaluate(_SRCS)
     t0 = time.perf_counter()
+    at = page.evaluate("performance.now()")
     page.keyboard.press(key)
-    what = page.wait_for_function(_PICTURE, arg=before, timeout=timeout, polling="raf")
+    what = page.wait_for_function(_PICTURE, arg=[before, n], timeout=timeout, polling=20)
     first = time.perf_counter() - t0 if what.json_value() == "picture" else None
-    page.wait_for_function(_SHOWN, timeout=timeout, polling="raf")
-    return first, time.perf_counter() - t0
+    page.wait_for_function(IDLE, arg=n, timeout=timeout, polling=20)
+    # on the page's own clock, the last of: the run's end, its end drawn, its last picture
+    # loaded (not when the poll saw it, nor IDLE's 150 ms of quiet after the run)
+    done = page.evaluate("Math.max(window.__doneAt, window.__drawnAt, window.__imgAt)")
+    return first, max(0.0, (done - at) / 1000)
 
 
 def main(argv: list[str]) -> int:
