@@ -26,9 +26,9 @@ Printed, in one run:
   against the RSS at the end (target: within 10 %).
 
 Run: ``.venv/bin/python benchmarks/bench_load.py --sessions 8 --seconds 120 --soak 600``
-(the CI's short version is tests/test_browser.py's load test: 3 sessions, under a minute:
-``--sessions 3 --seconds 0 --sizes small --soak 0 --settle 5``). The machine may be shared: compare
-the ratios of one run.
+(the short version, which ``make test`` and so CI run, is tests/test_browser.py's
+``test_three_sessions_at_once_...``: ``--sessions 3 --seconds 0 --sizes small --soak 0 --settle 0
+--after 0``). The machine may be shared: compare the ratios of one run.
 """
 
 from __future__ import annotations
@@ -788,8 +788,8 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
           f"{os.cpu_count()} cores): the server {cpu_server:.0f} s, the browsers (chromium and "
           f"Playwright's driver, on the same cores here) {cpu_browsers:.0f} s ("
           + ", ".join(f"{k} {v:.0f} s" for k, v in sorted(kinds.items(), key=lambda kv: -kv[1]))
-          + f"); per slider move and session {cpu_browsers / max(1, len(moves)):.2f} s "
-            "(all their CPU, the other actions too, over the moves)")
+          + f"): {cpu_browsers / max(1, len(results)):.0f} s a session, the server "
+            f"{cpu_server / max(1, len(results)):.0f} s")
     print(f"server RSS: idle {rep['rss_idle'] / GB:.2f} GB, peak {rep['peak'] / GB:.2f} GB "
           f"(target <= 4 GB), {args.after:.0f} s after the sessions left "
           f"{rep['rss_after'] / GB:.2f} GB")
