@@ -27,17 +27,19 @@ workbench: $(STAMP)
 	$(BIN)/streamlit run workbench/app.py --server.port $(PORT) --server.headless true \
 		--browser.gatherUsageStats false
 
-## make test: the whole suite (unit, accuracy on the synthetic set, workbench, notebooks, browser)
+## make test: the whole suite (unit, accuracy on the synthetic set, workbench, notebooks, browser,
+## and the short load run: three real browsers on one server at once)
 test: $(STAMP)
-	$(BIN)/python -m pytest -m "not load"
+	$(BIN)/python -m pytest -m "not load or short_load"
 
 ## make test-fast: everything but the slow tests (notebooks, browser, batch clusters), on
 ## every core (pytest-xdist)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow and not load" -n auto
 
-## make test-load: several real browsers on one workbench server at once (the short load run,
-## the reload and restart walk); see benchmarks/bench_load.py for the full figures
+## make test-load: every load test: several real browsers on one workbench server at once (the
+## short run and the harness's own tests, which make test runs too, and the reload and restart
+## walk, which it does not); see benchmarks/bench_load.py for the full figures
 test-load: $(STAMP)
 	$(BIN)/python -m pytest -m load
 

@@ -148,19 +148,22 @@ def test_a_click_places_a_point_and_the_points_json_says_manual(artifacts):
 
 
 @pytest.mark.load
+@pytest.mark.short_load
 def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
-    """The short version of benchmarks/bench_load.py: three real browsers at once on one
-    ``facegen workbench`` server, each with its own 640x480 photo (upload, modes, a
-    threshold slider, the expression, a point placed by a click, the exports), against the
-    same actions done by each alone on a fresh server: no error in any page, every export
-    bit-identical, the server's memory within the 4 GB target."""
+    """The short version of benchmarks/bench_load.py, run by ``make test`` (and so CI): three
+    real browsers at once on one ``facegen workbench`` server, each with its own 640x480
+    photo (upload, modes, a threshold slider, the expression, a point placed by a click, the
+    exports), against the same actions done by each alone on a fresh server: no error in any
+    page, every export bit-identical, the server's memory within the 4 GB target. No waits
+    for the memory after the sessions (``--after 0 --settle 0``): the full run measures it."""
     require_browser()
     sys.path.insert(0, str(REPO / "benchmarks"))
     import bench_load
 
     out = tmp_path / "load.json"
     code = bench_load.main(["--sessions", "3", "--seconds", "0", "--sizes", "small",
-                            "--soak", "0", "--settle", "5", "--json", str(out)])
+                            "--soak", "0", "--settle", "0", "--after", "0",
+                            "--json", str(out)])
     import json
 
     figures = json.loads(out.read_text())

@@ -10,7 +10,8 @@ drew once, the attribute went from "rerunRequested" back to "notRunning" without
 gets the messages of a quick run (a sidebar link to a page that has run before) late and at
 once: the attribute misses the run, the harness (which counts the server's messages) must not.
 
-Real browser, under the ``load`` marker (``make test-load``).
+Real browser, under the ``load`` and ``short_load`` markers (``make test`` and so CI, and
+``make test-load``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from helpers import require_browser
 
 REPO = Path(__file__).resolve().parent.parent
 
-pytestmark = [pytest.mark.slow, pytest.mark.browser, pytest.mark.load]
+pytestmark = [pytest.mark.slow, pytest.mark.browser, pytest.mark.load, pytest.mark.short_load]
 
 #: What a busy browser does to a quick run (see the module's docstring): the page's own
 #: WebSocket listener (Streamlit's) gets the run's messages late and all in one task, as when an
