@@ -340,11 +340,7 @@ class Result:
 def benign_page_error(exc) -> bool:
     """Whether a page error is one of Streamlit's own that workbench/browser.py lists as
     benign (``BENIGN_PAGE_ERRORS``)."""
-    if str(REPO / "workbench") not in sys.path:
-        sys.path.insert(0, str(REPO / "workbench"))
-    import browser
-
-    return browser.benign_page_error(exc)
+    return _browser.benign_page_error(exc)
 
 
 class Session:

@@ -99,9 +99,11 @@ RUNS_SCRIPT = """
 })();
 """
 #: The page is done: a run began after the action (``n`` runs before it) and ended, the
-#: frontend had 150 ms to take the last messages, its own state is neither "running" nor
-#: "rerunRequested" (a page link or a rerun asked for and not yet taken: Streamlit's status
-#: widget shows both as running), no placeholder is left and every image is loaded
+#: frontend had 150 ms to take the last messages (its own listener gets each message in the
+#: same dispatch as the counter's, and decodes and draws after it), its own state is neither
+#: "running" nor "rerunRequested" (a page link or a rerun asked for and not yet taken:
+#: Streamlit's status widget shows both as running), no placeholder is left and every image
+#: is loaded
 IDLE = """(n) => {
   const app = document.querySelector('[data-testid="stApp"]');
   if (!app || window.__runs === undefined || window.__runs <= n || window.__running) return false;
