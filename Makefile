@@ -28,7 +28,7 @@ workbench: $(STAMP)
 		--browser.gatherUsageStats false
 
 ## make test: the whole suite (unit, accuracy on the synthetic set, workbench, notebooks, browser,
-## and the short load run: three real browsers on one server at once)
+## and the short load run: three real browsers on one server at once, a reload and a restart)
 test: $(STAMP)
 	$(BIN)/python -m pytest -m "not load or short_load"
 
@@ -38,8 +38,8 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow and not load" -n auto
 
 ## make test-load: every load test: several real browsers on one workbench server at once (the
-## short run and the harness's own tests, which make test runs too, and the reload and restart
-## walk, which it does not); see benchmarks/bench_load.py for the full figures
+## short run, the harness's own tests and the reload and restart walk, which make test runs
+## too); see benchmarks/bench_load.py for the full figures
 test-load: $(STAMP)
 	$(BIN)/python -m pytest -m load
 

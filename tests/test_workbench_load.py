@@ -160,11 +160,19 @@ def _stop(proc) -> None:
 @pytest.mark.slow
 @pytest.mark.browser
 @pytest.mark.load
+@pytest.mark.short_load
 def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_line():
+    """A reload brings the session back (its key is in the URL); after the server restarts,
+    the browser's next click opens the Input page with the one line that says the session is
+    gone, under a new key, with no exception."""
     from helpers import require_browser
 
     require_browser()
+    import contextlib
+    import time
+
     import browser as wb
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
     port = wb.free_port()
     url = f"http://127.0.0.1:{port}"
@@ -190,8 +198,18 @@ def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_lin
             assert page.get_by_role("heading", name="Skin").count() >= 1
 
             _stop(proc)
-            proc = _serve(port)                    # the browser reconnects by itself
-            page.get_by_text("no longer on the server").first.wait_for(timeout=120_000)
+            proc = _serve(port)                    # the browser reconnects by itself ...
+            # ... but Streamlit (1.69) does not rerun a page that was idle when the server
+            # went: it shows what it showed until the next click, whose run is the new
+            # server's first for this browser (clicked again until the page has reconnected)
+            line = page.get_by_text("no longer on the server").first
+            deadline = time.monotonic() + 120
+            while not line.count():
+                assert time.monotonic() < deadline, "no fallback line after the restart"
+                page.locator('[data-testid="stSidebar"] [data-testid="stButtonGroup"]') \
+                    .get_by_text("Classic", exact=True).click()
+                with contextlib.suppress(PlaywrightTimeout):
+                    line.wait_for(timeout=10_000)
             wb.wait_idle(page)
             assert page.get_by_role("heading", name="Input").count() >= 1
             assert page.locator('[data-testid="stException"]').count() == 0
