@@ -911,7 +911,7 @@ def warp_grid(image: np.ndarray, grid: FieldGrid, *,
     ``mode="triangles"``; not in the paper): the same backward warp as :func:`warp_mesh`
     over :meth:`FieldGrid.mesh` (one affine map per triangle, moved triangles only), with
     the regular cells' pixels mapped in closed form (:func:`_grid_positions`) and only the
-    rectangles around the points scan-converted.
+    fans and rectangles around the points scan-converted.
 
     Parameters
     ----------
