@@ -454,3 +454,37 @@ def test_a_signal_to_facegen_workbench_ends_its_streamlit_server(sig, tmp_path):
         for k in _children(proc.pid):
             os.kill(k, signal.SIGKILL)
         proc.stderr.close()
+
+
+def test_the_warm_up_runs_once_per_process_and_loads_both_warp_modes(monkeypatch):
+    """``state.warm_up`` (called by app.py on every run) starts one background thread per
+    process however often and from however many threads it is called; the thread runs
+    generate in both warp modes and says "done" (a warm-up that failed would say what it
+    raised)."""
+    pytest.importorskip("streamlit")
+    import state
+
+    import facegen
+
+    monkeypatch.setitem(state.WARM_UP, "state", None)
+    modes = []
+    real = facegen.generate
+
+    def spy(*args, **kwargs):
+        modes.append(kwargs["params"].warp.mode)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(facegen, "generate", spy)
+    started = []
+    callers = [threading.Thread(target=lambda: started.append(state.warm_up()))
+               for _ in range(8)]
+    for t in callers:
+        t.start()
+    for t in callers:
+        t.join()
+    threads = [t for t in started if t is not None]
+    assert len(threads) == 1 and threads[0].daemon
+    threads[0].join(timeout=120)
+    assert state.WARM_UP["state"] == "done", state.WARM_UP
+    assert sorted(modes) == ["smooth", "triangles"]
+    assert state.warm_up() is None

@@ -9,6 +9,7 @@ import state
 import streamlit as st
 
 st.set_page_config(page_title="facegen workbench", page_icon=":performing_arts:", layout="wide")
+state.warm_up()           # once per server: the warp's compiled kernels, in the background
 
 PAGES = {
     "Analysis": [

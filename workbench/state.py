@@ -242,6 +242,40 @@ def cache_budget_mb(environ=None) -> int:
     return mb if mb >= 64 else DEFAULT_CACHE_MB
 
 
+_WARM_LOCK = threading.Lock()
+#: The warm-up's outcome: None until it has run, then "done" or what it raised.
+WARM_UP: dict[str, str | None] = {"state": None}
+
+
+def warm_up() -> threading.Thread | None:
+    """Load the compiled warp kernels (numba's, from its disk cache; compiled the first time)
+    once per server process, in a background thread, while the first visitor looks at the
+    Input page: the first generate in a fresh process took 0.6-2.6 s, the next ones tens of
+    milliseconds, and the Expression page showed that first time as its "Warp time". Runs
+    both warp modes on a small synthetic face. Returns the thread the first time, else None.
+    A failure is kept in :data:`WARM_UP` (the real call raises its own typed error)."""
+    with _WARM_LOCK:
+        if WARM_UP["state"] is not None:
+            return None
+        WARM_UP["state"] = "running"
+
+    def run() -> None:
+        try:
+            from facegen.tools.synthetic import render_face
+
+            face = render_face(0)
+            for mode in ("smooth", "triangles"):
+                facegen.generate(face.image, face.points, "happy",
+                                 params=facegen.Params().replace(warp={"mode": mode}))
+            WARM_UP["state"] = "done"
+        except Exception as exc:  # a warm-up must never break the app
+            WARM_UP["state"] = f"{type(exc).__name__}: {exc}"
+
+    t = threading.Thread(target=run, name="facegen-warm-up", daemon=True)
+    t.start()
+    return t
+
+
 @st.cache_resource(show_spinner=False)
 def pictures() -> bytecache.ByteLRU:
     """The one cache of every session's pictures, bounded in bytes (``bytecache.ByteLRU``,
