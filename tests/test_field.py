@@ -574,6 +574,95 @@ def test_safe_field_stops_at_the_fold_not_short_of_it():
     assert min_det(np.minimum(keep * 1.04, 1.0)) < facegen.Params().warp.min_area_fraction
 
 
+def _band_case():
+    """A field of three organs (two of whose points nearly coincide, so that the fit merges
+    them) under an outline window whose band crosses the moved region."""
+    from facegen.deformation.mesh.field import OutlineWindow
+
+    xy = np.array([[120.0, 140.0], [160.0, 140.0], [140.0, 190.0], [140.0, 190.2],
+                   [100.0, 100.0], [180.0, 100.0], [140.0, 60.0]])
+    disp = np.array([[-9.0, 5.0], [9.0, 5.0], [0.0, 8.0], [0.0, 8.0], [0.0, -6.0],
+                     [0.0, -6.0], [0.0, 0.0]])
+    groups = ["mouth", "mouth", "chin", "chin", "brow_r", "brow_l", "face"]
+    pinned = np.ones(len(xy), bool)
+    window = OutlineWindow(np.array([140.0, 120.0]), (70.0, 62.0), 80.0, np.array([1.0, 0.0]),
+                           np.array([0.0, 1.0]), 2.5, 0.8, 1.0)
+    return xy, disp, groups, pinned, window
+
+
+def _numba_or_skip():
+    pytest.importorskip("numba")
+
+
+def test_compiled_fit_is_the_numpy_fit():
+    """faded_field's compiled levels (merging included) give the numpy loop's field: the same
+    centres, and coefficients within rounding; each point then reaches its target."""
+    from facegen.deformation.mesh import field as F
+
+    _numba_or_skip()
+    xy, disp, groups, pinned, window = _band_case()
+    fast = F.faded_field(xy, disp, groups, pinned, 60.0, window=None)
+    saved = F._JITTED.get(F._fit_kernel, "absent")
+    F._JITTED[F._fit_kernel] = None
+    try:
+        slow = F.faded_field(xy, disp, groups, pinned, 60.0, window=None)
+    finally:
+        if saved == "absent":
+            F._JITTED.pop(F._fit_kernel)
+        else:
+            F._JITTED[F._fit_kernel] = saved
+    # the coinciding chin points are one centre (7 points, 3 organs' levels)
+    assert len(fast.centres) == len(slow.centres) < 3 * len(xy)
+    assert np.array_equal(fast.centres, slow.centres)
+    assert np.array_equal(fast.radii, slow.radii)
+    np.testing.assert_allclose(fast.coef, slow.coef, rtol=1e-9, atol=1e-9)
+    tgt = xy + disp
+    np.testing.assert_allclose(fast(tgt[[0, 1, 4, 5]]), -disp[[0, 1, 4, 5]], atol=1e-6)
+    # the merged pair's centre is the first one's target
+    np.testing.assert_allclose(fast(tgt[2:3]), -disp[2:3], atol=1e-6)
+
+
+def test_window_gradient_kernel_is_the_stencils_everywhere():
+    """The compiled window gradient skips the stencils only where they are flat: the same
+    numbers as the five-stencil central differences, inside, in the band and beyond, and a
+    gradient that is not zero across the band."""
+
+    _numba_or_skip()
+    window = _band_case()[4]
+    g = np.stack(np.meshgrid(np.arange(40, 240, 0.7), np.arange(20, 260, 0.7)),
+                 -1).reshape(-1, 2)
+    val, grad = window.evaluate(g)
+    h = 0.01
+    stencils = window.value(np.vstack([g, g + [h, 0], g - [h, 0], g + [0, h], g - [0, h]]))
+    v = stencils.reshape(5, -1)
+    assert np.array_equal(val, v[0])
+    assert np.array_equal(grad[:, 0], (v[1] - v[2]) / (2 * h))
+    assert np.array_equal(grad[:, 1], (v[3] - v[4]) / (2 * h))
+    band = (val > 0) & (val < 1)
+    assert band.sum() > 100 and (np.abs(grad[band]).max(axis=1) > 0).mean() > 0.9
+    assert (val == 1).sum() > 100 and (val == 0).sum() > 100
+
+
+def test_grid_sums_are_the_pointwise_field():
+    """grid_values and grid_determinants (each radial function visiting its own support's
+    nodes) give the point-by-point field's numbers bit for bit, window included, on axes
+    whose last step is shorter; the determinant is not 1 where the field moves."""
+    from facegen.deformation.mesh.field import faded_field, grid_determinants, grid_values
+
+    xy, disp, groups, pinned, window = _band_case()
+    f = faded_field(xy, disp, groups, pinned, 60.0, window=window)
+    xs = np.r_[np.arange(30.0, 250.0, 7.0), 251.0]
+    ys = np.r_[np.arange(10.0, 270.0, 7.0), 271.0]
+    nodes = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    assert np.array_equal(grid_values(f, xs, ys), f(nodes))
+    b, jac = f.evaluate(nodes, jacobian=True)
+    det = (1 + jac[:, 0, 0]) * (1 + jac[:, 1, 1]) - jac[:, 0, 1] * jac[:, 1, 0]
+    got = grid_determinants(f, xs, ys)
+    assert np.array_equal(got, det)
+    assert np.array_equal(grid_determinants(f, xs, ys, window.evaluate(nodes)), det)
+    assert np.abs(det - 1).max() > 0.05 and (np.abs(b).max(axis=1) == 0).any()
+
+
 @pytest.mark.slow
 def test_sad_mouth_is_one_arch_not_a_wave():
     """Sad's lip line (mouth_center to each corner) goes down steadily towards the corner on

@@ -549,7 +549,15 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
     t_field = time.perf_counter()
     applied: dict[str, tuple[float, float]] = {}
     clamped: dict[str, float] = {}
-    targets = _achieved_targets(faded, xy, xy + d * keep[:, None])
+    # the named points and the 68 (when 68 came in) in one solve: where the backward field
+    # takes each (Newton's method; a 68-point one from the first-order guess)
+    p68 = None if fp.points68 is None else np.asarray(fp.points68, dtype=np.float64)
+    if p68 is None or faded.empty:
+        targets = _achieved_targets(faded, xy, xy + d * keep[:, None])
+    else:
+        both = _achieved_targets(faded, np.vstack([xy, p68]),
+                                 np.vstack([xy + d * keep[:, None], p68 - faded(p68)]))
+        targets, target68 = both[:len(xy)], both[len(xy):]
     t_targets = time.perf_counter()
     for i, n in enumerate(names):
         if d[i].any():
@@ -594,12 +602,9 @@ def _generate_faded(img, fp, disp, table, wp, mode, clamp, timings, t_start, t0,
                               table, per_point, {}, faded, mesh_args=mesh_args)
     result.source = img
     result.skin_points = {n: (float(q[0]), float(q[1])) for n, q in (skin or {}).items()}
-    if fp.points68 is not None:
-        p68 = np.asarray(fp.points68, dtype=np.float64)
-        # where the backward field takes each of the 68 points (Newton's method, as for the
-        # named points' targets); a point beyond every support stays where it is
-        result.target_points68 = (p68.copy() if faded.empty
-                                  else achieved(faded, p68, p68 - faded(p68)))
+    if p68 is not None:
+        # a point beyond every support stays where it is
+        result.target_points68 = p68.copy() if faded.empty else target68
     return result
 
 

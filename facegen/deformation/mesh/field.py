@@ -30,9 +30,9 @@ import numpy as np
 from facegen.errors import MeshError
 from facegen.params import WarpParams
 
-__all__ = ["FadedField", "OutlineWindow", "achieved", "faded_field", "keys_weights",
-           "organ_group", "pixel_map", "point_arrays", "safe_field", "smootherstep", "wendland",
-           "wendland_slope"]
+__all__ = ["FadedField", "OutlineWindow", "achieved", "faded_field", "grid_determinants",
+           "grid_values", "keys_weights", "organ_group", "pixel_map", "point_arrays",
+           "safe_field", "smootherstep", "wendland", "wendland_slope"]
 
 
 def wendland(r: np.ndarray) -> np.ndarray:
@@ -227,6 +227,16 @@ class OutlineWindow:
         differences, a hundredth of a pixel)."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         h = 0.01
+        kern = _compiled_window_grad()
+        if kern is not None:
+            q = np.ascontiguousarray(xy)
+            val, grad = np.empty(len(q)), np.empty((len(q), 2))
+            kern(q, float(self.centre[0]), float(self.centre[1]), float(self.half_width[0]),
+                 float(self.half_width[1]), float(self.half_height), float(self.u[0]),
+                 float(self.u[1]), float(self.v[0]), float(self.v[1]), float(self.exponent),
+                 float(self.inner), max(self.outer - self.inner, 1e-9), float(self.widen),
+                 float(self.outer), h, val, grad)
+            return val, grad
         ex, ey = np.array([h, 0.0]), np.array([0.0, h])
         # the five stencils in one call (the same numbers as five calls)
         v = self.value(np.vstack([xy, xy + ex, xy - ex, xy + ey, xy - ey])).reshape(5, -1)
@@ -277,7 +287,9 @@ def _eval_kernel(xy, centres, radii, coef, out, jac, want_jac):  # pragma: no co
 def _window_kernel(xy, cx, cy, hw0, hw1, hh, u0, u1, v0, v1, p, inner, span, widen,
                    out):  # pragma: no cover (numba)
     """:meth:`OutlineWindow.value`, one point at a time (the same formulas as
-    :meth:`OutlineWindow.radius` and :func:`smootherstep`)."""
+    :meth:`OutlineWindow.radius` and :func:`smootherstep`); the radius, a p-norm
+    (``p >= 1``) between ``max(x, y)`` and ``x + y``, is not computed where those bounds
+    already put the point off the band (the window is exactly 1 or 0 there)."""
     for i in range(xy.shape[0]):
         dx, dy = xy[i, 0] - cx, xy[i, 1] - cy
         du = dx * u0 + dy * u1
@@ -287,10 +299,65 @@ def _window_kernel(xy, cx, cy, hw0, hw1, hh, u0, u1, v0, v1, p, inner, span, wid
         sc = 1.0 + widen * (t * t * t * (t * (6 * t - 15) + 10))
         x = abs(du) / ((hw0 if du < 0 else hw1) * sc)
         y = (dv if dv > 0.0 else 0.0) / hh
+        if p >= 1.0:
+            if x + y < inner - 1e-9:
+                out[i] = 1.0
+                continue
+            if (x if x > y else y) > inner + span + 1e-9:
+                out[i] = 0.0
+                continue
         r = (x ** p + y ** p) ** (1 / p)
         t = (r - inner) / span
         t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
         out[i] = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
+
+
+def _window_grad_kernel(xy, cx, cy, hw0, hw1, hh, u0, u1, v0, v1, p, inner, span, widen,
+                        outer, h, out, grad):  # pragma: no cover (numba)
+    """:meth:`OutlineWindow.evaluate`: the window and its central differences, the same
+    numbers; the four shifted stencils are computed only where they can differ from the
+    centre's flat 1 or 0. Off the band by more than the radius can change over ``h`` pixels
+    (``r`` is a p-norm, ``p >= 1``, of coordinates whose slopes are bounded by the half
+    widths and heights), every stencil is flat there and the differences are exactly 0."""
+    hmin = hw0 if hw0 < hw1 else hw1
+    hmin = hmin if hmin < hh else hh
+    vals = np.empty(5)
+    for i in range(xy.shape[0]):
+        x0, y0 = xy[i, 0], xy[i, 1]
+        for s in range(5):
+            px = x0 + h if s == 1 else (x0 - h if s == 2 else x0)
+            py = y0 + h if s == 3 else (y0 - h if s == 4 else y0)
+            dx, dy = px - cx, py - cy
+            du = dx * u0 + dy * u1
+            dv = dx * v0 + dy * v1
+            t = (0.3 * hh - dv) / (0.4 * hh)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            sc = 1.0 + widen * (t * t * t * (t * (6 * t - 15) + 10))
+            x = abs(du) / ((hw0 if du < 0 else hw1) * sc)
+            y = (dv if dv > 0.0 else 0.0) / hh
+            if s == 0 and p >= 1.0:
+                # how far r can move over h: |dx| <= h (1 / hw + x widen 1.875 / (0.4 hh)),
+                # |dy| <= h / hh, |dr| <= |dx| + |dy|; doubled. max(x, y) <= r <= x + y
+                reach = 2.0 * h * (1.0 / hmin + 1.0 / hh + x * widen * 4.6875 / hh) + 1e-12
+                if x + y + reach < inner:
+                    vals[0] = 1.0
+                    break
+                if (x if x > y else y) - reach > outer:
+                    vals[0] = 0.0
+                    break
+            r = (x ** p + y ** p) ** (1 / p)
+            t = (r - inner) / span
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            vals[s] = 1.0 - t * t * t * (t * (6 * t - 15) + 10)
+            if s == 0 and p >= 1.0 and (r + reach < inner or r - reach > outer):
+                break
+        out[i] = vals[0]
+        if s == 0:
+            grad[i, 0] = 0.0
+            grad[i, 1] = 0.0
+        else:
+            grad[i, 0] = (vals[1] - vals[2]) / (2 * h)
+            grad[i, 1] = (vals[3] - vals[4]) / (2 * h)
 
 
 _JITTED: dict = {}
@@ -315,6 +382,11 @@ def _jit(kernel):
 def _compiled_window():
     """:func:`_window_kernel` compiled (or None)."""
     return _jit(_window_kernel)
+
+
+def _compiled_window_grad():
+    """:func:`_window_grad_kernel` compiled (or None)."""
+    return _jit(_window_grad_kernel)
 
 
 def _compiled():
@@ -392,6 +464,20 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
         radius = max(fade * float(length[own].max()), fade_min * eye_dist, 2.0)
         levels.append((radius, g, own))
     levels.sort(key=lambda t: -t[0])
+    kern = _compiled_fit()
+    if kern is not None and levels:
+        n = len(xy)
+        own_all = np.array([own for _, _, own in levels], dtype=np.bool_).reshape(-1, n)
+        rad = np.array([r for r, _, _ in levels], dtype=np.float64)
+        cen, rr, cc = np.empty((len(levels) * n, 2)), np.empty(len(levels) * n), \
+            np.empty((len(levels) * n, 2))
+        try:
+            k = kern(np.ascontiguousarray(tgt), np.ascontiguousarray(want), pinned, rad,
+                     own_all, float(merge), float(ridge), cen, rr, cc)
+        except np.linalg.LinAlgError:
+            k = -1                          # a singular level: numpy's least squares below
+        if k >= 0:
+            return FadedField(cen[:k].copy(), rr[:k].copy(), cc[:k].copy(), window)
     cs, rs, cf = [], [], []
     field = FadedField(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2)), window)
     for radius, _, own in levels:
@@ -430,16 +516,217 @@ def faded_field(xy: np.ndarray, disp: np.ndarray, groups: Sequence[str], pinned:
     return field
 
 
-def _check_grid(box: tuple[int, int, int, int], eye_dist: float) -> np.ndarray:
+def _fit_kernel(tgt, want, pinned, level_radius, level_own, merge, ridge, centres, radii,
+                coef):  # pragma: no cover (numba)
+    """:func:`faded_field`'s levels (the same steps as its numpy loop): at each, the points it
+    fits (its organ's, and every pinned point within its radius of them), what the field
+    fitted so far lacks there, coinciding points merged (their residuals averaged), and the
+    coefficients of its radial functions; written into ``centres``, ``radii``, ``coef``.
+    Returns how many were written."""
+    n = tgt.shape[0]
+    k = 0
+    idx = np.empty(n, np.int64)
+    res = np.empty((n, 2))
+    group = np.empty(n, np.int64)
+    count = np.empty(n, np.int64)
+    for lv in range(level_radius.shape[0]):
+        rad = level_radius[lv]
+        m = 0
+        for i in range(n):
+            use = level_own[lv, i]
+            if not use and pinned[i]:
+                for j in range(n):
+                    if level_own[lv, j] and np.hypot(tgt[i, 0] - tgt[j, 0],
+                                                     tgt[i, 1] - tgt[j, 1]) < rad:
+                        use = True
+                        break
+            if use:
+                idx[m] = i
+                m += 1
+        # what the levels so far give at each (without the window), and the residual
+        for a in range(m):
+            i = idx[a]
+            hx = 0.0
+            hy = 0.0
+            for q in range(k):
+                dx, dy = tgt[i, 0] - centres[q, 0], tgt[i, 1] - centres[q, 1]
+                d2 = dx * dx + dy * dy
+                if d2 >= radii[q] * radii[q]:
+                    continue
+                r = d2 ** 0.5 * (1.0 / radii[q])
+                s = 1.0 - r
+                phi = s * s * s * s * (4.0 * r + 1.0)
+                hx += phi * coef[q, 0]
+                hy += phi * coef[q, 1]
+            if level_own[lv, i]:
+                res[a, 0] = want[i, 0] - hx
+                res[a, 1] = want[i, 1] - hy
+            else:
+                res[a, 0] = 0.0
+                res[a, 1] = 0.0
+        # merge the points that coincide: each joins the first kept one within ``merge``
+        nk = 0
+        for a in range(m):
+            hit = -1
+            for b in range(nk):
+                i, j = idx[a], idx[group[b]]
+                if np.hypot(tgt[i, 0] - tgt[j, 0], tgt[i, 1] - tgt[j, 1]) < merge:
+                    hit = b
+                    break
+            if hit < 0:
+                group[nk] = a
+                count[nk] = 1
+                centres[k + nk, 0] = tgt[idx[a], 0]
+                centres[k + nk, 1] = tgt[idx[a], 1]
+                coef[k + nk, 0] = res[a, 0]
+                coef[k + nk, 1] = res[a, 1]
+                nk += 1
+            else:
+                count[hit] += 1
+                coef[k + hit, 0] += res[a, 0]
+                coef[k + hit, 1] += res[a, 1]
+        phi_m = np.empty((nk, nk))
+        rhs = np.empty((nk, 2))
+        for a in range(nk):
+            rhs[a, 0] = coef[k + a, 0] / count[a]
+            rhs[a, 1] = coef[k + a, 1] / count[a]
+            for b in range(nk):
+                r = np.hypot(centres[k + a, 0] - centres[k + b, 0],
+                             centres[k + a, 1] - centres[k + b, 1]) / rad
+                s = 1.0 - r if r < 1.0 else 0.0
+                phi_m[a, b] = s ** 4 * (4.0 * r + 1.0) + (ridge if a == b else 0.0)
+        sol = np.linalg.solve(phi_m, rhs)
+        for a in range(nk):
+            coef[k + a, 0] = sol[a, 0]
+            coef[k + a, 1] = sol[a, 1]
+            radii[k + a] = rad
+        k += nk
+    return k
+
+
+def _compiled_fit():
+    """:func:`_fit_kernel` compiled (or None: :func:`faded_field`'s numpy loop, the same
+    numbers up to rounding)."""
+    return _jit(_fit_kernel)
+
+
+def _check_axes(box: tuple[int, int, int, int], eye_dist: float
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Where the fold test samples the field besides the points: the nodes of the image's
     lattice a 12th of the eye distance apart (multiples of that step, whatever the box) in
-    ``box`` (x0, y0, x1, y1)."""
+    ``box`` (x0, y0, x1, y1), as their columns and rows."""
     x0, y0, x1, y1 = box
     step = max(1, int(eye_dist / 12))
     xs = np.arange(-(-x0 // step) * step, max(x1, x0 + 1), step, dtype=np.float64)
     ys = np.arange(-(-y0 // step) * step, max(y1, y0 + 1), step, dtype=np.float64)
-    gx, gy = np.meshgrid(xs, ys)
+    return xs, ys
+
+
+def _grid_sum_kernel(xs, ys, centres, radii, coef, want_jac,
+                     acc):  # pragma: no cover (numba)
+    """The sum of :func:`_eval_kernel` (and its Jacobian when ``want_jac``) on the nodes of
+    the sorted axes ``xs`` x ``ys``, added into ``acc`` (``(len(ys) * len(xs), 6)``, row by
+    row: ``bx, by, dbx/dx, dbx/dy, dby/dx, dby/dy``): each radial function visits only the
+    nodes of its own support's box, the sum at each node in the functions' order (the same
+    numbers as the point-by-point kernel)."""
+    nx = xs.shape[0]
+    for k in range(centres.shape[0]):
+        rk = radii[k]
+        rad2 = rk * rk
+        inv = 1.0 / rk
+        cx, cy = centres[k, 0], centres[k, 1]
+        i0 = np.searchsorted(xs, cx - rk)
+        i1 = np.searchsorted(xs, cx + rk, side="right")
+        j0 = np.searchsorted(ys, cy - rk)
+        j1 = np.searchsorted(ys, cy + rk, side="right")
+        c0, c1 = coef[k, 0], coef[k, 1]
+        for j in range(j0, j1):
+            dy = ys[j] - cy
+            for i in range(i0, i1):
+                dx = xs[i] - cx
+                d2 = dx * dx + dy * dy
+                if d2 >= rad2:
+                    continue
+                r = d2 ** 0.5 * inv
+                q = 1.0 - r
+                q3 = q * q * q
+                phi = q3 * q * (4.0 * r + 1.0)
+                a = acc[j * nx + i]
+                a[0] += phi * c0
+                a[1] += phi * c1
+                if want_jac:
+                    g = -20.0 * q3 / (rk * rk)
+                    gx, gy = g * dx, g * dy
+                    a[2] += c0 * gx
+                    a[3] += c0 * gy
+                    a[4] += c1 * gx
+                    a[5] += c1 * gy
+
+
+def _grid_sums(field: FadedField, xs: np.ndarray, ys: np.ndarray, jacobian: bool
+               ) -> np.ndarray | None:
+    """:func:`_grid_sum_kernel`'s sums without the window (None without numba)."""
+    kern = _compiled_grid_sum()
+    if kern is None:
+        return None
+    acc = np.zeros((len(xs) * len(ys), 6))
+    if len(field.centres):
+        kern(np.ascontiguousarray(xs, dtype=np.float64),
+             np.ascontiguousarray(ys, dtype=np.float64),
+             np.ascontiguousarray(field.centres, dtype=np.float64),
+             np.ascontiguousarray(field.radii, dtype=np.float64),
+             np.ascontiguousarray(field.coef, dtype=np.float64), bool(jacobian), acc)
+    return acc
+
+
+def _nodes(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """The nodes of the axes ``xs`` x ``ys``, ``(N, 2)`` row by row."""
+    gx, gy = np.meshgrid(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64))
     return np.stack([gx.ravel(), gy.ravel()], axis=1)
+
+
+def grid_values(field: FadedField, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """``B`` at the nodes of the sorted axes ``xs`` x ``ys`` (row by row), the same numbers as
+    ``field(nodes)``; compiled, each radial function visits only the nodes of its own
+    support."""
+    acc = _grid_sums(field, xs, ys, False)
+    if acc is None:
+        return field(_nodes(xs, ys))
+    out = acc[:, :2]
+    if field.window is not None:
+        out = out * field.window.value(_nodes(xs, ys))[:, None]
+    return out
+
+
+def grid_determinants(field: FadedField, xs: np.ndarray, ys: np.ndarray,
+                      window_values: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> np.ndarray:
+    """``det(I + J)`` of the backward map ``p -> p + B(p)`` at the nodes of the sorted axes
+    ``xs`` x ``ys`` (row by row): where it is at or below 0 the map folds. The same numbers
+    as ``FadedField.evaluate(..., jacobian=True)`` there; compiled, each radial function
+    visits only the nodes of its own support. ``window_values``: the window's
+    :meth:`OutlineWindow.evaluate` at the nodes, when the caller has it."""
+    if field.window is not None and window_values is None:
+        window_values = field.window.evaluate(_nodes(xs, ys))
+    acc = _grid_sums(field, xs, ys, True)
+    if acc is None:
+        jac = field.evaluate(_nodes(xs, ys), jacobian=True, window_values=window_values)[1]
+        j00, j01, j10, j11 = jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1]
+    elif window_values is None:
+        j00, j01, j10, j11 = acc[:, 2], acc[:, 3], acc[:, 4], acc[:, 5]
+    else:
+        # the window's product rule, as FadedField.evaluate
+        m, gm = window_values
+        j00 = m * acc[:, 2] + acc[:, 0] * gm[:, 0]
+        j01 = m * acc[:, 3] + acc[:, 0] * gm[:, 1]
+        j10 = m * acc[:, 4] + acc[:, 1] * gm[:, 0]
+        j11 = m * acc[:, 5] + acc[:, 1] * gm[:, 1]
+    return (1 + j00) * (1 + j11) - j01 * j10
+
+
+def _compiled_grid_sum():
+    """:func:`_grid_sum_kernel` compiled (or None)."""
+    return _jit(_grid_sum_kernel)
 
 
 def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: np.ndarray,
@@ -511,7 +798,11 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
     reach = moved | (pinned & (seg < rmax).any(axis=1)) if moved.any() else moved
     hull = FadedField(np.vstack([xy[reach], tgt0[reach]]), np.full(2 * int(reach.sum()), rmax),
                       np.ones((2 * int(reach.sum()), 2)), window)
-    grid = _check_grid(hull.box(shape), eye_dist) if moved.any() else np.zeros((0, 2))
+    if moved.any():
+        xs, ys = _check_axes(hull.box(shape), eye_dist)
+    else:
+        xs, ys = np.zeros(0), np.zeros(0)
+    grid = _nodes(xs, ys)
     grid_window = window.evaluate(grid) if window is not None and len(grid) else None
     tried: dict[bytes, tuple] = {}
 
@@ -527,9 +818,10 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
                                       | (t[:, 1] > h - 1)))
         extra = np.vstack([t[moved], mids])
         pts = np.vstack([grid, extra])
-        jac = np.concatenate([f.evaluate(grid, jacobian=True, window_values=grid_window)[1],
-                              f.evaluate(extra, jacobian=True)[1]])
-        det = (1 + jac[:, 0, 0]) * (1 + jac[:, 1, 1]) - jac[:, 0, 1] * jac[:, 1, 0]
+        jac = f.evaluate(extra, jacobian=True)[1]
+        det = np.concatenate([grid_determinants(f, xs, ys, grid_window),
+                              (1 + jac[:, 0, 0]) * (1 + jac[:, 1, 1])
+                              - jac[:, 0, 1] * jac[:, 1, 0]])
         bad = pts[(det <= lo_det) | (det >= hi_det)]
         tried[key] = (f, off, bad)
         return tried[key]

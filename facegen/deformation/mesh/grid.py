@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from facegen.deformation.mesh.field import FadedField
+from facegen.deformation.mesh.field import FadedField, grid_values
 from facegen.deformation.mesh.transform import (
     MeshTransform,
     OrganMesh,
@@ -386,7 +386,9 @@ def field_grid(field: FadedField, names: Sequence[str], targets: np.ndarray,
         grid = grid[~drop]
     dst = np.vstack([pts_a, grid])
     cells = grid_cells(pts_a, xs, ys, drop)
-    src = dst + field(dst)
+    # the field at the points, and on the grid's nodes (each radial function visiting its
+    # own support's nodes only)
+    src = dst + np.vstack([field(pts_a), grid_values(field, xs, ys)[~drop]])
     still = np.hypot(*(src - dst).T) < 1e-3
     src[still] = dst[still]
     # a sliver the field turns over (between points closer than the grid): drop its
