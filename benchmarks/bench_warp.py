@@ -169,7 +169,7 @@ def smooth_rows(img0, pts0, repeat) -> None:
     from facegen.deformation.mesh.smooth import crease
 
     print(f"{'mode':>20} {'':>5} {'paper':>7} {'faded':>7} {'/same':>6} {'/tri':>5} | "
-          f"{'moved px':>8} {'paper':>7} | seam: {'paper':>5} {'faded':>5} | crease: "
+          f"{'moved:faded':>11} {'paper':>7} | seam: {'paper':>5} {'faded':>5} | crease: "
           f"{'paper':>7} {'faded':>7} | map err")
     params = {(m, f): facegen.Params().replace(warp={"mode": m, **({} if f else {"fade": 0.0})})
               for m in ("triangles", "smooth") for f in (False, True)}
@@ -194,10 +194,11 @@ def smooth_rows(img0, pts0, repeat) -> None:
                 err = (f"{map_error(rf.faded, img.shape):.3f} px" if mode == "smooth"
                        and rf.faded is not None else "")
                 print(f"{mode:>10} {w}x{h:<5} {e:>5} {t_p * 1e3:>6.1f}m {t_f * 1e3:>6.1f}m "
-                      f"{t_f / t_p:>6.2f} {t_f / t_tri:>5.2f} | {n_f:>8} {n_p:>7} | "
+                      f"{t_f / t_p:>6.2f} {t_f / t_tri:>5.2f} | {n_f:>11} {n_p:>7} | "
                       f"{s_p:>11.1f} {s_f:>5.1f} | {c_p:>15.3g} {c_f:>7.3g} | {err}")
     print("times: thread CPU ms; /same: the faded field's time over the paper mesh's in the "
-          "same mode; /tri: over the paper's triangles (Params.paper()'s warp); seam in grey "
+          "same mode; /tri: over the paper's triangles (Params.paper()'s warp); moved: pixels "
+          "changed; seam in grey "
           "levels; crease in pixels per pixel (for the faded smooth mode: of the field "
           "sampled on its drawing mesh, an upper bound); map err: the smooth mode's pixel "
           "map against the exact field")
