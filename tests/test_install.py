@@ -93,6 +93,42 @@ def test_license_is_an_spdx_expression_and_the_extras_are_named():
     assert any(d.startswith("streamlit>=") for d in extras["workbench"])
 
 
+def _declared() -> set[str]:
+    """The distributions pyproject.toml names (the core and every extra), normalised."""
+    import re
+
+    proj = _pyproject()["project"]
+    reqs = list(proj["dependencies"]) + [r for v in proj["optional-dependencies"].values()
+                                         for r in v]
+    return {re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9._-]+", r).group()).lower()
+            for r in reqs}
+
+
+def test_every_package_the_tests_and_benchmarks_import_is_declared():
+    """A third-party module that tests/ or benchmarks/ import and that is installed here must
+    come from a distribution pyproject.toml names (psutil came in only through another
+    package's dependencies until it was declared in the dev extra). Modules no installed
+    distribution provides (the checkout's own, an optional anchor such as dlib) are left out."""
+    import ast
+    import importlib.metadata as md
+    import re
+
+    mods: set[str] = set()
+    for f in sorted((ROOT / "tests").glob("*.py")) + sorted((ROOT / "benchmarks").glob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                mods |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                mods.add(node.module.split(".")[0])
+    assert "psutil" in mods          # what this test is about is still imported
+    by_module = md.packages_distributions()
+    declared = _declared()
+    missing = {m: by_module[m] for m in sorted(mods - set(sys.stdlib_module_names))
+               if m in by_module and not {re.sub(r"[-_.]+", "-", d).lower()
+                                          for d in by_module[m]} & declared}
+    assert not missing, f"imported by tests or benchmarks but not in pyproject.toml: {missing}"
+
+
 def test_checkout_app_found():
     assert app_path() == ROOT / "workbench" / "app.py"
 
