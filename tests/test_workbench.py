@@ -826,3 +826,88 @@ def test_a_tilted_face_is_turned_upright_and_every_page_runs():
     for page in ("skin", "face", "eyes", "mouth", "points", "expression"):
         at.switch_page(f"app_pages/{page}.py").run()
         assert not at.exception, (page, [e.value for e in at.exception])
+
+
+# --- a slider move reruns its page's fragment, not the whole app -------------------------------
+_FRAGMENT_APP = """
+import sys
+sys.path.insert(0, {folder!r})
+import streamlit as st
+import ui
+
+ss = st.session_state
+ss["outside_runs"] = ss.get("outside_runs", 0) + 1
+ui.header("A page", "Its explanation.")
+
+
+@ui.fragment
+def body():
+    ss["body_runs"] = ss.get("body_runs", 0) + 1
+    v = st.slider("v", 0, 10, key="v")
+    st.markdown(f"value {{v}}")
+    if st.button("Say", key="say"):
+        ss["notice"] = ("info", "said by the fragment")
+
+
+body()
+"""
+
+
+def test_a_fragment_reruns_alone_and_the_whole_page_when_it_changes_the_header():
+    """``ui.fragment``: a widget inside it reruns the body alone (the header, the sidebar and
+    the navigation are not run again); a body that changes what the header shows (here a
+    notice) reruns the whole page, which shows it at once."""
+    at = AppTest.from_string(_FRAGMENT_APP.format(folder=str(APP.parent)), default_timeout=60)
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert (at.session_state["outside_runs"], at.session_state["body_runs"]) == (1, 1)
+    at.slider(key="v").set_value(3).run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert (at.session_state["outside_runs"], at.session_state["body_runs"]) == (1, 2)
+    assert any(m.value == "value 3" for m in at.markdown)
+    assert at.title[0].value == "A page"            # kept from the whole run
+    at.button(key="say").click().run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert at.session_state["outside_runs"] == 2    # the notice made the whole page run
+    assert any(i.value == "said by the fragment" for i in at.info)
+    assert at.session_state["notice"] is None       # shown, and so forgotten
+
+
+@pytest.mark.parametrize(("page", "key", "value"), [
+    ("skin", "w.skin.white_radius", 0.08), ("cleanup", "w.cleanup.min_area_fraction", 0.01),
+    ("face", "w.face.min_skin_ratio", 0.2), ("eyes", "w.eyes.canny_low", 20.0),
+    ("mouth", "w.mouth.eta_factor", 0.9), ("expression", "w.intensity", 0.5)])
+def test_a_stage_slider_reruns_its_page_alone_and_the_session_is_kept(page, key, value,
+                                                                      monkeypatch):
+    """The stage pages and the Expression page are fragments below their header: a slider
+    move runs the page's body only (not the header: the sidebar, the title), its equations
+    are drawn again with the new value, and the session kept for a reload has the new value
+    (app.py keeps it at the end of a whole run; a fragment's run keeps it itself)."""
+    import sys
+
+    sys.path.insert(0, str(APP.parent))
+    import state
+    import ui
+
+    at = open_page(page)
+    headers = []
+    real = ui.header
+    monkeypatch.setattr(ui, "header", lambda *a, **k: headers.append(a) or real(*a, **k))
+    assert at.slider(key=key).value != value
+    at.slider(key=key).set_value(value).run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert at.slider(key=key).value == value
+    assert not headers, "the whole page ran again"
+    ss = at.session_state
+    kept = state.pictures().get(("session", ss["session_key"]))
+    if page == "expression":
+        assert ss["intensity"] == value and kept["intensity"] == value
+    else:
+        stage, name = key.split(".")[1:]
+        assert getattr(getattr(ss["params"], stage), name) == value
+        assert kept["params"] == ss["params"]
+    if page == "skin":   # Eq. 3 shows the new radius
+        assert any("0.08^2" in e.value for e in at.latex)
+    # a page switch is a whole run again
+    at.switch_page("app_pages/input.py").run()
+    assert headers

@@ -45,6 +45,15 @@ def page(title: str, intro: str, *, equations: Sequence[tuple[str, str]] = (),
          more: str = "", expanded: bool = True) -> float:
     """Start a page: session defaults, the sidebar summary, the title, a short explanation of
     the stage and its equations (``(label, latex)`` pairs). Returns the start time."""
+    t0 = header(title, intro)
+    equations_expander(equations, more=more, expanded=expanded)
+    return t0
+
+
+def header(title: str, intro: str = "") -> float:
+    """What :func:`page` draws before the equations, and what a :func:`fragment` leaves out:
+    session defaults, the upload kept for this run, the sidebar summary, the title, the
+    notice, the short explanation. Returns the start time."""
     t0 = time.perf_counter()
     state.init()
     st.markdown(_CSS, unsafe_allow_html=True)
@@ -55,7 +64,15 @@ def page(title: str, intro: str, *, equations: Sequence[tuple[str, str]] = (),
     if notice:
         getattr(st, notice[0], st.info)(notice[1])
         st.session_state["notice"] = None
-    st.markdown(intro)
+    if intro:
+        st.markdown(intro)
+    return t0
+
+
+def equations_expander(equations: Sequence[tuple[str, str]] = (), *, more: str = "",
+                       expanded: bool = True) -> None:
+    """The stage's equations (``(label, latex)`` pairs, written with the current values) in
+    an expander."""
     if equations or more:
         with st.expander("The paper's equations for this stage",
                          expanded=expanded and bool(equations)):
@@ -69,7 +86,55 @@ def page(title: str, intro: str, *, equations: Sequence[tuple[str, str]] = (),
                     st.latex(tex)
             if more:
                 st.markdown(more)
-    return t0
+
+
+def _outside() -> tuple:
+    """What :func:`header` and the sidebar show of the session: a :func:`fragment` that
+    changes it must rerun the whole page, or they would show the old values."""
+    ss = st.session_state
+    return (ss.get("mode"), ss.get("image_key"), ss.get("image_name"), ss.get("face_choice"),
+            ss.get("notice"), ss.get("upload_pending") is not None)
+
+
+def _fragment_run() -> bool:
+    """Whether this run is a fragment's alone (a widget inside it), not the whole app's."""
+    from streamlit.runtime.scriptrunner import get_script_run_ctx
+
+    ctx = get_script_run_ctx()
+    return bool(ctx is not None and ctx.fragment_ids_this_run)
+
+
+def run_start(t0: float) -> float:
+    """The start of this run for a page's timings: ``t0`` (the header's) on a whole run, now
+    on a fragment's (the header did not run)."""
+    return time.perf_counter() if _fragment_run() else t0
+
+
+def fragment(body):
+    """``body`` as an ``st.fragment``: a widget inside it reruns ``body`` alone, not the whole
+    script (the navigation, the sidebar, the title). Use it for everything of a page below
+    :func:`header` that its widgets change (the controls, the view, the equations that show
+    their values, the sections below that read them): the fragment must hold every element
+    that a widget in it changes. What the header shows (the mode, the photo, its face, a
+    notice: :func:`_outside`) is checked after each fragment run: when ``body`` changed it
+    (a threshold that made the chosen face go away, say), the whole page runs again. The
+    session is kept for a reload at the end of each run (``state.remember``, which app.py
+    calls at the end of a whole run). Returns the decorated function (call it once, where the
+    page's body goes)."""
+    import functools
+
+    @st.fragment
+    @functools.wraps(body)
+    def run():
+        before = _outside()
+        try:
+            body()
+            if _outside() != before and _fragment_run():
+                st.rerun(scope="app")
+        finally:
+            state.remember()
+
+    return run
 
 
 @st.cache_resource(max_entries=32, show_spinner=False)
@@ -503,19 +568,28 @@ def points_render(names: Iterable[str], *, margin: float = 0.12):
 # --- a stage page ------------------------------------------------------------------------------
 class StagePage:
     """The scaffold of every analysis stage page (Skin, Noise filtering, Face region, Eyes
-    and brows, Mouth and nose): :func:`page` (title, explanation, equations), the controls
-    column and the view column, and :meth:`finish`, which says what later steps did to the
-    stage's points (:func:`later_changes`), the points and their trace, and the timings.
+    and brows, Mouth and nose): :func:`header` (title, explanation); then, in the page's
+    :func:`fragment`, :meth:`begin` (the equations, the controls column and the view column)
+    and :meth:`finish`, which says what later steps did to the stage's points
+    (:func:`later_changes`), the points and their trace, and the timings.
 
     ``key`` names the page in widget keys (``later.<key>``, ``compare.<key>``)."""
 
     def __init__(self, key: str, title: str, intro: str, *,
-                 equations: Sequence[tuple[str, str]] = (), more: str = "",
-                 expanded: bool = True, ratio: Sequence[float] = (1, 3)) -> None:
+                 ratio: Sequence[float] = (1, 3)) -> None:
         self.key = key
         self.title = title
-        self.t0 = page(title, intro, equations=equations, more=more, expanded=expanded)
-        self.controls, self.view = st.columns(list(ratio), gap="large")
+        self.ratio = list(ratio)
+        self.t0 = header(title, intro)
+
+    def begin(self, equations: Sequence[tuple[str, str]] = (), *, more: str = "",
+              expanded: bool = True) -> None:
+        """The body's start, in the page's :func:`fragment`: the equations (with the current
+        values) and the controls and view columns. On a fragment's run (the header did not
+        run) the timings count from here."""
+        self.t0 = run_start(self.t0)
+        equations_expander(equations, more=more, expanded=expanded)
+        self.controls, self.view = st.columns(self.ratio, gap="large")
 
     def finish(self, o: state.Outcome, stages: Iterable[str], *,
                names: Iterable[str] = (), stage_title: str | None = None,
