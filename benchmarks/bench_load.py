@@ -13,7 +13,8 @@ Printed, in one run:
   JavaScript, connection-error dialogs (target 0);
 * **cross-talk**: whether every session's two exports (after its actions, and after the timed
   moves, which end where they started) are bit-identical to the same actions done by that
-  session alone on a fresh server (target: all);
+  session alone on a fresh server (target: all; ``--reference apptest``: done alone in
+  Streamlit's AppTest, see :func:`reference`);
 * **slider moves**: p50/p95 of the time from the key press to the page done (its run over and
   every image loaded), N at once against each session alone (the same moves), and the ratio
   (target p95 <= 4x); then the server's part of it (the run's start to its end, from the
@@ -28,7 +29,9 @@ Printed, in one run:
 Run: ``.venv/bin/python benchmarks/bench_load.py --sessions 8 --seconds 120 --soak 600``
 (the short version, which ``make test`` and so CI run, is tests/test_browser.py's
 ``test_three_sessions_at_once_...``: ``--sessions 3 --seconds 0 --sizes small --soak 0 --settle 0
---after 0``). The machine may be shared: compare the ratios of one run.
+--after 0 --reference apptest``: the exports compared with the same actions done alone in
+Streamlit's AppTest instead of a browser, see :func:`reference`). The machine may be shared:
+compare the ratios of one run.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import asyncio
 import contextlib
 import hashlib
 import json
+import logging
 import os
 import signal
 import socket
@@ -78,6 +82,21 @@ CLICK_FRAME = 'iframe[title="streamlit_image_coordinates.streamlit_image_coordin
 RUNS_SCRIPT, IDLE = _browser.RUNS_SCRIPT, _browser.IDLE
 #: Bytes the page received so far: the server's messages and the pictures fetched over HTTP
 RECEIVED = "(window.__wsBytes || 0) + (window.__mediaBytes || 0)"
+#: The values the page's components send the server (``Streamlit.setComponentValue`` posts
+#: them to the page from the component's frame): the point picker's click, with the CSS pixel
+#: and the size the picture was drawn at, which the reference of ``--reference apptest``
+#: replays (the click's place in the photo depends on the browser's layout)
+COMPONENT_VALUES = """
+(() => {
+  if (window !== window.top) return;
+  window.__componentValues = [];
+  window.addEventListener('message', (e) => {
+    const d = e.data;
+    if (d && d.isStreamlitMessage && d.type === 'streamlit:setComponentValue')
+      window.__componentValues.push(d.value);
+  });
+})();
+"""
 ERRORS = """() => {
   const out = [];
   for (const e of document.querySelectorAll('[data-testid="stException"]'))
@@ -330,6 +349,9 @@ class Result:
     labels: list[str] = field(default_factory=list)
     received: list[int] = field(default_factory=list)
     exports: list[tuple[str, str]] = field(default_factory=list)   # (points sha1, png sha1)
+    #: what the user did that the browser decides: each slider's value after a move (the
+    #: page's own, as sent) and the point picker's click, in order (``--reference apptest``)
+    inputs: list = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     #: Streamlit's own frontend errors that workbench/browser.py lists as benign (a picture
     #: swapped during a rerun): counted apart, not as errors
@@ -354,6 +376,7 @@ class Session:
         self.ctx = await self.browser.new_context(viewport={"width": 1440, "height": 1000},
                                                   accept_downloads=True)
         await self.ctx.add_init_script(RUNS_SCRIPT)
+        await self.ctx.add_init_script(COMPONENT_VALUES)
         self.page = await self.ctx.new_page()
         self.page.set_default_timeout(300_000)
         self.page.on("pageerror", lambda exc: (self.res.benign if benign_page_error(exc) else
@@ -423,6 +446,7 @@ class Session:
         n = await self.runs()
         b0 = await self.page.evaluate(RECEIVED)
         dt = await self.act(lambda: self.page.keyboard.press(key))
+        self.res.inputs.append(["slider", label, float(await thumb.input_value())])
         self.res.moves.append(dt)
         self.res.labels.append(label)
         self.res.received.append(await self.page.evaluate(RECEIVED) - b0)
@@ -450,6 +474,8 @@ class Session:
         b = await img.bounding_box()
         await self.act(lambda: img.click(position={"x": b["width"] * 0.5 + 12,
                                                    "y": b["height"] * 0.5 + 8}))
+        self.res.inputs.append(["click", await self.page.evaluate(
+            "window.__componentValues[window.__componentValues.length - 1] || null")])
 
     async def export(self) -> None:
         await self.goto("export")
@@ -552,6 +578,87 @@ async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path
     return out
 
 
+#: The page of each slider the sessions move (SLIDERS, and the expression's intensity)
+SLIDER_PAGES = {label: page for page, label in SLIDERS} | {"Intensity": "expression"}
+
+
+def reference(plan: Plan, inputs: list) -> tuple[str, str]:
+    """The exports of ``plan``'s actions done alone, without a browser: the workbench's own
+    pages in Streamlit's AppTest, in this process (its own caches, no other session), with
+    the photo uploaded, the modes switched, the sliders set to the values the session's
+    browser sent and its click on the point picker replayed (``inputs``, as
+    ``Session.slider_key`` and ``Session.place_point`` recorded them), then the Export page's
+    points (JSON) and result (PNG) as the server would send them (their sha1)."""
+    from streamlit.runtime import memory_media_file_storage as mm
+    from streamlit.testing.v1 import AppTest
+
+    sent: dict[str, bytes] = {}
+    load = mm.MemoryMediaFileStorage.load_and_get_id
+
+    def keep(self, path_or_data, mimetype, kind, filename=None):
+        fid = load(self, path_or_data, mimetype, kind, filename)
+        sent[fid] = self._files_by_id[fid].content
+        return fid
+
+    def run(at, what):
+        at.run()
+        if at.exception:
+            raise RuntimeError(f"{plan.photo.name}, {what}: {at.exception[0].value}")
+
+    mm.MemoryMediaFileStorage.load_and_get_id = keep
+    # Streamlit warns of each cached call made outside a run ("missing ScriptRunContext") when
+    # AppTest runs in a plain process: quiet here
+    quiet = logging.getLogger("streamlit")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)
+    try:
+        at = AppTest.from_file(str(REPO / "workbench" / "app.py"), default_timeout=900)
+        run(at, "open")
+        mime = "image/png" if plan.photo.suffix == ".png" else "image/jpeg"
+        at.file_uploader(key="upload").upload(plan.photo.name, plan.photo.read_bytes(), mime)
+        run(at, "upload")
+        run(at, "upload applied")
+        for mode in ("paper", "robust"):
+            at.sidebar.button_group(key="w_mode").set_value(mode)
+            run(at, mode)
+        page = "input"
+        for kind, *args in inputs:
+            if kind == "slider":
+                label, value = args
+                if SLIDER_PAGES[label] != page:
+                    page = SLIDER_PAGES[label]
+                    at.switch_page(f"app_pages/{page}.py")
+                    run(at, page)
+                next(w for w in at.slider if label in w.label).set_value(value)
+                run(at, f"{label} = {value}")
+            elif kind == "click":
+                if page != "points":
+                    page = "points"
+                    at.switch_page("app_pages/points.py")
+                    run(at, page)
+                at.selectbox(key="fix.points.point").set_value("mouth_r_corner")
+                run(at, "the point")
+                at.button_group(key="fix.points.zoom").set_value("8x")
+                run(at, "8x")
+                at.session_state["fix.points.click"] = args[0]
+                run(at, f"click {args[0]}")
+        at.switch_page("app_pages/export.py")
+        run(at, "export")
+        buttons = {b.label: b for b in at.download_button}
+        digests = []
+        for label in ("Points (JSON)", "Result image (PNG)"):
+            b = buttons.get(label)
+            if b is None:
+                digests.append("none")
+                continue
+            fid = b.proto.url.rsplit("/", 1)[-1].split(".")[0]
+            digests.append(hashlib.sha1(sent[fid]).hexdigest())
+        return tuple(digests)
+    finally:
+        mm.MemoryMediaFileStorage.load_and_get_id = load
+        quiet.setLevel(level)
+
+
 async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: int | None,
                    sizes: list[str], folder: Path, log: Path, settle: float = 130,
                    after: float = 20) -> dict:
@@ -638,6 +745,17 @@ def pct(v: list[float], q: float) -> float:
     return v[i]
 
 
+def _reference_or_error(r: Result) -> tuple[str, str] | None:
+    """:func:`reference` of a session's plan and inputs; None (no export to agree with) when
+    it fails, said on stderr."""
+    try:
+        return reference(r.plan, r.inputs)
+    except Exception as exc:
+        print(f"  reference of {r.plan.photo.name} failed: {type(exc).__name__}: {exc}",
+              file=sys.stderr, flush=True)
+        return None
+
+
 def load_alone(path: Path, ps: list[Plan]) -> list[Result]:
     """The alone runs saved by ``--alone-to`` (the same sessions: the photos are made the
     same way from the same sources)."""
@@ -673,6 +791,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--alone-only", action="store_true", help="only the alone runs")
     ap.add_argument("--alone-from", type=Path, default=None,
                     help="take the alone runs from this file (--alone-to of an earlier run)")
+    ap.add_argument("--reference", choices=("browser", "apptest", "both"), default="browser",
+                    help="what the exports are compared with: the same actions done alone in a "
+                         "browser on a fresh server (and their slider times, for the ratio); "
+                         "'apptest': done alone in Streamlit's AppTest in this process, with "
+                         "the sliders' values and the click each session's browser sent (no "
+                         "alone times: the short run); 'both': the browser's alone runs, and "
+                         "whether AppTest gives their exports")
     ap.add_argument("--pairs", action="store_true",
                     help="no alone runs: session i and i + N/2 do the same with the same photo "
                          "at once, and their exports must agree (and differ from the others')")
@@ -688,7 +813,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.sessions} sessions, photos: " +
               ", ".join(f"{p.size[0]}x{p.size[1]}" for p in ps), flush=True)
         t = time.monotonic()
-        if args.pairs:
+        if args.pairs or args.reference == "apptest":
             solo = []
         elif args.alone_from:
             solo = load_alone(args.alone_from, ps)
@@ -708,6 +833,21 @@ def main(argv: list[str] | None = None) -> int:
         rep = asyncio.run(together(ps, args.seconds, args.soak, args.cache_mb, sizes, folder,
                                    folder / "together.log", args.settle, args.after))
         log_tail = (folder / "together.log").read_text(errors="replace")[-3000:]
+        if args.reference != "browser" and not args.pairs:
+            t = time.monotonic()
+            refs = [_reference_or_error(r) for r in rep["results"]]
+            print(f"alone, in AppTest: {time.monotonic() - t:.0f} s", flush=True)
+            if args.reference == "apptest":
+                solo = [Result(r.plan, exports=[ref]) for r, ref in zip(rep["results"], refs,
+                                                                      strict=True)]
+            else:   # both: does AppTest give what the browser alone gave?
+                agree = [bool(a.exports) and _reference_or_error(a) == a.exports[0]
+                         for a in solo]
+                print(f"AppTest's exports, of the alone runs' inputs, the same as the browser's "
+                      f"alone: {sum(agree)}/{len(agree)}; of the at-once runs' inputs, the same "
+                      f"as the alone browser's: "
+                      f"{sum(a.exports[:1] == [f] for a, f in zip(solo, refs, strict=True))}"
+                      f"/{len(solo)}", flush=True)
     return report(args, solo, rep, log_tail)
 
 
@@ -754,9 +894,14 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
     if args.alone_from and args.pairs:   # the alone times of an earlier run, for the ratio
         solo_moves = [m for d in json.loads(args.alone_from.read_text()) for m in d["moves"]]
         p50a, p95a = pct(solo_moves, 50), pct(solo_moves, 95)
-    print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
-          f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 {p95:.2f} s "
-          f"({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
+    if solo_moves:
+        print(f"slider move, key press to page done: alone p50 {p50a:.2f} s p95 {p95a:.2f} s "
+              f"({len(solo_moves)} moves); {len(results)} at once p50 {p50:.2f} s p95 "
+              f"{p95:.2f} s ({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
+    else:
+        print(f"slider move, key press to page done: {len(results)} at once p50 {p50:.2f} s "
+              f"p95 {p95:.2f} s ({len(moves)} moves); no alone times (--reference "
+              f"{args.reference}: the alone runs were not in a browser)")
     solo_runs = [m for r in solo for m in r.runs]
     runs = [m for r in results for m in r.runs]
     if solo_runs and runs:

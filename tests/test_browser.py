@@ -153,9 +153,13 @@ def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
     """The short version of benchmarks/bench_load.py, run by ``make test`` (and so CI): three
     real browsers at once on one ``facegen workbench`` server, each with its own 640x480
     photo (upload, modes, a threshold slider, the expression, a point placed by a click, the
-    exports), against the same actions done by each alone on a fresh server: no error in any
-    page, every export bit-identical, the server's memory within the 4 GB target. No waits
-    for the memory after the sessions (``--after 0 --settle 0``): the full run measures it."""
+    exports), against the same actions done by each alone: no error in any page, every
+    export bit-identical, the server's memory within the 4 GB target. The alone runs are the
+    workbench's pages in AppTest, with the slider values and the click each browser sent
+    (``--reference apptest``: each photo's own exports, so swapped or mixed results differ;
+    the full run does them in a browser on a fresh server, for the alone times, and
+    ``--reference both`` says that the two agree). No waits for the memory after the
+    sessions (``--after 0 --settle 0``): the full run measures it."""
     require_browser()
     sys.path.insert(0, str(REPO / "benchmarks"))
     import bench_load
@@ -163,7 +167,7 @@ def test_three_sessions_at_once_see_no_error_and_no_cross_talk(tmp_path):
     out = tmp_path / "load.json"
     code = bench_load.main(["--sessions", "3", "--seconds", "0", "--sizes", "small",
                             "--soak", "0", "--settle", "0", "--after", "0",
-                            "--json", str(out)])
+                            "--reference", "apptest", "--json", str(out)])
     import json
 
     figures = json.loads(out.read_text())

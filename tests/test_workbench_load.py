@@ -217,3 +217,37 @@ def test_a_reload_keeps_the_session_and_a_server_restart_falls_back_with_one_lin
             assert not errors, errors
     finally:
         _stop(proc)
+
+
+@pytest.mark.slow
+def test_the_short_runs_alone_reference_tells_each_photo_apart(tmp_path):
+    """benchmarks/bench_load.py ``--reference apptest`` (the short run of make test): each
+    session's exports are compared with its own photo's actions done alone in AppTest. Two
+    photos' references differ in both exports, so results swapped between two sessions, or
+    mixed (one's points with the other's picture), fail the check, and the sessions' own
+    pass."""
+    import argparse
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    import bench_load as bl
+
+    plans = bl.plans(2, ["small"], tmp_path)
+    click = {"x": 452, "y": 449, "width": 900, "height": 900, "unix_time": 1}
+    inputs = [["slider", "White radius", 0.0375], ["slider", "Intensity", 0.95],
+              ["click", click]]
+    refs = [bl.reference(p, inputs) for p in plans]
+    assert all(len(d) == 40 for r in refs for d in r), refs      # sha1s, not "none"
+    assert refs[0][0] != refs[1][0] and refs[0][1] != refs[1][1]
+
+    def check(exports):
+        results = [bl.Result(p, exports=[e, e]) for p, e in zip(plans, exports, strict=True)]
+        solo = [bl.Result(p, exports=[r]) for p, r in zip(plans, refs, strict=True)]
+        args = argparse.Namespace(pairs=False, seconds=0, after=0, settle=0, json=None,
+                                  alone_from=None, reference="apptest")
+        rep = {"results": results, "together_s": 1.0, "cpu": (0.0, 0.0), "cpu_kind": {},
+               "rss_idle": 0, "peak": 0, "rss_after": 0, "rss_left": 0}
+        return bl.report(args, solo, rep, "")
+
+    assert check(refs) == 0
+    assert check(refs[::-1]) == 1                                          # swapped
+    assert check([(refs[0][0], refs[1][1]), (refs[1][0], refs[0][1])]) == 1  # mixed
