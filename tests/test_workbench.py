@@ -853,10 +853,38 @@ body()
 """
 
 
+_PLAIN_FRAGMENT = """
+import streamlit as st
+
+st.session_state["outside"] = st.session_state.get("outside", 0) + 1
+
+
+@st.fragment
+def body():
+    st.slider("v", 0, 10, key="v")
+
+
+body()
+"""
+
+
+def _require_fragment_reruns() -> None:
+    """Skip when this Streamlit's AppTest reruns the whole script on a widget inside a plain
+    ``st.fragment`` (a browser reruns the fragment alone; AppTest 1.69 does too, older ones
+    may not): then the checks below of what a fragment's run leaves out cannot be made."""
+    at = AppTest.from_string(_PLAIN_FRAGMENT, default_timeout=30)
+    at.run()
+    at.slider(key="v").set_value(2).run()
+    if at.session_state["outside"] != 1:
+        pytest.skip("this Streamlit's AppTest reruns the whole script for a widget in a "
+                    "fragment")
+
+
 def test_a_fragment_reruns_alone_and_the_whole_page_when_it_changes_the_header():
     """``ui.fragment``: a widget inside it reruns the body alone (the header, the sidebar and
     the navigation are not run again); a body that changes what the header shows (here a
     notice) reruns the whole page, which shows it at once."""
+    _require_fragment_reruns()
     at = AppTest.from_string(_FRAGMENT_APP.format(folder=str(APP.parent)), default_timeout=60)
     at.run()
     assert not at.exception, [e.value for e in at.exception]
@@ -885,6 +913,7 @@ def test_a_stage_slider_reruns_its_page_alone_and_the_session_is_kept(page, key,
     (app.py keeps it at the end of a whole run; a fragment's run keeps it itself)."""
     import sys
 
+    _require_fragment_reruns()
     sys.path.insert(0, str(APP.parent))
     import state
     import ui
