@@ -900,8 +900,9 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
               f"{p95:.2f} s ({len(moves)} moves); p95 ratio {p95 / p95a:.2f}x   (target <= 4x)")
     else:
         print(f"slider move, key press to page done: {len(results)} at once p50 {p50:.2f} s "
-              f"p95 {p95:.2f} s ({len(moves)} moves); no alone times (--reference "
-              f"{args.reference}: the alone runs were not in a browser)")
+              f"p95 {p95:.2f} s ({len(moves)} moves); no alone times ("
+              + ("--pairs: no alone runs" if args.pairs else
+                 f"--reference {args.reference}: the alone runs were not in a browser") + ")")
     solo_runs = [m for r in solo for m in r.runs]
     runs = [m for r in results for m in r.runs]
     if solo_runs and runs:
