@@ -260,6 +260,30 @@ def test_grid_triangles_cover_the_grid_once_with_every_point():
     assert set(range(len(pts))) <= set(tri.ravel().tolist())
 
 
+def test_rectangles_split_the_same_whatever_the_last_bits():
+    """A rectangle's square cells are co-circular, so Delaunay's split of them depends on
+    the last bits of its input: grid_cells gives it the points to a millionth of a pixel,
+    and points moved by 1e-11 px (another BLAS's rounding of the field) get the same
+    triangles."""
+    from facegen.deformation.mesh.grid import grid_cells
+
+    rng = np.random.default_rng(5)
+    xs = np.arange(0.0, 141.0, 7.0)
+    ys = np.arange(0.0, 120.0, 7.0)
+    # crowded points (several per cell): rectangles, not fans
+    pts = np.vstack([rng.uniform([30, 30], [60, 60], (12, 2)),
+                     rng.uniform([80, 50], [110, 80], (12, 2))])
+    gx, gy = np.meshgrid(xs, ys)
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    dropped = np.hypot(*(grid[:, None] - pts[None]).transpose(2, 0, 1)).min(axis=1) < 7 / 3
+    base = grid_cells(pts, xs, ys, dropped)
+    assert len(base.box_triangles) > 100
+    for seed in range(8):
+        jiggle = np.random.default_rng(seed).uniform(-1e-11, 1e-11, pts.shape)
+        got = grid_cells(pts + jiggle, xs, ys, dropped)
+        assert np.array_equal(got.box_triangles, base.box_triangles), seed
+
+
 def _check_conforming(pts, xs, ys, dropped, tri):
     """Areas add up to the grid box, no edge on three triangles, an inner edge on two, every
     point a vertex, nothing degenerate."""

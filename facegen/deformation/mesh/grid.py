@@ -228,7 +228,10 @@ def grid_cells(pts: np.ndarray, xs: np.ndarray, ys: np.ndarray, dropped: np.ndar
         inside = np.flatnonzero((ci >= i0) & (ci < i1) & (cj >= j0) & (cj < j1))
         ids = np.concatenate([inside, blk[hj, hi]])
         xy = np.vstack([pts[inside], np.stack([xs[i0 + hi], ys[j0 + hj]], axis=1)])
-        tris.append(ids[Delaunay(xy).simplices])
+        # the grid's square cells are co-circular: qhull splits each by the last bits of
+        # its input, so the points are given to a millionth of a pixel (the same split
+        # whatever the field's rounding, on any machine's BLAS)
+        tris.append(ids[Delaunay(np.round(xy, 6)).simplices])
     return GridCells(node, free, np.vstack(tris).astype(np.int64))
 
 
