@@ -335,6 +335,11 @@ if __name__ == "__main__":
 """
 
 
+def _sigint_default() -> None:
+    """In the child before exec: SIGINT back to its default disposition."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", [1, 2])
 def test_ctrl_c_finishes_the_images_in_progress_and_the_next_run_the_rest(tmp_path, workers):
@@ -343,8 +348,11 @@ def test_ctrl_c_finishes_the_images_in_progress_and_the_next_run_the_rest(tmp_pa
     script = tmp_path / "run.py"
     script.write_text(INTERRUPT_SCRIPT.format(tests=str(TESTS), in_dir=str(in_dir),
                                               out=str(out), workers=workers))
+    # a batch run where Ctrl-C reaches it, as in a terminal, even when these tests run as a
+    # background job (which starts with SIGINT ignored, and so would the batch: rightly)
     proc = subprocess.Popen([sys.executable, str(script)], start_new_session=True, cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_default)
     try:
         deadline = time.monotonic() + 60
         while len(list(out.glob("*.png"))) < 4:
