@@ -21,6 +21,14 @@ DEFAULT_CACHE_MB = 2048
 MIN_CACHE_MB = 64
 #: Seconds the Streamlit server is given to stop on SIGTERM before it is killed.
 STOP_TIMEOUT = 10.0
+#: glibc's malloc settings for the server, each kept when the environment already sets it.
+#: Every session's reruns run on threads of their own, and glibc gives threads arenas of
+#: their own (up to 8 per core), each keeping what it freed; and after a large block is
+#: freed it raises its mmap threshold (up to 32 MB), so the next photo-sized arrays (a
+#: 12 MP mask is 12 MB) come from those arenas and stay in them. Two arenas and a fixed 4 MB
+#: threshold hand every picture-sized array back to the system when it is freed.
+#: (Ignored by other C libraries.)
+MALLOC_ENV = {"MALLOC_ARENA_MAX": "2", "MALLOC_MMAP_THRESHOLD_": str(4 << 20)}
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -137,6 +145,8 @@ def command(args, environ=None) -> tuple[list[str], dict[str, str]]:
     host = getattr(args, "host", None) or DEFAULT_HOST
     env = dict(os.environ if environ is None else environ)
     env["FACEGEN_CACHE_MB"] = str(cache_mb)
+    for key, value in MALLOC_ENV.items():
+        env.setdefault(key, value)
     if args.image:
         load_image(args.image)  # refuse a bad image here, with our message
         env["FACEGEN_IMAGE"] = os.path.abspath(args.image)
