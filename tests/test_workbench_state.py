@@ -312,6 +312,41 @@ def test_a_session_whose_pictures_were_evicted_recomputes_them_and_gets_the_same
     assert state.pictures().stats()["entries"] > 0
 
 
+def test_an_upload_is_held_as_its_file_and_decoded_again_when_the_cache_drops_its_pixels():
+    import cv2
+    import state
+
+    a = _open("points")
+    face = state.facegen.default_face()[40:400, 60:420]
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(face[..., ::-1]))
+    data = buf.tobytes()
+    a.session_state["upload_pending"] = ("mine.png", data)
+    a.run()                                       # the page applies the upload
+    assert not a.exception, [e.value for e in a.exception]
+    ss = a.session_state
+    key = ss["image_key"]
+    assert key == state.logic.image_key(face) and ss["image_name"] == "mine"
+    # the session holds the file (a few hundred kB here), not its pixels
+    assert ss["image"] is None and ss["image_encoded"][0] == data
+    shown = [m.value for m in a.markdown]
+    points = ss["points_override"], a.session_state["manual_points"]
+    state.pictures().clear()                      # every session's pixels gone
+    a.run()
+    assert not a.exception, [e.value for e in a.exception]
+    assert [m.value for m in a.markdown] == shown
+    assert np.array_equal(state.pictures().get(("image", key)), face)   # decoded again
+    assert (a.session_state["points_override"], a.session_state["manual_points"]) == points
+    # a reload gets it back from the session's record: the file again, not the pixels
+    a.run()
+    b = _open("points", {state.SESSION_PARAM: a.session_state["session_key"]})
+    assert b.session_state["image_key"] == key and b.session_state["image"] is None
+    assert b.session_state["image_encoded"][0] == data
+    state.pictures().pop(("image", key))
+    b.run()
+    assert not b.exception, [e.value for e in b.exception]
+    assert np.array_equal(state.pictures().get(("image", key)), face)
+
+
 def test_a_reload_with_the_session_key_brings_back_photo_face_points_and_parameters():
     import state
 

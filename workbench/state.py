@@ -300,10 +300,23 @@ def _stored_image(key: str) -> np.ndarray:
     if rgb is not None:
         return rgb
     ss = st.session_state
-    own = ss.get("image") if ss.get("image_key") == key else None
+    own = _own_image(ss) if ss.get("image_key") == key else None
     if own is None:
         raise KeyError(f"no photo with key {key} in this session or the store")
     register_image(own)
+    return own
+
+
+def _own_image(ss) -> np.ndarray | None:
+    """The session's own photo: its pixels (``image``), or, for an upload, its file's bytes
+    (``image_encoded``: the bytes and the pixel limit they were decoded with) decoded again,
+    the same pixels as the first time; None when the session has neither."""
+    own = ss.get("image")
+    if own is None and ss.get("image_encoded"):
+        import facegen
+
+        data, max_pixels = ss["image_encoded"]
+        own = facegen.load_image(data, max_pixels=max_pixels)
     return own
 
 
@@ -323,7 +336,7 @@ def image(key: str | None = None) -> np.ndarray:
         return _stored_image(key)
     except KeyError:
         pass
-    own = ss.get("image")
+    own = _own_image(ss)
     if own is None:
         set_image(_default_image()[0], "astronaut", "default")
         own = ss["image"]
@@ -345,9 +358,17 @@ def _default_image() -> tuple[np.ndarray, str, str]:
 
 
 def set_image(rgb: np.ndarray, name: str, source: str, *,
-              points: FeaturePoints | None = None, origin: str = "") -> None:
-    """Make ``rgb`` the current image; forget hand-made points unless ``points`` is given."""
-    st.session_state["image"] = rgb
+              points: FeaturePoints | None = None, origin: str = "",
+              encoded: tuple[bytes, int] | None = None) -> None:
+    """Make ``rgb`` the current image; forget hand-made points unless ``points`` is given.
+
+    ``encoded``: the file's bytes ``rgb`` was decoded from and the ``max_pixels`` it was
+    decoded with (an upload). The session then holds those instead of the pixels (a 40 MP
+    JPEG is about 10 MB, its pixels 115 MB), the pictures' cache (within its byte budget)
+    holds the pixels, and a session whose photo the cache evicted decodes it again
+    (:func:`_own_image`)."""
+    st.session_state["image"] = None if encoded is not None else rgb
+    st.session_state["image_encoded"] = encoded
     st.session_state["image_key"] = register_image(rgb)
     st.session_state["image_name"] = name
     st.session_state["image_source"] = source
@@ -385,7 +406,7 @@ def set_mode(mode: str) -> None:
 SESSION_PARAM = "s"
 _SESSION_KEY = re.compile(r"[A-Za-z0-9_-]{16,64}")
 #: The session keys a reload brings back (with the photo itself).
-KEPT = ("image", "image_key", "image_name", "image_source", "face_choice", "points_override",
+KEPT = ("image", "image_encoded", "image_key", "image_name", "image_source", "face_choice", "points_override",
         "points_origin", "manual_points", "manual_undo", "truth_points", "mode", "params",
         "expression", "intensity", "displacements")
 #: The one line a page shows when the URL names a session the server no longer has.
@@ -436,7 +457,8 @@ def restore(key: str) -> bool:
     for k, v in rec.items():
         # lists and dicts are this session's own from now on (the undo stack grows in place)
         ss[k] = copy.copy(v) if isinstance(v, (list, dict)) else v
-    ss["image_key"] = register_image(ss["image"])
+    ss.setdefault("image_encoded", None)
+    ss["image_key"] = register_image(_own_image(ss))
     ss["session_key"] = key
     ss["notice"] = ("info", f"Restored this session from the server: {ss.get('image_name')}, "
                             "its face, points and parameters.")

@@ -745,7 +745,8 @@ def apply_pending_upload(*, scan: bool = True) -> None:
     ss["upload_error"] = None
     ss["upload_done"] = logic.image_key(img)
     new_photo(img, name.rsplit(".", 1)[0], "upload",
-              done=f"Now analysing your upload {name} ({img.shape[1]} x {img.shape[0]} px).")
+              done=f"Now analysing your upload {name} ({img.shape[1]} x {img.shape[0]} px).",
+              encoded=(bytes(data), logic.MAX_UPLOAD_PIXELS))
     ss["upload_pending"] = None
 
 
