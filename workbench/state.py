@@ -406,9 +406,9 @@ def set_mode(mode: str) -> None:
 SESSION_PARAM = "s"
 _SESSION_KEY = re.compile(r"[A-Za-z0-9_-]{16,64}")
 #: The session keys a reload brings back (with the photo itself).
-KEPT = ("image", "image_encoded", "image_key", "image_name", "image_source", "face_choice", "points_override",
-        "points_origin", "manual_points", "manual_undo", "truth_points", "mode", "params",
-        "expression", "intensity", "displacements")
+KEPT = ("image", "image_encoded", "image_key", "image_name", "image_source", "face_choice",
+        "points_override", "points_origin", "manual_points", "manual_undo", "truth_points",
+        "mode", "params", "expression", "intensity", "displacements")
 #: The one line a page shows when the URL names a session the server no longer has.
 STALE_SESSION = ("This link's session is no longer on the server (the server restarted, or "
                  "dropped it to stay within its memory budget): starting again with the "
