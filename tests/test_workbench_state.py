@@ -347,6 +347,34 @@ def test_an_upload_is_held_as_its_file_and_decoded_again_when_the_cache_drops_it
     assert np.array_equal(state.pictures().get(("image", key)), face)
 
 
+def test_the_photo_the_server_was_started_with_is_one_file_for_every_session(tmp_path,
+                                                                             monkeypatch):
+    import cv2
+    import state
+
+    face = state.facegen.default_face()[20:380, 40:400]
+    path = tmp_path / "class photo.png"
+    cv2.imwrite(str(path), np.ascontiguousarray(face[..., ::-1]))
+    monkeypatch.setenv("FACEGEN_IMAGE", str(path))
+    a, b = _open("points"), _open("points")
+    for at in (a, b):
+        assert at.session_state["image_name"] == "class photo.png"
+        assert at.session_state["image"] is None          # no session holds its own pixels
+    assert a.session_state["image_encoded"][0] is b.session_state["image_encoded"][0]
+    assert a.session_state["image_encoded"][0] == path.read_bytes()
+    key = a.session_state["image_key"]
+    assert key == b.session_state["image_key"] == state.logic.image_key(face)
+    state.pictures().clear()
+    b.run()
+    assert not b.exception, [e.value for e in b.exception]
+    assert np.array_equal(state.pictures().get(("image", key)), face)
+    # a changed file is read again for the next session
+    cv2.imwrite(str(path), np.ascontiguousarray(face[::-1, :, ::-1]))
+    os.utime(path, ns=(1, 1))
+    c = _open("points")
+    assert c.session_state["image_key"] == state.logic.image_key(face[::-1])
+
+
 def test_a_reload_with_the_session_key_brings_back_photo_face_points_and_parameters():
     import state
 

@@ -344,17 +344,38 @@ def image(key: str | None = None) -> np.ndarray:
     return own
 
 
-def _default_image() -> tuple[np.ndarray, str, str]:
+def _default_image() -> tuple[np.ndarray, str, str, tuple[bytes, int] | None]:
+    """A new session's photo: the file ``FACEGEN_IMAGE`` names, else the astronaut; its name,
+    its source and, for the file, what :func:`set_image` takes as ``encoded`` (its bytes, read
+    once and shared by every session: a class on the teacher's 12 MP photo holds one copy
+    of its file and, in the cache, one of its pixels)."""
     path = os.environ.get("FACEGEN_IMAGE")
     if path:
         try:
-            rgb = facegen.load_image(path)
+            try:
+                data = _photo_file(path)
+                rgb = facegen.load_image(data)
+                encoded: tuple[bytes, int] | None = (data, facegen.io.DEFAULT_MAX_PIXELS)
+            except (OSError, FaceGenError):
+                rgb, encoded = facegen.load_image(path), None   # its error names the file
             facegen.io.require_color(rgb)
-            return rgb, os.path.basename(path), "env"
+            return rgb, os.path.basename(path), "env", encoded
         except FaceGenError as exc:
             st.session_state["notice"] = (
                 "error", f"FACEGEN_IMAGE could not be opened ({exc}); showing the astronaut")
-    return facegen.default_face(), "astronaut", "default"
+    return facegen.default_face(), "astronaut", "default", None
+
+
+def _photo_file(path: str) -> bytes:
+    """The bytes of the file at ``path``, read again only when the file has changed."""
+    info = os.stat(path)
+    return _read_file(os.path.abspath(path), info.st_mtime_ns, info.st_size)
+
+
+@functools.lru_cache(maxsize=2)
+def _read_file(path: str, mtime_ns: int, size: int) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read()
 
 
 def set_image(rgb: np.ndarray, name: str, source: str, *,
@@ -481,9 +502,9 @@ def _new_session() -> None:
     key = _url_key()
     if key and restore(key):
         return
-    rgb, name, source = _default_image()
+    rgb, name, source, encoded = _default_image()
     ss["params"] = DEFAULT_PARAMS
-    set_image(rgb, name, source)
+    set_image(rgb, name, source, encoded=encoded)
     ss["session_key"] = secrets.token_urlsafe(18)
     if key is not None:
         ss["notice"] = ("warning", STALE_SESSION)
