@@ -165,6 +165,27 @@ def test_every_hard_case_every_expression(mode):
     assert not failed, failed[:5]
 
 
+def test_no_fold_hides_between_the_check_nodes():
+    """The accepted field does not fold anywhere, not only at the fold test's nodes (a 12th
+    of the eye distance apart): on a 1-px lattice over its support, det(I + J) > 0, for every
+    third hard case and every preset. Checked at the nodes alone, 18 of the 272 fields of the
+    synthetic cases folded over 1-18 px (angry's brows, sad's lips; det down to -0.11)."""
+    from facegen.deformation.mesh.field import grid_determinants
+
+    folded = []
+    for case in HARD[::3]:
+        img = image_for(case)
+        for e in PRESETS:
+            f = facegen.generate(img, case.points, e).faded
+            if f is None or f.empty:
+                continue
+            x0, y0, x1, y1 = f.box(img.shape[:2])
+            det = grid_determinants(f, np.arange(x0, x1, 1.0), np.arange(y0, y1, 1.0))
+            if det.min() <= 0:
+                folded.append((case.name, e, float(det.min()), int((det <= 0).sum())))
+    assert not folded, folded[:5]
+
+
 def test_share_on_upright_faces():
     """Upright and lightly turned faces with open eyes get >= 0.9 of happy and tired (no
     fold forces less there; angry's brow heads and sad's lips may meet on the model face)."""

@@ -25,6 +25,7 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from facegen.errors import MeshError
@@ -679,6 +680,52 @@ def _grid_sums(field: FadedField, xs: np.ndarray, ys: np.ndarray, jacobian: bool
     return acc
 
 
+#: Where the fold test looks closer: check nodes whose area ratio ``det(I + J)`` is below
+#: this (or above its inverse) have the cells round them sampled again
+#: :data:`FINE_CHECK_DIVISIONS` times finer. A fold smaller than the check grid (a 12th of
+#: the eye distance: 20 px on a 1280x1600 portrait) hides between its nodes, which see
+#: the compression round it but not the fold: on the dev faces, angry's accepted fields
+#: folded over 8-112 px on 9 of 12 faces when only the coarse nodes were looked at.
+FINE_CHECK_BELOW = 0.3
+FINE_CHECK_DIVISIONS = 4
+
+
+def _fine_folds(field: FadedField, xs: np.ndarray, ys: np.ndarray, det: np.ndarray,
+                lo_det: float, hi_det: float, shape: tuple[int, int]) -> np.ndarray:
+    """The places between the check nodes ``xs`` x ``ys`` (their determinants ``det``, row by
+    row) where the field folds: the nodes of a lattice :data:`FINE_CHECK_DIVISIONS` times
+    finer, over the cells round each patch of nodes whose determinant is below
+    :data:`FINE_CHECK_BELOW` or above its inverse (but none of them folds: that fold is
+    found), whose determinant is at or below ``lo_det`` or at or above ``hi_det``; (0, 2)
+    when there are none."""
+    near = (det < FINE_CHECK_BELOW) | (det > 1.0 / FINE_CHECK_BELOW)
+    if not near.any() or len(xs) < 2 or len(ys) < 2:
+        return np.zeros((0, 2))
+    step = float(xs[1] - xs[0])
+    fine = max(1.0, step / FINE_CHECK_DIVISIONS)
+    h, w = shape
+    # one finer lattice per patch of such nodes (8-connected), over the cells round it
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        near.reshape(len(ys), len(xs)).astype(np.uint8), connectivity=8)
+    folds = ((det <= lo_det) | (det >= hi_det)).reshape(len(ys), len(xs))
+    # (a patch where a node folds already is a fold found: no closer look)
+    found = set(np.unique(labels[folds]).tolist())
+    out = []
+    for c in range(1, n):
+        if c in found:
+            continue
+        cx, cy, cw, ch = (int(v) for v in stats[c, :4])
+        x0 = max(float(xs[max(cx - 1, 0)]), 0.0)
+        x1 = min(float(xs[min(cx + cw, len(xs) - 1)]), w - 1.0)
+        y0 = max(float(ys[max(cy - 1, 0)]), 0.0)
+        y1 = min(float(ys[min(cy + ch, len(ys) - 1)]), h - 1.0)
+        fx = np.arange(x0, x1 + 0.5 * fine, fine)
+        fy = np.arange(y0, y1 + 0.5 * fine, fine)
+        fdet = grid_determinants(field, fx, fy)
+        out.append(_nodes(fx, fy)[(fdet <= lo_det) | (fdet >= hi_det)])
+    return np.vstack(out) if out else np.zeros((0, 2))
+
+
 def _nodes(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """The nodes of the axes ``xs`` x ``ys``, ``(N, 2)`` row by row."""
     gx, gy = np.meshgrid(np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64))
@@ -823,6 +870,10 @@ def safe_field(xy: np.ndarray, disp: np.ndarray, names: Sequence[str], pinned: n
                               (1 + jac[:, 0, 0]) * (1 + jac[:, 1, 1])
                               - jac[:, 0, 1] * jac[:, 1, 0]])
         bad = pts[(det <= lo_det) | (det >= hi_det)]
+        if len(grid):
+            fine = _fine_folds(f, xs, ys, det[:len(grid)], lo_det, hi_det, (h, w))
+            if len(fine):
+                bad = np.vstack([bad, fine])
         tried[key] = (f, off, bad)
         return tried[key]
 
