@@ -313,8 +313,6 @@ def _own_image(ss) -> np.ndarray | None:
     the same pixels as the first time; None when the session has neither."""
     own = ss.get("image")
     if own is None and ss.get("image_encoded"):
-        import facegen
-
         data, max_pixels = ss["image_encoded"]
         own = facegen.load_image(data, max_pixels=max_pixels)
     return own
