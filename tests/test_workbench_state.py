@@ -6,6 +6,7 @@ settings and signals (a real subprocess)."""
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import random
 import signal
@@ -559,7 +560,36 @@ def test_the_warm_up_runs_once_per_process_and_loads_both_warp_modes(monkeypatch
         t.join()
     threads = [t for t in started if t is not None]
     assert len(threads) == 1 and threads[0].daemon
-    threads[0].join(timeout=120)
-    assert state.WARM_UP["state"] == "done", state.WARM_UP
-    assert sorted(modes) == ["smooth", "triangles"]
-    assert state.warm_up() is None
+    try:
+        threads[0].join(timeout=120)
+        assert state.WARM_UP["state"] == "done", state.WARM_UP
+        assert sorted(modes) == ["smooth", "triangles"]
+        assert state.warm_up() is None
+        # and the heap it leaves is frozen: the collection Streamlit runs after every run
+        # visits only what was made since (here: next to nothing)
+        assert state.WARM_UP["frozen"] >= gc.get_freeze_count() > 50_000
+        assert len(gc.get_objects()) < 0.05 * gc.get_freeze_count()
+        assert {"pandas", "plotly.graph_objects", "pyarrow"} <= set(sys.modules)
+    finally:
+        gc.unfreeze()
+
+
+def test_freeze_heap_still_frees_what_is_made_after_it():
+    """What a session makes after the freeze is collected as before: a cycle holding a big
+    array goes at the next collection (a freeze that stopped collection would keep it)."""
+    pytest.importorskip("streamlit")
+    import weakref
+
+    import state
+
+    try:
+        assert state.freeze_heap() > 0
+        box = type("Box", (), {})()
+        box.me, box.pixels = box, np.zeros((1000, 1000, 3), np.uint8)
+        gone = weakref.ref(box)
+        del box
+        assert gone() is not None       # a cycle: only the collector frees it
+        gc.collect()
+        assert gone() is None
+    finally:
+        gc.unfreeze()

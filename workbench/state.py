@@ -243,8 +243,38 @@ def cache_budget_mb(environ=None) -> int:
 
 
 _WARM_LOCK = threading.Lock()
-#: The warm-up's outcome: None until it has run, then "done" or what it raised.
-WARM_UP: dict[str, str | None] = {"state": None}
+#: The warm-up's outcome: None until it has run, then "done" or what it raised; "frozen":
+#: how many objects it moved out of the garbage collector's sight (:func:`freeze_heap`).
+WARM_UP: dict[str, str | int | None] = {"state": None, "frozen": None}
+#: What the pages import at their first visit (beside facegen and Streamlit): imported by the
+#: warm-up before it freezes the heap, so that their objects are frozen too
+PAGE_MODULES = ("pandas", "pyarrow", "plotly.graph_objects", "PIL.PngImagePlugin",
+                "PIL.JpegImagePlugin", "streamlit_image_coordinates", "facegen.data",
+                "ui_smooth", "transfer_ui")
+
+
+def freeze_heap() -> int:
+    """Import :data:`PAGE_MODULES`, collect, and move every object the process holds now into
+    the garbage collector's permanent generation (``gc.freeze``); returns how many.
+
+    Streamlit collects the whole heap after every run (``runner.postScriptGC``, to give
+    memory back promptly): with the workbench's modules loaded (numba, scipy, scikit-image,
+    plotly, pandas: ~220,000 tracked objects) that took ~0.15 s of the server's CPU per run,
+    two thirds of what a slider move cost it. The modules live as long as the process; frozen,
+    a collection visits only what the sessions made since, and still frees their cycles.
+    Called once, by the warm-up, before the sessions' objects pile up: an object frozen is
+    never collected as part of a cycle (freed all the same when nothing refers to it)."""
+    import gc
+    import importlib
+
+    for name in PAGE_MODULES:
+        try:
+            importlib.import_module(name)
+        except ImportError:     # an optional page's package: its page says so itself
+            pass
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def warm_up() -> threading.Thread | None:
@@ -252,8 +282,9 @@ def warm_up() -> threading.Thread | None:
     once per server process, in a background thread, while the first visitor looks at the
     Input page: the first generate in a fresh process took 0.6-2.6 s, the next ones tens of
     milliseconds, and the Expression page showed that first time as its "Warp time". Runs
-    both warp modes on a small synthetic face. Returns the thread the first time, else None.
-    A failure is kept in :data:`WARM_UP` (the real call raises its own typed error)."""
+    both warp modes on a small synthetic face, then :func:`freeze_heap`. Returns the thread
+    the first time, else None. A failure is kept in :data:`WARM_UP` (the real call raises its
+    own typed error)."""
     with _WARM_LOCK:
         if WARM_UP["state"] is not None:
             return None
@@ -267,6 +298,7 @@ def warm_up() -> threading.Thread | None:
             for mode in ("smooth", "triangles"):
                 facegen.generate(face.image, face.points, "happy",
                                  params=facegen.Params().replace(warp={"mode": mode}))
+            WARM_UP["frozen"] = freeze_heap()
             WARM_UP["state"] = "done"
         except Exception as exc:  # a warm-up must never break the app
             WARM_UP["state"] = f"{type(exc).__name__}: {exc}"
