@@ -246,11 +246,13 @@ _WARM_LOCK = threading.Lock()
 #: The warm-up's outcome: None until it has run, then "done" or what it raised; "frozen":
 #: how many objects it moved out of the garbage collector's sight (:func:`freeze_heap`).
 WARM_UP: dict[str, str | int | None] = {"state": None, "frozen": None}
-#: What the pages import at their first visit (beside facegen and Streamlit): imported by the
-#: warm-up before it freezes the heap, so that their objects are frozen too
+#: The libraries the pages import at their first visit: imported by the warm-up before it
+#: freezes the heap, so that their objects are frozen too. Only libraries: the workbench's
+#: own modules (ui_smooth, transfer_ui) and the click component import Streamlit's
+#: run-bound machinery, and imported from the warm-up's thread (outside a run) a session's
+#: first page stalled
 PAGE_MODULES = ("pandas", "pyarrow", "plotly.graph_objects", "PIL.PngImagePlugin",
-                "PIL.JpegImagePlugin", "streamlit_image_coordinates", "facegen.data",
-                "ui_smooth", "transfer_ui")
+                "PIL.JpegImagePlugin")
 
 
 def freeze_heap() -> int:
