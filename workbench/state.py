@@ -247,10 +247,10 @@ _WARM_LOCK = threading.Lock()
 #: how many objects it moved out of the garbage collector's sight (:func:`freeze_heap`).
 WARM_UP: dict[str, str | int | None] = {"state": None, "frozen": None}
 #: The libraries the pages import at their first visit: imported by the warm-up before it
-#: freezes the heap, so that their objects are frozen too. Only libraries: the workbench's
-#: own modules (ui_smooth, transfer_ui) and the click component import Streamlit's
-#: run-bound machinery, and imported from the warm-up's thread (outside a run) a session's
-#: first page stalled
+#: freezes the heap, so that their objects are frozen too. Only libraries: with the
+#: workbench's own modules (ui_smooth, transfer_ui), the click component and facegen.data in
+#: the list too, imported from the warm-up's thread (outside a run), a session's first page
+#: stalled for minutes (bench_load's first session alone: 437 s against 30 s; why, not found)
 PAGE_MODULES = ("pandas", "pyarrow", "plotly.graph_objects", "PIL.PngImagePlugin",
                 "PIL.JpegImagePlugin")
 
