@@ -22,17 +22,8 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	@# the warp's numba kernels compiled once now, into their disk cache (15-20 s), not while
 	@# the first visitors of a fresh `make workbench` wait on their first expression
-	$(BIN)/python -c "$$WARM_KERNELS" || echo "(the kernels compile at the first warp instead)"
+	$(BIN)/python -m facegen.tools.warm || echo "(the kernels compile at the first warp instead)"
 	touch $(STAMP)
-
-define WARM_KERNELS
-import facegen
-from facegen.tools.synthetic import render_face
-face = render_face(0)
-for mode in ("smooth", "triangles"):
-    facegen.generate(face.image, face.points, "happy", params=facegen.Params().replace(warp={"mode": mode}))
-endef
-export WARM_KERNELS
 
 ## make workbench: the browser workbench on the bundled default face (http://localhost:$(PORT))
 workbench: $(STAMP)

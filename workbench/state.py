@@ -146,7 +146,9 @@ from __future__ import annotations
 import copy
 import dataclasses
 import functools
+import gc
 import hashlib
+import importlib
 import os
 import re
 import secrets
@@ -266,9 +268,6 @@ def freeze_heap() -> int:
     a collection visits only what the sessions made since, and still frees their cycles.
     Called once, by the warm-up, before the sessions' objects pile up: an object frozen is
     never collected as part of a cycle (freed all the same when nothing refers to it)."""
-    import gc
-    import importlib
-
     for name in PAGE_MODULES:
         try:
             importlib.import_module(name)
@@ -294,12 +293,9 @@ def warm_up() -> threading.Thread | None:
 
     def run() -> None:
         try:
-            from facegen.tools.synthetic import render_face
+            from facegen.tools.warm import warm_kernels
 
-            face = render_face(0)
-            for mode in ("smooth", "triangles"):
-                facegen.generate(face.image, face.points, "happy",
-                                 params=facegen.Params().replace(warp={"mode": mode}))
+            warm_kernels()
             WARM_UP["frozen"] = freeze_heap()
             WARM_UP["state"] = "done"
         except Exception as exc:  # a warm-up must never break the app
