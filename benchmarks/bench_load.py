@@ -18,13 +18,20 @@ Printed, in one run:
 * **slider moves**: p50/p95 of the time from the key press to the page done (its run over and
   every image loaded), N at once against each session alone (the same moves), and the ratio
   (target p95 <= 4x); then the server's part of it (the run's start to its end, from the
-  server's messages) and the CPU seconds of the server and of the browsers while the N are at
-  once (here the browsers run on the server's cores, as in a room they would not);
+  server's messages), the server's own time for each run of a page body (from its log, below:
+  no browser's delay in it) and the CPU seconds of the server and of the browsers while the N
+  are at once (here the browsers run on the server's cores, as in a room they would not;
+  ``--pin`` gives the server one core and the browsers the other);
 * **memory**: the server's peak RSS (the ``facegen workbench`` process and its Streamlit
   child), and its RSS after the sessions left (target peak <= 4 GB);
 * **soak** (``--soak``): sessions arriving and leaving (each with a new photo, a fresh content
   key) for that many seconds, N at a time; the RSS where it settled after the first minute
-  against the RSS at the end (target: within 10 %).
+  against the RSS at the end (target: within 10 %), and how much of it is the pictures' cache
+  (by minute, and from the minute after the cache first reached its budget to the end).
+
+The server logs what its cache holds (every 2 s) and the time of each script run to the file
+``FACEGEN_STATS_LOG`` names (``workbench/state.py``: ``log_stats``, ``note_run``); the harness
+sets it for the servers it starts.
 
 Run: ``.venv/bin/python benchmarks/bench_load.py --sessions 8 --seconds 120 --soak 600``
 (the short version, which ``make test`` and so CI run, is tests/test_browser.py's
@@ -193,17 +200,28 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+#: ``--pin``: the CPU the server runs on (this harness and its browsers take the others)
+SERVER_CPU = 0
+
+
 @contextlib.contextmanager
-def server(cache_mb: int | None = None, log: Path | None = None):
+def server(cache_mb: int | None = None, log: Path | None = None, stats: Path | None = None,
+           pin: bool = False):
     """``facegen workbench`` on a free port (its own command, as a teacher starts it); yields
-    (url, pid). Stopped with SIGTERM (which ends its Streamlit child)."""
+    (url, pid). Stopped with SIGTERM (which ends its Streamlit child). ``stats``: the file
+    where the server logs its pictures' cache every 2 s and the time of each script run
+    (``FACEGEN_STATS_LOG``). ``pin``: the server and its threads on :data:`SERVER_CPU` alone
+    (:func:`pin_self` puts the harness and the browsers on the other cores)."""
     port = free_port()
     cmd = [sys.executable, "-m", "facegen.cli", "workbench", "--port", str(port)]
     if cache_mb:
         cmd += ["--cache-mb", str(cache_mb)]
     out = open(log, "wb") if log else subprocess.DEVNULL
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT,
-                            env={**os.environ, "STREAMLIT_SERVER_FILE_WATCHER_TYPE": "none"})
+                            preexec_fn=(lambda: os.sched_setaffinity(0, {SERVER_CPU}))
+                            if pin else None,
+                            env={**os.environ, "STREAMLIT_SERVER_FILE_WATCHER_TYPE": "none",
+                                 **({"FACEGEN_STATS_LOG": str(stats)} if stats else {})})
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 120
@@ -229,6 +247,15 @@ def server(cache_mb: int | None = None, log: Path | None = None):
             proc.wait()
         if log:
             out.close()
+
+
+def pin_self() -> None:
+    """This harness (and so the browsers it starts) on every CPU but :data:`SERVER_CPU`, as
+    when the browsers run on the students' own machines; needs 2 CPUs or more."""
+    cpus = os.sched_getaffinity(0) - {SERVER_CPU}
+    if not cpus:
+        raise SystemExit("--pin needs at least 2 CPUs")
+    os.sched_setaffinity(0, cpus)
 
 
 def tree_rss(pid: int) -> int:
@@ -561,12 +588,15 @@ async def abandon(browser, url: str, plan: Plan) -> Result:
     return res
 
 
-async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path) -> list[Result]:
-    """Each session's actions and one timed round by itself, on a fresh server."""
+async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path,
+                pin: bool = False) -> tuple[list[Result], list[dict]]:
+    """Each session's actions and one timed round by itself, on a fresh server; and the
+    server's own timings of its script runs (:func:`run_readings`)."""
     from playwright.async_api import async_playwright
 
     out = []
-    with server(cache_mb, log) as (url, _pid):
+    stats = log.with_suffix(".stats.jsonl")
+    with server(cache_mb, log, stats, pin) as (url, _pid):
         async with async_playwright() as pw:
             b = await pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
             for p in plans_:
@@ -575,7 +605,8 @@ async def alone(plans_: list[Plan], rounds: int, cache_mb: int | None, log: Path
                 print(f"  alone {p.photo.name}: {time.monotonic() - t0:.0f} s, "
                       f"{len(out[-1].errors)} errors", flush=True)
             await b.close()
-    return out
+        await asyncio.sleep(2.5)   # the server's last readings
+    return out, run_readings(stats)
 
 
 #: The page of each slider the sessions move (SLIDERS, and the expression's intensity)
@@ -661,11 +692,11 @@ def reference(plan: Plan, inputs: list) -> tuple[str, str]:
 
 async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: int | None,
                    sizes: list[str], folder: Path, log: Path, settle: float = 130,
-                   after: float = 20) -> dict:
+                   after: float = 20, pin: bool = False) -> dict:
     from playwright.async_api import async_playwright
 
-    report: dict = {}
-    with server(cache_mb, log) as (url, pid):
+    report: dict = {"stats": folder / "stats.jsonl"}
+    with server(cache_mb, log, report["stats"], pin) as (url, pid):
         sampler = Sampler(pid)
         sampler.start()
         report["rss_idle"] = tree_rss(pid)
@@ -674,6 +705,7 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             t0 = time.monotonic()
             results = await asyncio.gather(*(run_session(b, url, p, seconds) for p in plans_))
             report["together_s"] = time.monotonic() - t0
+            report["together_t"] = (t0, t0 + report["together_s"])
             report["cpu"] = sampler.cpu()
             report["cpu_kind"] = sampler.cpu_by_kind()
             report["results"] = results
@@ -705,6 +737,8 @@ async def together(plans_: list[Plan], seconds: float, soak: float, cache_mb: in
             await b.close()
         sampler.stop()
         report["samples"] = sampler.samples
+    report["readings"] = cache_readings(report["stats"])   # before the folder goes
+    report["server_runs"] = run_readings(report["stats"])
     return report
 
 
@@ -737,6 +771,37 @@ async def soak_run(b, url: str, n: int, seconds: float, sizes: list[str], folder
 
 
 # --- the report ------------------------------------------------------------------------------
+def _stats_lines(path: Path) -> list[dict]:
+    try:
+        text = path.read_text()
+    except OSError:
+        return []
+    out = []
+    for line in text.splitlines():
+        with contextlib.suppress(ValueError):
+            out.append(json.loads(line))
+    return out
+
+
+def cache_readings(path: Path) -> list[dict]:
+    """The server's readings of its pictures' cache (``FACEGEN_STATS_LOG``), oldest first."""
+    return [r for r in _stats_lines(path) if "bytes" in r]
+
+
+def run_readings(path: Path) -> list[dict]:
+    """The server's own timings of its script runs (``FACEGEN_STATS_LOG``: ``{"t", "run_s",
+    "kind"}``, kind "app" for a whole run, "fragment" for a page body's own rerun: a slider
+    move), oldest first."""
+    return [r for r in _stats_lines(path) if "run_s" in r]
+
+
+def cache_mean(readings: list[dict], t0: float, t1: float) -> float:
+    """The cache's mean size in bytes between ``t0`` and ``t1`` (monotonic clock); nan when
+    no reading fell there."""
+    v = [r["bytes"] for r in readings if t0 <= r["t"] <= t1]
+    return statistics.fmean(v) if v else float("nan")
+
+
 def pct(v: list[float], q: float) -> float:
     if not v:
         return float("nan")
@@ -786,6 +851,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--after", type=float, default=20,
                     help="seconds after the N sessions end before their 'after' RSS")
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
+    ap.add_argument("--pin", action="store_true",
+                    help="the server on CPU 0 alone, this harness and its browsers on the "
+                         "others (as when the browsers are the students' own machines)")
     ap.add_argument("--alone-to", type=Path, default=None,
                     help="save the alone runs (exports, slider times) to this file")
     ap.add_argument("--alone-only", action="store_true", help="only the alone runs")
@@ -803,6 +871,8 @@ def main(argv: list[str] | None = None) -> int:
                          "at once, and their exports must agree (and differ from the others')")
     args = ap.parse_args(argv)
     sizes = args.sizes.split(",")
+    if args.pin:
+        pin_self()
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # the server is stopped too
     if not Path(CHROMIUM).exists():
         print(f"{CHROMIUM} is missing", file=sys.stderr)
@@ -813,14 +883,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{args.sessions} sessions, photos: " +
               ", ".join(f"{p.size[0]}x{p.size[1]}" for p in ps), flush=True)
         t = time.monotonic()
+        solo_server: list[dict] = []
         if args.pairs or args.reference == "apptest":
             solo = []
         elif args.alone_from:
             solo = load_alone(args.alone_from, ps)
             print(f"alone: from {args.alone_from}", flush=True)
         else:
-            solo = asyncio.run(alone(ps, 1 if args.seconds > 0 else 0, args.cache_mb,
-                                     folder / "alone.log"))
+            solo, solo_server = asyncio.run(alone(ps, 1 if args.seconds > 0 else 0,
+                                                  args.cache_mb, folder / "alone.log",
+                                                  args.pin))
             print(f"alone, one after another: {time.monotonic() - t:.0f} s", flush=True)
         if args.alone_to:
             args.alone_to.write_text(json.dumps(
@@ -831,7 +903,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.alone_only:
                 return 0
         rep = asyncio.run(together(ps, args.seconds, args.soak, args.cache_mb, sizes, folder,
-                                   folder / "together.log", args.settle, args.after))
+                                   folder / "together.log", args.settle, args.after,
+                                   args.pin))
+        rep["solo_server_runs"] = solo_server
         log_tail = (folder / "together.log").read_text(errors="replace")[-3000:]
         if args.reference != "browser" and not args.pairs:
             t = time.monotonic()
@@ -910,6 +984,21 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
               f"alone p50 {pct(solo_runs, 50):.2f} s p95 {pct(solo_runs, 95):.2f} s; "
               f"{len(results)} at once p50 {pct(runs, 50):.2f} s p95 {pct(runs, 95):.2f} s; "
               f"p95 ratio {pct(runs, 95) / pct(solo_runs, 95):.2f}x")
+    # the server's own time of a page body's rerun (a slider move, a click in the body),
+    # from its log: no browser's delay in it
+    t0, t1 = rep.get("together_t", (0, 0))
+    frag_at_once = [r["run_s"] for r in rep.get("server_runs", [])
+                    if r["kind"] == "fragment" and t0 <= r["t"] <= t1]
+    frag_alone = [r["run_s"] for r in rep.get("solo_server_runs", []) if r["kind"] == "fragment"]
+    if frag_at_once:
+        line = (f"  the server's own script run of a page body (its log; {len(frag_at_once)} "
+                f"at once): at once p50 {pct(frag_at_once, 50):.3f} s p95 "
+                f"{pct(frag_at_once, 95):.3f} s")
+        if frag_alone:
+            line += (f"; alone p50 {pct(frag_alone, 50):.3f} s p95 {pct(frag_alone, 95):.3f} s "
+                     f"({len(frag_alone)}); p95 ratio "
+                     f"{pct(frag_at_once, 95) / pct(frag_alone, 95):.2f}x")
+        print(line)
     # which slider's moves make the tail: p95 by slider, alone and at once
     by_label: dict[str, tuple[list, list]] = {}
     for rs, i in ((solo, 0), (results, 1)):
@@ -944,7 +1033,9 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
            "cpu_server_s": cpu_server, "cpu_browsers_s": cpu_browsers,
            "cpu_browsers_by_kind_s": kinds,
            "received_per_move_kb": statistics.fmean(got) / 1e3 if got else None,
-           "p95_by_slider": {lab: [pct(a, 95), pct(b, 95)] for lab, (a, b) in by_label.items()}}
+           "p95_by_slider": {lab: [pct(a, 95), pct(b, 95)] for lab, (a, b) in by_label.items()},
+           "server_fragment_p95": pct(frag_at_once, 95),
+           "server_fragment_p95_alone": pct(frag_alone, 95), "pinned": bool(getattr(args, "pin", False))}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]
@@ -962,6 +1053,39 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
         out.update(soak_sessions=len(ss), soak_errors=len(serr), soak_benign=sbenign,
                    soak_settled_gb=soak["settled"] / GB, soak_end_gb=soak["end"] / GB,
                    soak_drift=drift, peak_soak_gb=rep["peak_soak"] / GB)
+        readings = rep.get("readings", [])
+        c0 = cache_mean(readings, soak["t0"] + 50, soak["t0"] + 70)
+        c1 = cache_mean(readings, soak["t1"] - 30, soak["t1"])
+        if readings and c0 == c0 and c1 == c1:   # not nan
+            rest0, rest1 = soak["settled"] - c0, soak["end"] - c1
+            budget = readings[-1]["max_bytes"]
+            print(f"  of that, the pictures' cache (the server's own count, budget "
+                  f"{budget / GB:.2f} GB): {c0 / GB:.2f} GB after the first minute, "
+                  f"{c1 / GB:.2f} GB at the end; the rest of the server {rest0 / GB:.2f} -> "
+                  f"{rest1 / GB:.2f} GB ({rest1 / rest0 - 1:+.1%}); "
+                  f"{readings[-1]['evictions']} evictions in all")
+            out.update(soak_cache_settled_gb=c0 / GB, soak_cache_end_gb=c1 / GB,
+                       soak_rest_settled_gb=rest0 / GB, soak_rest_end_gb=rest1 / GB,
+                       soak_rest_drift=rest1 / rest0 - 1, cache_budget_gb=budget / GB,
+                       cache_evictions=readings[-1]["evictions"])
+            line = []
+            for a in range(0, int(soak["t1"] - soak["t0"]), 60):
+                ta, tb = soak["t0"] + a, soak["t0"] + a + 60
+                rss = [v for t, v in rep["samples"] if ta <= t < tb]
+                if rss:
+                    line.append(f"{a // 60}: {statistics.fmean(rss) / GB:.2f}/"
+                                f"{cache_mean(readings, ta, tb) / GB:.2f}")
+            print("  by minute of the soak, RSS/cache GB: " + ", ".join(line))
+            full = next((r["t"] for r in readings
+                         if r["t"] >= soak["t0"] and r["bytes"] >= 0.9 * budget), None)
+            if full is not None and full + 60 < soak["t1"] - 30:
+                rss_full = [v for t, v in rep["samples"] if full <= t <= full + 60]
+                m = statistics.fmean(rss_full)
+                print(f"  RSS in the minute after the cache first reached 90 % of its budget "
+                      f"({full - soak['t0']:.0f} s into the soak): {m / GB:.2f} GB, at the end "
+                      f"{soak['end'] / GB:.2f} GB ({soak['end'] / m - 1:+.1%})")
+                out.update(soak_full_at_s=full - soak["t0"], soak_full_gb=m / GB,
+                           soak_drift_from_full=soak["end"] / m - 1)
         errors += serr
     if args.settle > 0:
         print(f"server RSS {args.settle:.0f} s after the last session left (and one more came "

@@ -357,7 +357,19 @@ def test_the_photo_the_server_was_started_with_is_one_file_for_every_session(tmp
     path = tmp_path / "class photo.png"
     cv2.imwrite(str(path), np.ascontiguousarray(face[..., ::-1]))
     monkeypatch.setenv("FACEGEN_IMAGE", str(path))
-    a, b = _open("points"), _open("points")
+    monkeypatch.setattr(state, "_FILE_KEYS", {})
+    decoded = []
+    real_load = state.facegen.load_image
+
+    def load(src, *a, **kw):
+        decoded.append(src if isinstance(src, bytes) else None)
+        return real_load(src, *a, **kw)
+
+    monkeypatch.setattr(state.facegen, "load_image", load)
+    a = _open("points")
+    assert decoded == [path.read_bytes()]
+    b = _open("points")
+    assert len(decoded) == 1            # the second session took the pixels from the cache
     for at in (a, b):
         assert at.session_state["image_name"] == "class photo.png"
         assert at.session_state["image"] is None          # no session holds its own pixels
@@ -369,6 +381,8 @@ def test_the_photo_the_server_was_started_with_is_one_file_for_every_session(tmp
     b.run()
     assert not b.exception, [e.value for e in b.exception]
     assert np.array_equal(state.pictures().get(("image", key)), face)
+    state.pictures().clear()            # evicted: the next new session decodes the file again
+    assert _open("points").session_state["image_key"] == key and len(decoded) == 3
     # a changed file is read again for the next session
     cv2.imwrite(str(path), np.ascontiguousarray(face[::-1, :, ::-1]))
     os.utime(path, ns=(1, 1))
@@ -593,3 +607,52 @@ def test_freeze_heap_still_frees_what_is_made_after_it():
         assert gone() is None
     finally:
         gc.unfreeze()
+
+
+def test_the_stats_log_records_what_the_cache_holds_as_it_changes(tmp_path, monkeypatch):
+    """With FACEGEN_STATS_LOG set, the server appends the cache's books to that file every
+    few seconds (bench_load reads it to tell the cache filling from memory kept elsewhere);
+    without it, no thread starts."""
+    import json
+
+    import state
+
+    monkeypatch.setattr(state, "_STATS_THREAD", [])
+    cache = ByteLRU(8 * MB)
+    assert state.log_stats(cache, environ={}) is None and state._STATS_THREAD == []
+    log = tmp_path / "stats.jsonl"
+    t = state.log_stats(cache, environ={state.STATS_ENV: str(log)}, every=0.02)
+    assert t is not None and t.daemon
+    assert state.log_stats(cache, environ={state.STATS_ENV: str(log)}) is None  # once
+    deadline = time.monotonic() + 10
+
+    def lines():
+        return [json.loads(x) for x in log.read_text().splitlines()] if log.exists() else []
+
+    while not lines() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    first = lines()[0]
+    assert first["bytes"] == 0 and first["entries"] == 0 and first["max_bytes"] == 8 * MB
+    cache.put("a", _arr(3))
+    cache.put("b", _arr(3))
+    cache.put("c", _arr(3))      # 9 MB > 8: "a" goes
+    while lines()[-1]["evictions"] == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    last = lines()[-1]
+    assert last["entries"] == 2 and last["evictions"] == 1
+    assert last["bytes"] == cache.nbytes and 6 * MB <= last["bytes"] < 6 * MB + 4096
+    ts = [x["t"] for x in lines()]
+    assert ts == sorted(ts) and abs(ts[-1] - time.monotonic()) < 5
+    # the script runs' own times go in the same log, once each
+    monkeypatch.setattr(state, "_RUNS", [])
+    state.note_run(0.25, "fragment", environ={})          # no log: nothing kept
+    assert state._RUNS == []
+    env = {state.STATS_ENV: str(log)}
+    state.note_run(0.25, "fragment", environ=env)
+    state.note_run(1.5, "app", environ=env)
+    while len([x for x in lines() if "run_s" in x]) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.1)
+    runs = [x for x in lines() if "run_s" in x]
+    assert [(x["run_s"], x["kind"]) for x in runs] == [(0.25, "fragment"), (1.5, "app")]
+    assert state._RUNS == []

@@ -5,11 +5,16 @@ environment variable ``FACEGEN_IMAGE``; the default face is scikit-image's astro
 Session state keys and the per-stage caches are documented in ``workbench/state.py``.
 """
 
+import time
+
 import state
 import streamlit as st
 
+_t0 = time.perf_counter()
+
 st.set_page_config(page_title="facegen workbench", page_icon=":performing_arts:", layout="wide")
 state.warm_up()           # once per server: the warp's compiled kernels, in the background
+state.log_stats(state.pictures())  # only when FACEGEN_STATS_LOG names a file (load runs)
 
 PAGES = {
     "Analysis": [
@@ -34,3 +39,4 @@ try:
     st.navigation(PAGES).run()
 finally:  # what this run changed is kept for a reload (state.remember)
     state.remember()
+    state.note_run(time.perf_counter() - _t0, "app")  # for a load run's log (FACEGEN_STATS_LOG)

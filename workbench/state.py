@@ -149,6 +149,7 @@ import functools
 import gc
 import hashlib
 import importlib
+import json
 import os
 import re
 import secrets
@@ -306,6 +307,72 @@ def warm_up() -> threading.Thread | None:
     return t
 
 
+#: An environment variable naming a file: when set, the server appends to it every
+#: :data:`STATS_EVERY` seconds one JSON line of what the pictures' cache holds
+#: (:func:`log_stats`), so that a load run can tell the cache filling from memory kept
+#: elsewhere (``benchmarks/bench_load.py`` sets it).
+STATS_ENV = "FACEGEN_STATS_LOG"
+STATS_EVERY = 2.0
+_STATS_LOCK = threading.Lock()
+_STATS_THREAD: list[threading.Thread] = []
+#: The script runs timed since the stats thread last wrote (:func:`note_run`)
+_RUNS: list[dict] = []
+
+
+def note_run(seconds: float, kind: str, environ=None) -> None:
+    """Remember that a script run (``kind``: "app" for a whole run, "fragment" for a
+    fragment's own rerun) took ``seconds`` on the server, for the stats log to write as a line
+    ``{"t", "run_s", "kind"}``; nothing when :data:`STATS_ENV` is not set."""
+    environ = os.environ if environ is None else environ
+    if not environ.get(STATS_ENV):
+        return
+    with _STATS_LOCK:
+        _RUNS.append({"t": time.monotonic(), "run_s": float(seconds), "kind": kind})
+        del _RUNS[:-10_000]     # a log that stopped writing keeps the last 10,000
+
+
+def stats_line(cache: bytecache.ByteLRU) -> dict:
+    """One reading of ``cache`` (:meth:`bytecache.ByteLRU.stats`) with the time on the
+    system's monotonic clock (the same clock in every process of the machine)."""
+    return {"t": time.monotonic(), **cache.stats()}
+
+
+def log_stats(cache: bytecache.ByteLRU, environ=None,
+              every: float = STATS_EVERY) -> threading.Thread | None:
+    """When :data:`STATS_ENV` names a file, start (once per process) a daemon thread that
+    appends :func:`stats_line` of ``cache`` to it every ``every`` seconds, after a line for
+    each script run timed since (:func:`note_run`); returns the thread the first time, else
+    None. A file that cannot be written stops the thread quietly (a
+    log must never break the app)."""
+    environ = os.environ if environ is None else environ
+    path = str(environ.get(STATS_ENV, "")).strip()
+    if not path:
+        return None
+    with _STATS_LOCK:
+        if _STATS_THREAD:
+            return None
+
+        def run() -> None:
+            try:
+                with open(path, "a", encoding="utf-8") as f:
+                    while True:
+                        with _STATS_LOCK:
+                            runs = _RUNS[:]
+                            _RUNS.clear()
+                        for r in runs:
+                            f.write(json.dumps(r) + "\n")
+                        f.write(json.dumps(stats_line(cache)) + "\n")
+                        f.flush()
+                        time.sleep(every)
+            except OSError:
+                pass
+
+        t = threading.Thread(target=run, name="facegen-stats-log", daemon=True)
+        _STATS_THREAD.append(t)
+    t.start()
+    return t
+
+
 @st.cache_resource(show_spinner=False)
 def pictures() -> bytecache.ByteLRU:
     """The one cache of every session's pictures, bounded in bytes (``bytecache.ByteLRU``,
@@ -315,9 +382,10 @@ def pictures() -> bytecache.ByteLRU:
     return bytecache.ByteLRU(cache_budget_mb() * 2**20)
 
 
-def register_image(rgb: np.ndarray) -> str:
-    """Put an image in the shared store (within the byte budget) and return its key."""
-    key = logic.image_key(rgb)
+def register_image(rgb: np.ndarray, key: str | None = None) -> str:
+    """Put an image in the shared store (within the byte budget) and return its key
+    (``key`` when the caller knows it already: ``logic.image_key(rgb)``)."""
+    key = logic.image_key(rgb) if key is None else key
     pictures().put(("image", key), rgb)
     return key
 
@@ -372,53 +440,75 @@ def image(key: str | None = None) -> np.ndarray:
     return own
 
 
-def _default_image() -> tuple[np.ndarray, str, str, tuple[bytes, int] | None]:
+def _default_image() -> tuple[np.ndarray, str, str, tuple[bytes, int] | None, str | None]:
     """A new session's photo: the file ``FACEGEN_IMAGE`` names, else the astronaut; its name,
-    its source and, for the file, what :func:`set_image` takes as ``encoded`` (its bytes, read
+    its source, for the file what :func:`set_image` takes as ``encoded`` (its bytes, read
     once and shared by every session: a class on the teacher's 12 MP photo holds one copy
-    of its file and, in the cache, one of its pixels)."""
+    of its file and, in the cache, one of its pixels) and its key when known. A session
+    after the first takes the file's pixels from the cache (by the key the first one found
+    for that file, :data:`_FILE_KEYS`) instead of decoding it again."""
     path = os.environ.get("FACEGEN_IMAGE")
     if path:
         try:
+            key = None
             try:
-                data = _photo_file(path)
-                rgb = facegen.load_image(data)
+                ident = _file_ident(path)
+                data = _read_file(*ident)
+                with _FILE_KEYS_LOCK:
+                    key = _FILE_KEYS.get(ident)
+                rgb = pictures().get(("image", key)) if key else None
+                if rgb is None:
+                    rgb = facegen.load_image(data)
+                    key = logic.image_key(rgb)
+                    with _FILE_KEYS_LOCK:
+                        _FILE_KEYS[ident] = key
+                        while len(_FILE_KEYS) > 4:   # the oldest versions of the file
+                            _FILE_KEYS.pop(next(iter(_FILE_KEYS)))
                 encoded: tuple[bytes, int] | None = (data, facegen.io.DEFAULT_MAX_PIXELS)
             except (OSError, FaceGenError):
                 rgb, encoded = facegen.load_image(path), None   # its error names the file
+                key = None
             facegen.io.require_color(rgb)
-            return rgb, os.path.basename(path), "env", encoded
+            return rgb, os.path.basename(path), "env", encoded, key
         except FaceGenError as exc:
             st.session_state["notice"] = (
                 "error", f"FACEGEN_IMAGE could not be opened ({exc}); showing the astronaut")
-    return facegen.default_face(), "astronaut", "default", None
+    return facegen.default_face(), "astronaut", "default", None, None
 
 
-def _photo_file(path: str) -> bytes:
-    """The bytes of the file at ``path``, read again only when the file has changed."""
+#: The content key (``logic.image_key``) of the pixels decoded from each version of the
+#: ``FACEGEN_IMAGE`` file, by (path, mtime, size); shared by every session's thread.
+_FILE_KEYS: dict[tuple[str, int, int], str] = {}
+_FILE_KEYS_LOCK = threading.Lock()
+
+
+def _file_ident(path: str) -> tuple[str, int, int]:
+    """Which version of the file at ``path`` is there now: (absolute path, mtime, size)."""
     info = os.stat(path)
-    return _read_file(os.path.abspath(path), info.st_mtime_ns, info.st_size)
+    return os.path.abspath(path), info.st_mtime_ns, info.st_size
 
 
 @functools.lru_cache(maxsize=2)
 def _read_file(path: str, mtime_ns: int, size: int) -> bytes:
+    """The bytes of the file at ``path`` (:func:`_file_ident`), read again only when the file
+    has changed."""
     with open(path, "rb") as fh:
         return fh.read()
 
 
 def set_image(rgb: np.ndarray, name: str, source: str, *,
               points: FeaturePoints | None = None, origin: str = "",
-              encoded: tuple[bytes, int] | None = None) -> None:
+              encoded: tuple[bytes, int] | None = None, key: str | None = None) -> None:
     """Make ``rgb`` the current image; forget hand-made points unless ``points`` is given.
 
     ``encoded``: the file's bytes ``rgb`` was decoded from and the ``max_pixels`` it was
     decoded with (an upload). The session then holds those instead of the pixels (a 40 MP
     JPEG is about 10 MB, its pixels 115 MB), the pictures' cache (within its byte budget)
     holds the pixels, and a session whose photo the cache evicted decodes it again
-    (:func:`_own_image`)."""
+    (:func:`_own_image`). ``key``: ``logic.image_key(rgb)`` when the caller has it."""
     st.session_state["image"] = None if encoded is not None else rgb
     st.session_state["image_encoded"] = encoded
-    st.session_state["image_key"] = register_image(rgb)
+    st.session_state["image_key"] = register_image(rgb, key)
     st.session_state["image_name"] = name
     st.session_state["image_source"] = source
     st.session_state["points_override"] = points
@@ -530,9 +620,9 @@ def _new_session() -> None:
     key = _url_key()
     if key and restore(key):
         return
-    rgb, name, source, encoded = _default_image()
+    rgb, name, source, encoded, image_key = _default_image()
     ss["params"] = DEFAULT_PARAMS
-    set_image(rgb, name, source, encoded=encoded)
+    set_image(rgb, name, source, encoded=encoded, key=image_key)
     ss["session_key"] = secrets.token_urlsafe(18)
     if key is not None:
         ss["notice"] = ("warning", STALE_SESSION)

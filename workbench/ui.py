@@ -126,6 +126,7 @@ def fragment(body):
     @st.fragment
     @functools.wraps(body)
     def run():
+        t0 = time.perf_counter()
         before = _outside()
         try:
             body()
@@ -133,6 +134,8 @@ def fragment(body):
                 st.rerun(scope="app")
         finally:
             state.remember()
+            if _fragment_run():   # in a whole run, app.py times the run
+                state.note_run(time.perf_counter() - t0, "fragment")
 
     return run
 
