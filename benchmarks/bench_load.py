@@ -1035,7 +1035,8 @@ def report(args, solo: list[Result], rep: dict, log_tail: str) -> int:
            "received_per_move_kb": statistics.fmean(got) / 1e3 if got else None,
            "p95_by_slider": {lab: [pct(a, 95), pct(b, 95)] for lab, (a, b) in by_label.items()},
            "server_fragment_p95": pct(frag_at_once, 95),
-           "server_fragment_p95_alone": pct(frag_alone, 95), "pinned": bool(getattr(args, "pin", False))}
+           "server_fragment_p95_alone": pct(frag_alone, 95),
+           "pinned": bool(getattr(args, "pin", False))}
     soak = rep.get("soak")
     if soak:
         ss = soak["sessions"]

@@ -342,8 +342,8 @@ def log_stats(cache: bytecache.ByteLRU, environ=None,
     """When :data:`STATS_ENV` names a file, start (once per process) a daemon thread that
     appends :func:`stats_line` of ``cache`` to it every ``every`` seconds, after a line for
     each script run timed since (:func:`note_run`); returns the thread the first time, else
-    None. A file that cannot be written stops the thread quietly (a
-    log must never break the app)."""
+    None. A file that cannot be written stops the thread quietly (a log must never break
+    the app)."""
     environ = os.environ if environ is None else environ
     path = str(environ.get(STATS_ENV, "")).strip()
     if not path:
