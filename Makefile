@@ -57,10 +57,14 @@ $(FLOORS)/.installed: pyproject.toml
 	touch $@
 
 ## make test-floors: the fast tests on the oldest versions pyproject.toml allows (.ci/run
-## runs it after make test; .venv-floors/versions.txt lists what was installed)
+## runs it after make test; .venv-floors/versions.txt lists what was installed). Its numba
+## (an older version) keeps its compiled kernels in .venv-floors/numba-cache: in the
+## package's __pycache__ it overwrote the kernels make setup compiled for .venv (numba drops
+## a cache another version wrote), and the next warp there compiled again (12 s).
 test-floors: $(FLOORS)/.installed
 	$(FLOORS)/bin/python -m pip list --format=freeze > $(FLOORS)/versions.txt
-	$(FLOORS)/bin/python -m pytest -m "not slow and not load" -q -p no:cacheprovider
+	NUMBA_CACHE_DIR=$(abspath $(FLOORS))/numba-cache \
+	  $(FLOORS)/bin/python -m pytest -m "not slow and not load" -q -p no:cacheprovider
 
 $(VENV)/.notebooks: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[dev,notebooks]"
