@@ -613,21 +613,37 @@ def test_the_stats_log_records_what_the_cache_holds_as_it_changes(tmp_path, monk
     """With FACEGEN_STATS_LOG set, the server appends the cache's books to that file every
     few seconds (bench_load reads it to tell the cache filling from memory kept elsewhere);
     without it, no thread starts."""
-    import json
-
     import state
 
     monkeypatch.setattr(state, "_STATS_THREAD", [])
     cache = ByteLRU(8 * MB)
     assert state.log_stats(cache, environ={}) is None and state._STATS_THREAD == []
     log = tmp_path / "stats.jsonl"
-    t = state.log_stats(cache, environ={state.STATS_ENV: str(log)}, every=0.02)
-    assert t is not None and t.daemon
-    assert state.log_stats(cache, environ={state.STATS_ENV: str(log)}) is None  # once
+    stop = threading.Event()
+    t = state.log_stats(cache, environ={state.STATS_ENV: str(log)}, every=0.02, stop=stop)
+    try:
+        assert t is not None and t.daemon
+        assert state.log_stats(cache, environ={state.STATS_ENV: str(log)}) is None  # once
+        _check_the_stats_log(state, cache, log, monkeypatch)
+    finally:
+        stop.set()
+        t.join(5)
+    assert not t.is_alive()
+
+
+def _check_the_stats_log(state, cache, log, monkeypatch):
+    import json
+
     deadline = time.monotonic() + 10
 
     def lines():
-        return [json.loads(x) for x in log.read_text().splitlines()] if log.exists() else []
+        out = []
+        for x in (log.read_text().splitlines() if log.exists() else []):
+            try:
+                out.append(json.loads(x))
+            except ValueError:      # a line being written
+                pass
+        return out
 
     while not lines() and time.monotonic() < deadline:
         time.sleep(0.01)

@@ -337,13 +337,14 @@ def stats_line(cache: bytecache.ByteLRU) -> dict:
     return {"t": time.monotonic(), **cache.stats()}
 
 
-def log_stats(cache: bytecache.ByteLRU, environ=None,
-              every: float = STATS_EVERY) -> threading.Thread | None:
+def log_stats(cache: bytecache.ByteLRU, environ=None, every: float = STATS_EVERY,
+              stop: threading.Event | None = None) -> threading.Thread | None:
     """When :data:`STATS_ENV` names a file, start (once per process) a daemon thread that
     appends :func:`stats_line` of ``cache`` to it every ``every`` seconds, after a line for
     each script run timed since (:func:`note_run`); returns the thread the first time, else
     None. A file that cannot be written stops the thread quietly (a log must never break
-    the app)."""
+    the app); so does ``stop`` when set (the server's thread runs as long as the process)."""
+    stop = threading.Event() if stop is None else stop
     environ = os.environ if environ is None else environ
     path = str(environ.get(STATS_ENV, "")).strip()
     if not path:
@@ -355,7 +356,7 @@ def log_stats(cache: bytecache.ByteLRU, environ=None,
         def run() -> None:
             try:
                 with open(path, "a", encoding="utf-8") as f:
-                    while True:
+                    while not stop.is_set():
                         with _STATS_LOCK:
                             runs = _RUNS[:]
                             _RUNS.clear()
@@ -363,7 +364,7 @@ def log_stats(cache: bytecache.ByteLRU, environ=None,
                             f.write(json.dumps(r) + "\n")
                         f.write(json.dumps(stats_line(cache)) + "\n")
                         f.flush()
-                        time.sleep(every)
+                        stop.wait(every)
             except OSError:
                 pass
 
