@@ -14,7 +14,7 @@ _t0 = time.perf_counter()
 
 st.set_page_config(page_title="facegen workbench", page_icon=":performing_arts:", layout="wide")
 state.warm_up()           # once per server: the warp's compiled kernels, in the background
-state.log_stats(state.pictures())  # only when FACEGEN_STATS_LOG names a file (load runs)
+state.log_stats()         # once, and only when FACEGEN_STATS_LOG names a file (load runs)
 
 PAGES = {
     "Analysis": [

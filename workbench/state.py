@@ -337,10 +337,11 @@ def stats_line(cache: bytecache.ByteLRU) -> dict:
     return {"t": time.monotonic(), **cache.stats()}
 
 
-def log_stats(cache: bytecache.ByteLRU, environ=None, every: float = STATS_EVERY,
+def log_stats(cache: bytecache.ByteLRU | None = None, environ=None, every: float = STATS_EVERY,
               stop: threading.Event | None = None) -> threading.Thread | None:
     """When :data:`STATS_ENV` names a file, start (once per process) a daemon thread that
-    appends :func:`stats_line` of ``cache`` to it every ``every`` seconds, after a line for
+    appends :func:`stats_line` of ``cache`` (default: :func:`pictures`, looked up only then:
+    app.py calls this on every run) to it every ``every`` seconds, after a line for
     each script run timed since (:func:`note_run`); returns the thread the first time, else
     None. A file that cannot be written stops the thread quietly (a log must never break
     the app); so does ``stop`` when set (the server's thread runs as long as the process)."""
@@ -352,6 +353,7 @@ def log_stats(cache: bytecache.ByteLRU, environ=None, every: float = STATS_EVERY
     with _STATS_LOCK:
         if _STATS_THREAD:
             return None
+        cache = pictures() if cache is None else cache
 
         def run() -> None:
             try:
